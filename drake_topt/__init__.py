@@ -1,0 +1,21 @@
+"""drake_topt: time-optimal trajectories along fixed paths with the complete dynamic model.
+
+Implements Reynoso-Mora, Chen and Tomizuka, "On the Time-optimal Trajectory Planning and Control of
+Robotic Manipulators Along Predefined Paths": the model with viscous and Coulomb friction, its SOCP
+relaxation by cubic collocation at Lobatto points, acceleration ramps and a total-jerk penalty, and
+a closed-loop simulation of the planned motion on a flexible-joint robot.
+"""
+
+from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDivergedError,
+                               SolverFailedError)
+from drake_topt.path import JointPath
+from drake_topt.robot import Robot
+
+__all__ = [
+    "Robot",
+    "JointPath",
+    "PlanningError",
+    "InfeasiblePathError",
+    "SolverFailedError",
+    "SimulationDivergedError",
+]

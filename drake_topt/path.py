@@ -1,0 +1,183 @@
+"""Geometric joint paths h(s), s in [0, 1].
+
+A :class:`JointPath` wraps any pydrake ``Trajectory`` whose parameter runs over an interval
+[u0, u1]; the planner's path parameter is ``s = (u - u0) / (u1 - u0)`` in [0, 1], and all
+derivatives returned here are with respect to ``s``. Joint values are rad (revolute) or m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["JointPath", "PathSamples"]
+
+
+class PathSamples:
+    """h, h', h'' of a path on a grid of s.
+
+    Attributes:
+        s: shape (N,), path parameter in [0, 1].
+        h, dh, ddh: shape (N, n): h(s), dh/ds, d^2h/ds^2 (rad, rad, rad).
+    """
+
+    __slots__ = ("s", "h", "dh", "ddh")
+
+    def __init__(self, s, h, dh, ddh):
+        self.s, self.h, self.dh, self.ddh = s, h, dh, ddh
+
+    def __repr__(self):
+        return f"PathSamples(N={self.s.size}, n={self.h.shape[1]})"
+
+
+class JointPath:
+    """A C2 joint-space path h(s), s in [0, 1], backed by a pydrake ``Trajectory``.
+
+    Args:
+        trajectory: any pydrake ``Trajectory`` with one column and a finite parameter interval
+            ``[start_time(), end_time()]``; it is mapped linearly onto s in [0, 1]. It must be twice
+            continuously differentiable (checked at the breaks of a ``PiecewisePolynomial``).
+
+    Raises:
+        ValueError: not a Trajectory, not a column, an empty or infinite interval, values that are
+            not finite, or a ``PiecewisePolynomial`` that is not C2 at a break.
+    """
+
+    def __init__(self, trajectory):
+        from pydrake.trajectories import PiecewisePolynomial, Trajectory
+
+        if not isinstance(trajectory, Trajectory):
+            raise ValueError(f"trajectory must be a pydrake Trajectory, got {type(trajectory).__name__}")
+        if trajectory.cols() != 1:
+            raise ValueError(f"the path must be a column vector trajectory, got {trajectory.rows()}"
+                             f" x {trajectory.cols()}")
+        u0, u1 = trajectory.start_time(), trajectory.end_time()
+        if not (np.isfinite(u0) and np.isfinite(u1) and u1 > u0):
+            raise ValueError(f"the path's parameter interval [{u0}, {u1}] must be finite and non-empty")
+        self._traj = trajectory
+        self._u0, self._u1 = float(u0), float(u1)
+        self._d1 = trajectory.MakeDerivative(1) if trajectory.has_derivative() else None
+        self._d2 = trajectory.MakeDerivative(2) if trajectory.has_derivative() else None
+        if isinstance(trajectory, PiecewisePolynomial):
+            self._check_c2(trajectory)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_waypoints(cls, waypoints, s=None, *, end_slopes=None) -> "JointPath":
+        """A C2 cubic spline through joint waypoints.
+
+        Args:
+            waypoints: shape (K, n), K >= 3 (K = 2 gives a straight line), rad.
+            s: shape (K,), increasing path parameters of the waypoints; default: cumulative
+                chord length, normalized to [0, 1].
+            end_slopes: None for the not-a-knot spline; ``"zero"`` for a spline clamped to zero
+                end slope (stationary ends, h'(0) = h'(1) = 0); or an array of shape (2, n) with
+                dh/ds at both ends.
+        """
+        from pydrake.trajectories import PiecewisePolynomial
+
+        Q = np.asarray(waypoints, dtype=float)
+        if Q.ndim != 2 or Q.shape[0] < 2 or Q.shape[1] < 1:
+            raise ValueError(f"waypoints must have shape (K, n) with K >= 2, got {Q.shape}")
+        if not np.all(np.isfinite(Q)):
+            row = int(np.flatnonzero(~np.all(np.isfinite(Q), axis=1))[0])
+            raise ValueError(f"waypoint {row} is not finite: {Q[row]}")
+        if s is None:
+            chord = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+            if np.any(chord <= 0):
+                raise ValueError(f"waypoints {int(np.flatnonzero(chord <= 0)[0])} and the next "
+                                 "coincide; remove repeated waypoints or give s explicitly")
+            s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+        s = np.asarray(s, dtype=float)
+        if s.shape != (Q.shape[0],) or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0):
+            raise ValueError(f"s must be {Q.shape[0]} strictly increasing finite values")
+        if Q.shape[0] == 2:
+            return cls(PiecewisePolynomial.FirstOrderHold(s, Q.T))
+        if end_slopes is None:
+            pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, Q.T, False)
+        else:
+            if isinstance(end_slopes, str):
+                if end_slopes != "zero":
+                    raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
+                slopes = np.zeros((2, Q.shape[1]))
+            else:
+                slopes = np.asarray(end_slopes, dtype=float)
+                if slopes.shape != (2, Q.shape[1]) or not np.all(np.isfinite(slopes)):
+                    raise ValueError(f"end_slopes must have shape (2, {Q.shape[1]}), got {slopes.shape}")
+            pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+                s, Q.T, slopes[0].reshape(-1, 1), slopes[1].reshape(-1, 1))
+        return cls(pp)
+
+    # ------------------------------------------------------------------ access
+    @property
+    def trajectory(self):
+        """The wrapped pydrake ``Trajectory`` (its own parameter u, not s)."""
+        return self._traj
+
+    @property
+    def num_joints(self) -> int:
+        return self._traj.rows()
+
+    @property
+    def parameter_interval(self) -> tuple[float, float]:
+        """[u0, u1] of the wrapped trajectory; s = (u - u0) / (u1 - u0)."""
+        return self._u0, self._u1
+
+    def to_parameter(self, s):
+        """The wrapped trajectory's parameter u for path positions s."""
+        return self._u0 + (self._u1 - self._u0) * np.asarray(s, dtype=float)
+
+    def evaluate(self, s) -> PathSamples:
+        """h, h', h'' (derivatives with respect to s) at path positions ``s``, shape (N,).
+
+        Raises:
+            ValueError: ``s`` outside [0, 1], or path values that are not finite.
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if s.ndim != 1 or np.any(~np.isfinite(s)) or s.min() < 0.0 or s.max() > 1.0:
+            raise ValueError("s must be a 1-D array of values in [0, 1]")
+        u = self.to_parameter(s)
+        L = self._u1 - self._u0
+        h = self._values(self._traj, u)
+        if self._d1 is not None:
+            dh = self._values(self._d1, u) * L
+            ddh = self._values(self._d2, u) * L**2
+        else:
+            dh = np.array([self._traj.EvalDerivative(x, 1)[:, 0] for x in u]) * L
+            ddh = np.array([self._traj.EvalDerivative(x, 2)[:, 0] for x in u]) * L**2
+        for name, arr in (("h", h), ("h'", dh), ("h''", ddh)):
+            bad = ~np.all(np.isfinite(arr), axis=1)
+            if np.any(bad):
+                k = int(np.flatnonzero(bad)[0])
+                j = int(np.flatnonzero(~np.isfinite(arr[k]))[0])
+                raise ValueError(f"the path's {name} is not finite at s = {s[k]:.6g} (joint index {j})")
+        return PathSamples(s, h, dh, ddh)
+
+    @staticmethod
+    def _values(traj, u) -> np.ndarray:
+        return np.asarray(traj.vector_values(u)).T.reshape(len(u), traj.rows())
+
+    def _check_c2(self, pp) -> None:
+        """Raise unless a PiecewisePolynomial path and its first two derivatives are continuous."""
+        breaks = np.asarray(pp.get_segment_times())
+        if breaks.size <= 2:
+            return
+        inner = breaks[1:-1]
+        eps = 1e-9 * (breaks[-1] - breaks[0])
+        for order in (0, 1, 2):
+            d = pp if order == 0 else pp.derivative(order)
+            right = self._values(d, inner)
+            left = self._values(d, inner - eps)
+            scale = 1.0 + np.max(np.abs(self._values(d, breaks)))
+            jump = np.max(np.abs(left - right), axis=1)
+            if np.any(jump > 1e-6 * scale):
+                k = int(np.argmax(jump))
+                what = ("continuous", "C1 (its first derivative jumps)",
+                        "C2 (its second derivative jumps)")[order]
+                s_bad = (inner[k] - self._u0) / (self._u1 - self._u0)
+                raise ValueError(f"the path is not {what} at s = {s_bad:.6g}; the method needs a "
+                                 "twice continuously differentiable h(s) (use a C2 spline such as "
+                                 "JointPath.from_waypoints)")
+
+    def __repr__(self):
+        return (f"JointPath(n={self.num_joints}, u in [{self._u0:g}, {self._u1:g}], "
+                f"{type(self._traj).__name__})")

@@ -1,0 +1,115 @@
+"""Path dynamics: the coefficients a1..a4 of eq. (2), and the full model (1) for checking.
+
+Along q = h(s), with a = s'', b = s'^2, c = s':
+
+    tau(s) = a1(s) a + a2(s) b + a3(s) c + a4(s)                                   (2)
+    a1 = M(h) h'      a2 = M(h) h'' + C(h, h') h'      a3 = Dv h'      a4 = Fc sgn(h') + g(h)
+
+``M`` includes the reflected rotor inertia ``J_m r^2`` (Drake adds it in ``CalcMassMatrix``), so the
+torques are link side, N m, and cover the motor inertia as well.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["PathDynamics", "compute_path_dynamics", "inverse_dynamics"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PathDynamics:
+    """The coefficients of (2) on a grid.
+
+    Attributes:
+        s: shape (N,), path positions.
+        h, dh, ddh: shape (N, n), h(s), h'(s), h''(s) (rad).
+        a1, a2, a3, a4: shape (N, n), coefficients of (2): N m per (1/s^2), per (1/s^2),
+            per (1/s), and N m. Link side.
+        gravity: shape (N, n), g(h(s)), N m (part of a4).
+    """
+
+    s: np.ndarray
+    h: np.ndarray
+    dh: np.ndarray
+    ddh: np.ndarray
+    a1: np.ndarray
+    a2: np.ndarray
+    a3: np.ndarray
+    a4: np.ndarray
+    gravity: np.ndarray
+
+    def torque(self, a, b, c) -> np.ndarray:
+        """tau of (2) for grid arrays a, b, c of shape (N,); shape (N, n), N m, link side."""
+        return (self.a1 * a[:, None] + self.a2 * b[:, None] + self.a3 * c[:, None] + self.a4)
+
+    def joint_acceleration(self, a, b) -> np.ndarray:
+        """q'' = h'' b + h' a, shape (N, n), rad/s^2."""
+        return self.ddh * b[:, None] + self.dh * a[:, None]
+
+
+def compute_path_dynamics(robot, samples, *, friction: bool = True) -> PathDynamics:
+    """The coefficients a1..a4 of (2) at the samples of a path.
+
+    Args:
+        robot: a :class:`~drake_topt.robot.Robot`.
+        samples: :class:`~drake_topt.path.PathSamples` (h, h', h'' on a grid of s).
+        friction: include viscous (a3) and Coulomb (in a4) friction; False gives the rigid-body
+            model M, C, g only (what Drake's Toppra uses).
+    """
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    N, n = samples.h.shape
+    mass = np.empty((N, n, n))
+    bias = np.empty((N, n))
+    gravity = np.empty((N, n))
+    # One Drake evaluation per grid point is unavoidable (there is no batched mass matrix);
+    # everything else below is vectorized.
+    for k in range(N):
+        plant.SetPositions(context, samples.h[k])
+        plant.SetVelocities(context, samples.dh[k])
+        mass[k] = plant.CalcMassMatrix(context)
+        bias[k] = plant.CalcBiasTerm(context)
+        gravity[k] = -plant.CalcGravityGeneralizedForces(context)
+    a1 = np.einsum("kij,kj->ki", mass, samples.dh)
+    a2 = np.einsum("kij,kj->ki", mass, samples.ddh) + bias
+    if friction:
+        a3 = samples.dh * robot.viscous
+        a4 = gravity + robot.coulomb * np.sign(samples.dh)
+    else:
+        a3 = np.zeros_like(samples.dh)
+        a4 = gravity.copy()
+    return PathDynamics(samples.s, samples.h, samples.dh, samples.ddh, a1, a2, a3, a4, gravity)
+
+
+def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True) -> np.ndarray:
+    """Torque of the complete model (1) for samples of a motion, computed independently of (2).
+
+    Uses Drake's recursive inverse dynamics (``CalcInverseDynamics``) with gravity and joint
+    damping from ``CalcForceElementsContribution``, plus Coulomb friction ``Fc sgn(q')``.
+
+    Args:
+        q, v, vdot: shape (K, n): rad, rad/s, rad/s^2.
+        friction: include viscous and Coulomb friction.
+
+    Returns:
+        shape (K, n), N m, link side.
+    """
+    from pydrake.multibody.tree import MultibodyForces
+
+    plant = robot.plant
+    context = plant.CreateDefaultContext()
+    forces = MultibodyForces(plant)
+    q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
+    out = np.empty_like(q)
+    for k in range(q.shape[0]):
+        plant.SetPositions(context, q[k])
+        plant.SetVelocities(context, v[k])
+        plant.CalcForceElementsContribution(context, forces)
+        out[k] = plant.CalcInverseDynamics(context, vdot[k], forces)
+    if friction:
+        out += robot.coulomb * np.sign(v)
+    else:
+        out -= robot.viscous * v  # remove the joint damping that the force elements applied
+    return out
