@@ -8,12 +8,20 @@ a closed-loop simulation of the planned motion on a flexible-joint robot.
 
 from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDivergedError,
                                SolverFailedError)
+from drake_topt.cartesian_path import CartesianPath, IkOptions, IkReport
 from drake_topt.path import JointPath
+from drake_topt.planner import plan
+from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 
 __all__ = [
     "Robot",
     "JointPath",
+    "CartesianPath",
+    "IkOptions",
+    "IkReport",
+    "plan",
+    "PlanResult",
     "PlanningError",
     "InfeasiblePathError",
     "SolverFailedError",

@@ -83,7 +83,7 @@ def compute_path_dynamics(robot, samples, *, friction: bool = True) -> PathDynam
     return PathDynamics(samples.s, samples.h, samples.dh, samples.ddh, a1, a2, a3, a4, gravity)
 
 
-def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True) -> np.ndarray:
+def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=None) -> np.ndarray:
     """Torque of the complete model (1) for samples of a motion, computed independently of (2).
 
     Uses Drake's recursive inverse dynamics (``CalcInverseDynamics``) with gravity and joint
@@ -92,6 +92,9 @@ def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True) -> np.ndarray:
     Args:
         q, v, vdot: shape (K, n): rad, rad/s, rad/s^2.
         friction: include viscous and Coulomb friction.
+        coulomb_sign: shape (K, n), the sign used in ``Fc sgn(q')``; default ``sgn(v)``. Along a
+            path, pass ``sgn(h'(s))``: it equals ``sgn(q')`` while moving and is the one-sided limit
+            where the motion starts or ends at rest (model (2) uses it there too).
 
     Returns:
         shape (K, n), N m, link side.
@@ -109,7 +112,7 @@ def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True) -> np.ndarray:
         plant.CalcForceElementsContribution(context, forces)
         out[k] = plant.CalcInverseDynamics(context, vdot[k], forces)
     if friction:
-        out += robot.coulomb * np.sign(v)
+        out += robot.coulomb * (np.sign(v) if coulomb_sign is None else coulomb_sign)
     else:
         out -= robot.viscous * v  # remove the joint damping that the force elements applied
     return out

@@ -1,0 +1,109 @@
+"""The two discretizations of the traversal time t_f = integral of 1/c(s) ds.
+
+``SegmentObjective`` (the default): one slack per segment,
+
+    minimize  sum_j ds_j e_j     s.t.   e_j (c_j + c_{j+1}) >= 2,   c_k^2 <= b_k  (all k)
+
+which is the exact segment time 2 ds_j / (sqrt(b_j) + sqrt(b_{j+1})) when s'' is constant on the
+segment, and stays finite when c_1 = 0 (rest to rest).
+
+``PaperObjective``: the paper's (9) with the alpha-interior end points and d >= 1/c,
+
+    1/2 [ (1-alpha) ds_1 (d(0_alpha) + d_2) + sum_{k=2}^{N-2} ds_k (d_k + d_{k+1})
+          + (1-alpha) ds_{N-1} (d_{N-1} + d(1_alpha)) ]
+
+with the cones of (5) at k = 2..N-1 and at 0_alpha, 1_alpha, and its time recovery (11). It is kept
+for faithfulness and comparison; near zero boundary speed it is badly conditioned (findings, 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["SegmentObjective", "PaperObjective"]
+
+
+@dataclasses.dataclass
+class SegmentObjective:
+    """Per-segment time slacks e_j (s / unit of s) with e_j (c_j + c_{j+1}) >= 2."""
+
+    name = "segment"
+
+    def add_to(self, tp) -> None:
+        N, ds = tp.N, tp.grid.ds
+        self.block = tp.new_block(N - 1, "e")
+        e = tp.variables(self.block)
+        tp.add_relaxation_cones(np.arange(N))
+        # z = (e_j, c_j + c_{j+1}, sqrt(2)):  e_j (c_j + c_{j+1}) >= 2.
+        A = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])  # over (e_j, c_j, c_j+1)
+        bvec = np.array([0.0, 0.0, np.sqrt(2.0)])
+        tp.add_rotated_cones(A, bvec, [[e[j], tp.c[j], tp.c[j + 1]] for j in range(N - 1)])
+        tp.prog.AddLinearCost(ds, 0.0, e)
+        tp.objective_block = self.block
+
+    @staticmethod
+    def time_estimate(tp, x_of) -> float:
+        """The objective's own estimate of t_f (s)."""
+        return float(np.dot(tp.grid.ds, x_of(tp.variables(tp.objective_block))))
+
+
+@dataclasses.dataclass
+class PaperObjective:
+    """The paper's objective (9) with interior end points 0_alpha, 1_alpha (alpha in (0, 1))."""
+
+    alpha: float = 0.01
+    name = "paper"
+
+    def __post_init__(self):
+        if not (0.0 < self.alpha < 1.0):
+            raise ValueError(f"alpha must be in (0, 1), got {self.alpha}")
+
+    def add_to(self, tp) -> None:
+        N, ds, al = tp.N, tp.grid.ds, self.alpha
+        if N < 4:
+            raise ValueError("the paper's objective (9) needs num_points >= 4")
+        self.block = tp.new_block(N, "d")
+        d = tp.variables(self.block)
+        tp.prog.AddBoundingBoxConstraint(0.0, np.inf, d)
+        # Cones of (5) at the interior grid points.
+        interior = np.arange(1, N - 1)
+        tp.add_relaxation_cones(interior)
+        # d_k c_k >= 1:  z = (d_k, c_k, 1), z0 z1 >= z2^2.
+        A = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+        tp.add_rotated_cones(A, np.array([0.0, 0.0, 1.0]), [[d[k], tp.c[k]] for k in interior])
+        # ... and at 0_alpha, 1_alpha with linearly interpolated b, c, d.
+        w = np.array([1.0 - al, al])
+        A_bc = np.array([[0.0, 0.0] + list(w), [0.0] * 4, list(w) + [0.0, 0.0]])  # (c1,c2,b1,b2)
+        A_dc = np.array([list(w) + [0.0, 0.0], [0.0, 0.0] + list(w), [0.0] * 4])  # (d1,d2,c1,c2)
+        for (k0, k1) in ((0, 1), (N - 1, N - 2)):
+            tp.add_rotated_cones(A_bc, np.array([0.0, 1.0, 0.0]),
+                                 [[tp.c[k0], tp.c[k1], tp.b[k0], tp.b[k1]]])
+            tp.add_rotated_cones(A_dc, np.array([0.0, 0.0, 1.0]),
+                                 [[d[k0], d[k1], tp.c[k0], tp.c[k1]]])
+        tp.prog.AddLinearCost(self.weights(ds), 0.0, d)
+        tp.objective_block = self.block
+
+    def weights(self, ds: np.ndarray) -> np.ndarray:
+        """Coefficients of d in (9), shape (N,)."""
+        al = self.alpha
+        N = ds.size + 1
+        w = np.zeros(N)
+        w[1:N - 2] += 0.5 * ds[1:N - 2]  # sum_{k=2}^{N-2} ds_k d_k   (0-based k = 1..N-3)
+        w[2:N - 1] += 0.5 * ds[1:N - 2]  # ... ds_k d_{k+1}
+        f = 0.5 * (1.0 - al) * ds[0]
+        w[0] += f * (1.0 - al)
+        w[1] += f * (al + 1.0)
+        g = 0.5 * (1.0 - al) * ds[-1]
+        w[N - 1] += g * (1.0 - al)
+        w[N - 2] += g * (al + 1.0)
+        return w
+
+    def time_estimate(self, tp, x_of) -> float:
+        return float(np.dot(self.weights(tp.grid.ds), x_of(tp.variables(tp.objective_block))))
+
+    @staticmethod
+    def time_recovery(s: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """The paper's time recovery (11): t_k = t_{k-1} + ds_{k-1} (d_{k-1} + d_k) / 2."""
+        return np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s) * (d[:-1] + d[1:]))])

@@ -1,0 +1,189 @@
+"""Grid, decision variables and the collocation constraint (8) of Section III.
+
+Decision variables at the grid points s_1 = 0 < ... < s_N = 1 (paper, Section III):
+
+    a_k = s''(s_k)  [1/s^2],   b_k = s'(s_k)^2  [1/s^2],   c_k = s'(s_k)  [1/s]
+
+a(s) is piecewise linear (6), b(s) piecewise cubic (7) with b' = 2a at the grid points and at the
+segment midpoints, which gives
+
+    b_{j+1} - b_j = ds_j (a_{j+1} + a_j),     j = 1..N-1                         (8)
+
+and makes b piecewise quadratic. Columns of the stacked variable vector ``x``: a at ``[0, N)``,
+b at ``[N, 2N)``, c at ``[2N, 3N)``, then whatever the objective adds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["Grid", "TranscriptionProgram"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Grid:
+    """The grid of path positions: ``s`` shape (N,), ``ds`` shape (N-1,)."""
+
+    s: np.ndarray
+
+    @property
+    def ds(self) -> np.ndarray:
+        return np.diff(self.s)
+
+    @property
+    def num_points(self) -> int:
+        return self.s.size
+
+    @property
+    def midpoints(self) -> np.ndarray:
+        return 0.5 * (self.s[:-1] + self.s[1:])
+
+
+class TranscriptionProgram:
+    """A ``MathematicalProgram`` with the variables a, b, c and the collocation (8).
+
+    Constraint families and objectives add rows through :meth:`add_linear` with sparse matrices
+    over the whole stacked vector ``x``, so the program is built with a handful of calls.
+
+    Args:
+        grid: the path grid.
+        s_dot_start, s_dot_end: boundary pseudo-speeds s'(0), s'(1) >= 0 [1/s].
+        stationary: shape (N,) bool, grid points where h'(s_k) = 0 (a_k does not enter the
+            torque there); the collocation's alternating null mode is removed at those points by
+            requiring a to be linear across them (see :meth:`_tie_stationary_points`).
+    """
+
+    def __init__(self, grid: Grid, *, s_dot_start: float, s_dot_end: float,
+                 stationary: np.ndarray):
+        from pydrake.solvers import MathematicalProgram
+
+        self.grid = grid
+        N = grid.num_points
+        self.N = N
+        self.prog = MathematicalProgram()
+        self.a = self.prog.NewContinuousVariables(N, "a")
+        self.b = self.prog.NewContinuousVariables(N, "b")
+        self.c = self.prog.NewContinuousVariables(N, "c")
+        self._blocks = [self.a, self.b, self.c]
+        self.num_cones = 0
+        self._add_collocation()
+        self._add_boundary(s_dot_start, s_dot_end)
+        self._tie_stationary_points(np.asarray(stationary, dtype=bool))
+
+    # ------------------------------------------------------------------ layout
+    A, B, C = 0, 1, 2  # block numbers of a, b, c
+
+    def col(self, block: int, k) -> np.ndarray:
+        """Columns in ``x`` of the block (``A``, ``B``, ``C`` or a later one) at indices ``k``."""
+        return block * self.N + np.asarray(k) if block < 3 else self._offsets[block] + np.asarray(k)
+
+    @property
+    def x(self) -> np.ndarray:
+        """All decision variables, stacked."""
+        return np.concatenate(self._blocks)
+
+    @property
+    def num_vars(self) -> int:
+        return sum(len(v) for v in self._blocks)
+
+    def new_block(self, size: int, name: str) -> int:
+        """Add ``size`` variables after the existing ones; returns the block number."""
+        if not hasattr(self, "_offsets"):
+            self._offsets = {}
+        block = len(self._blocks)
+        self._offsets[block] = self.num_vars
+        self._blocks.append(self.prog.NewContinuousVariables(size, name))
+        return block
+
+    def variables(self, block: int) -> np.ndarray:
+        return self._blocks[block]
+
+    # ------------------------------------------------------------------ adders
+    def sparse_rows(self, num_rows: int, entries) -> sp.csc_matrix:
+        """A sparse (num_rows, num_vars) matrix from ``[(rows, cols, values), ...]`` arrays."""
+        r = np.concatenate([np.broadcast_to(e[0], np.shape(e[2])).ravel() for e in entries])
+        c = np.concatenate([np.broadcast_to(e[1], np.shape(e[2])).ravel() for e in entries])
+        v = np.concatenate([np.ravel(e[2]) for e in entries]).astype(float)
+        return sp.csc_matrix((v, (r, c)), shape=(num_rows, self.num_vars))
+
+    def add_linear(self, A: sp.spmatrix, lb, ub):
+        """Add ``lb <= A x <= ub`` (``A`` sparse over all variables, including later blocks)."""
+        A = sp.csc_matrix(A)
+        if A.shape[1] < self.num_vars:
+            A = sp.hstack([A, sp.csc_matrix((A.shape[0], self.num_vars - A.shape[1]))]).tocsc()
+        return self.prog.AddLinearConstraint(A, np.asarray(lb, float), np.asarray(ub, float), self.x)
+
+    def add_linear_equality(self, A: sp.spmatrix, beq):
+        A = sp.csc_matrix(A)
+        if A.shape[1] < self.num_vars:
+            A = sp.hstack([A, sp.csc_matrix((A.shape[0], self.num_vars - A.shape[1]))]).tocsc()
+        return self.prog.AddLinearEqualityConstraint(A, np.asarray(beq, float), self.x)
+
+    def add_rotated_cones(self, A_small: np.ndarray, b_small: np.ndarray, var_lists) -> None:
+        """Add one rotated Lorentz cone ``A_small z + b_small`` per row of ``var_lists``.
+
+        All cones share one ``RotatedLorentzConeConstraint`` object (``z0 z1 >= |z2..|^2``);
+        only the variables differ, which keeps the build cheap.
+        """
+        from pydrake.solvers import RotatedLorentzConeConstraint
+
+        con = RotatedLorentzConeConstraint(np.asarray(A_small, float), np.asarray(b_small, float))
+        add = self.prog.AddConstraint
+        for z in var_lists:
+            add(con, z)
+        self.num_cones += len(var_lists)
+
+    # ------------------------------------------------------------------ structure
+    def _add_collocation(self) -> None:
+        N, ds = self.N, self.grid.ds
+        j = np.arange(N - 1)
+        A = self.sparse_rows(N - 1, [
+            (j, self.col(self.B, j + 1), np.ones(N - 1)),
+            (j, self.col(self.B, j), -np.ones(N - 1)),
+            (j, self.col(self.A, j + 1), -ds),
+            (j, self.col(self.A, j), -ds),
+        ])
+        self.collocation = self.add_linear_equality(A, np.zeros(N - 1))
+
+    def _add_boundary(self, s_dot_start: float, s_dot_end: float) -> None:
+        N = self.N
+        inf = np.inf
+        lo_b = np.zeros(N)
+        hi_b = np.full(N, inf)
+        lo_b[[0, -1]] = hi_b[[0, -1]] = [s_dot_start**2, s_dot_end**2]
+        lo_c = np.zeros(N)
+        hi_c = np.full(N, inf)
+        lo_c[[0, -1]] = hi_c[[0, -1]] = [s_dot_start, s_dot_end]
+        self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
+        self.prog.AddBoundingBoxConstraint(lo_c, hi_c, self.c)
+
+    def _tie_stationary_points(self, stationary: np.ndarray) -> None:
+        """Remove the alternating null mode of (8) where h'(s_k) = 0.
+
+        (8) only constrains a_j + a_{j+1}; the mode a_k = (-1)^k X leaves b unchanged and is held
+        only by the torque rows through a1(s_k) a_k = M h'(s_k) a_k. Where h' = 0 nothing holds it
+        and interior-point solvers return huge alternating s'' (findings, item 2). At such points
+        a is required to be linear across its neighbours, a_{k-1} - 2 a_k + a_{k+1} = 0 (one-sided
+        at the path ends), which removes the mode and changes the optimum by O(ds).
+        """
+        idx = np.flatnonzero(stationary)
+        if idx.size == 0 or self.N < 3:
+            return
+        centre = np.clip(idx, 1, self.N - 2)
+        rows = np.arange(idx.size)
+        A = self.sparse_rows(idx.size, [
+            (rows, self.col(self.A, centre - 1), np.ones(idx.size)),
+            (rows, self.col(self.A, centre), -2.0 * np.ones(idx.size)),
+            (rows, self.col(self.A, centre + 1), np.ones(idx.size)),
+        ])
+        self.stationary_ties = self.add_linear_equality(A, np.zeros(idx.size))
+
+    def add_relaxation_cones(self, points: np.ndarray) -> None:
+        """c_k^2 <= b_k (the convex relaxation of c = sqrt(b)) at grid indices ``points``."""
+        # z = (b_k, 1, c_k):  b_k * 1 >= c_k^2.
+        A = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])  # over (c_k, b_k)
+        bvec = np.array([0.0, 1.0, 0.0])
+        self.add_rotated_cones(A, bvec, [[self.c[k], self.b[k]] for k in points])

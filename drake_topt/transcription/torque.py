@@ -1,0 +1,91 @@
+"""Torque limits: tau_lo <= a1 a + a2 b + a3 c + a4 <= tau_hi (N m, link side), eq. (2)/(10).
+
+Enforced at every grid point (the paper), plus two refinements that keep the *returned* trajectory
+within the limits between grid points:
+
+* at every Coulomb reversal, where a joint's h' changes sign inside a segment, the torque jumps by
+  2 Fc; the limit is enforced on both sides of the jump, at the crossing itself;
+* optionally at segment midpoints, with the collocation's own interpolants (the torque of a
+  bang-bang switch bends between grid points).
+
+Rows are scaled by the half-width of each joint's band so that every row is O(1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_topt.transcription.family import band_check, lerp, pointwise_entries, segment_entries
+
+__all__ = ["TorqueLimits", "coulomb_crossings"]
+
+
+def coulomb_crossings(dh):
+    """Segments where a joint's path speed h'_i changes sign.
+
+    Returns:
+        (seg, joint, theta): shape (R,) each; the crossing is at s_j + theta ds_j (linear
+        interpolation of h').
+    """
+    sg = np.sign(dh)
+    seg, joint = np.nonzero(sg[:-1] * sg[1:] < 0)
+    d0, d1 = dh[seg, joint], dh[seg + 1, joint]
+    return seg, joint, d0 / (d0 - d1)
+
+
+class TorqueLimits:
+    """Link-side joint torque limits, shape (n,) each, N m.
+
+    Args:
+        lower, upper: torque band per joint, ``lower < upper``.
+        coulomb: ``Fc`` (n,), N m, for the rows at Coulomb reversals (zeros: none).
+        midpoints: also enforce the limits at segment midpoints.
+        name: family name in reports.
+    """
+
+    def __init__(self, lower, upper, *, coulomb=None, midpoints: bool = True, name: str = "torque"):
+        self.lower = np.asarray(lower, float)
+        self.upper = np.asarray(upper, float)
+        self.coulomb = np.zeros_like(self.lower) if coulomb is None else np.asarray(coulomb, float)
+        self.midpoints = midpoints
+        self.name = name
+
+    def add_to(self, tp, dyn) -> None:
+        centre = 0.5 * (self.upper + self.lower)
+        half = 0.5 * (self.upper - self.lower)
+        ca, cb, cc = dyn.a1 / half, dyn.a2 / half, dyn.a3 / half
+        offset = (dyn.a4 - centre) / half
+        N, n = ca.shape
+        entries = pointwise_entries(tp, 0, ca, cb, cc)
+        lo, hi = [(-1.0 - offset).ravel()], [(1.0 - offset).ravel()]
+        rows = N * n
+        if self.midpoints:
+            seg = np.arange(N - 1)[:, None]
+            r = rows + np.arange((N - 1) * n).reshape(N - 1, n)
+            entries += segment_entries(tp, r, seg, 0.5, lerp(ca, seg[:, 0], 0.5),
+                                       lerp(cb, seg[:, 0], 0.5), lerp(cc, seg[:, 0], 0.5))
+            lo.append((-1.0 - lerp(offset, seg[:, 0], 0.5)).ravel())
+            hi.append((1.0 - lerp(offset, seg[:, 0], 0.5)).ravel())
+            rows += (N - 1) * n
+        seg, joint, theta = coulomb_crossings(dyn.dh)
+        keep = self.coulomb[joint] > 0
+        seg, joint, theta = seg[keep], joint[keep], theta[keep]
+        if seg.size:
+            # Both sides of the jump: gravity interpolated, Coulomb term with either sign.
+            gravity = (lerp(dyn.gravity, seg, theta[:, None])[np.arange(seg.size), joint]
+                       - centre[joint]) / half[joint]
+            fc = self.coulomb[joint] / half[joint]
+            pick = lambda x: lerp(x, seg, theta[:, None])[np.arange(seg.size), joint]  # noqa: E731
+            for sign in (1.0, -1.0):
+                r = rows + np.arange(seg.size)
+                entries += segment_entries(tp, r, seg, theta, pick(ca), pick(cb), pick(cc))
+                lo.append(-1.0 - gravity - sign * fc)
+                hi.append(1.0 - gravity - sign * fc)
+                rows += seg.size
+        self.num_crossings = int(seg.size)
+        A = tp.sparse_rows(rows, entries)
+        tp.add_linear(A, np.concatenate(lo), np.concatenate(hi))
+
+    def measure(self, motion, labels):
+        """Dense check on the full-model torque of the returned trajectory."""
+        return band_check(self.name, motion.tau, self.lower, self.upper, motion.s, motion.t, labels)

@@ -1,0 +1,168 @@
+"""Verification of a plan against the complete model (1), densely in time.
+
+The torque of the *returned trajectory* is recomputed with Drake's recursive inverse dynamics plus
+friction (:func:`~drake_topt.path_dynamics.inverse_dynamics`), independently of the coefficients
+a1..a4, at several samples per segment (grid points included), and every constraint family measures
+its own limit on those samples. Also reported: the relaxation gap max |c - sqrt(b)| / sqrt(b) and
+the paper's dynamic-feasibility residual tau_d - tau_feas (Section IV).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+
+from drake_topt.path_dynamics import inverse_dynamics
+
+__all__ = ["DenseMotion", "Verification", "sample_motion", "verify", "PlanVerificationWarning"]
+
+
+class PlanVerificationWarning(UserWarning):
+    """The returned trajectory exceeds a limit by more than the verification tolerance."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DenseMotion:
+    """Dense samples of a planned motion.
+
+    Attributes:
+        t: shape (K,), s.   s: shape (K,), path position.
+        q, v, vdot: shape (K, n): rad, rad/s, rad/s^2 from the returned trajectory.
+        tau: shape (K, n), full-model torque (1) of that motion, N m, link side.
+        grid_index: indices into the samples of the N grid points.
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    vdot: np.ndarray
+    tau: np.ndarray
+    grid_index: np.ndarray
+
+
+def _values(traj, t):
+    return np.asarray(traj.vector_values(t)).T
+
+
+def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment: int = 4) -> DenseMotion:
+    """Sample the returned trajectory ``per_segment`` times per grid segment (grid points included)."""
+    frac = np.arange(per_segment) / per_segment
+    t = (t_grid[:-1, None] + np.diff(t_grid)[:, None] * frac[None, :]).ravel()
+    t = np.append(t, t_grid[-1])
+    q = _values(trajectory, t)
+    v = _values(trajectory.MakeDerivative(1), t)
+    vdot = _values(trajectory.MakeDerivative(2), t)
+    u0, u1 = path.parameter_interval
+    s = (_values(time_scaling, t)[:, 0] - u0) / (u1 - u0)
+    # Direction of motion along the path, sgn(h'(s)): sgn(q') while moving, and its one-sided
+    # limit at a start or end at rest, where Coulomb friction acts as the motion begins.
+    dh = path.evaluate(np.clip(s, 0.0, 1.0)).dh
+    tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=np.sign(dh))
+    return DenseMotion(t, s, q, v, vdot, tau, np.arange(t_grid.size) * per_segment)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Verification:
+    """The verification record of one plan.
+
+    Attributes:
+        max_torque_ratio: max over dense samples and joints of |tau_feas| / limit (1 = on it).
+        relaxation_gap: max |c - sqrt(b)| / sqrt(b) over grid points with b > 0.
+        feasibility_residual: max |tau_d - tau_feas| at the grid points, N m (Section IV: 0).
+        feasibility_residual_dense: the same between grid points against the linear interpolation
+            of tau_d (the interpolation error of the torque trajectory), N m.
+        checks: per constraint family, a :class:`~drake_topt.transcription.family.LimitCheck`.
+        num_samples: dense samples used.
+        tolerance: allowed relative excess over a limit for ``passed``.
+        passed: every family within ``1 + tolerance``.
+        extra: further figures added by other families (e.g. jerk), name -> value.
+    """
+
+    max_torque_ratio: float
+    relaxation_gap: float
+    feasibility_residual: float
+    feasibility_residual_dense: float
+    checks: dict
+    num_samples: int
+    tolerance: float
+    passed: bool
+    extra: dict = dataclasses.field(default_factory=dict)
+
+    def __getattr__(self, name):
+        # Figures that families add (max_acceleration_ratio, peak_jerk, ...) read like fields.
+        extra = self.__dict__.get("extra", {})
+        if name in extra:
+            return extra[name]
+        raise AttributeError(name)
+
+    def as_dict(self) -> dict:
+        out = {
+            "passed": self.passed,
+            "tolerance": self.tolerance,
+            "max_torque_ratio": self.max_torque_ratio,
+            "relaxation_gap": self.relaxation_gap,
+            "feasibility_residual_Nm": self.feasibility_residual,
+            "feasibility_residual_dense_Nm": self.feasibility_residual_dense,
+            "num_samples": self.num_samples,
+            "checks": {k: dataclasses.asdict(v) for k, v in self.checks.items()},
+        }
+        out.update(self.extra)
+        return out
+
+    def __repr__(self):
+        worst = max(self.checks.values(), key=lambda c: c.max_ratio)
+        return (f"Verification({'passed' if self.passed else 'FAILED'}: max torque ratio "
+                f"{self.max_torque_ratio:.5f}, worst {worst.name} {worst.max_ratio:.5f}, "
+                f"relaxation gap {self.relaxation_gap:.2e})")
+
+
+def relaxation_gap(b, c) -> float:
+    """max |c - sqrt(b)| / sqrt(b) over the points where b is not ~0."""
+    b = np.maximum(np.asarray(b, float), 0.0)
+    mask = b > 1e-9 * max(b.max(), 1e-300)
+    if not np.any(mask):
+        return 0.0
+    root = np.sqrt(b[mask])
+    return float(np.max(np.abs(c[mask] - root) / root))
+
+
+def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
+           tolerance: float = 1e-3, extra_figures=None, warn: bool = True) -> Verification:
+    """Verify a dense motion against every family, and the relaxation and feasibility residuals."""
+    labels = robot.joint_names
+    checks = {}
+    for fam in families:
+        check = fam.measure(motion, labels)
+        if check is not None:
+            checks[check.name] = check
+    tau_grid = motion.tau[motion.grid_index]
+    residual = float(np.max(np.abs(tau_plan - tau_grid)))
+    tau_interp = np.column_stack([np.interp(motion.t, t_grid, tau_plan[:, i])
+                                  for i in range(tau_plan.shape[1])])
+    residual_dense = float(np.max(np.abs(tau_interp - motion.tau)))
+    extra = dict(extra_figures or {})
+    for fam in families:
+        figures = getattr(fam, "figures", None)
+        if figures is not None:
+            extra.update(figures(motion))
+    passed = all(ch.max_ratio <= 1.0 + tolerance for ch in checks.values())
+    result = Verification(
+        max_torque_ratio=checks["torque"].max_ratio if "torque" in checks else float("nan"),
+        relaxation_gap=relaxation_gap(b, c),
+        feasibility_residual=residual,
+        feasibility_residual_dense=residual_dense,
+        checks=checks,
+        num_samples=motion.t.size,
+        tolerance=tolerance,
+        passed=passed,
+        extra=extra,
+    )
+    if warn and not passed:
+        bad = [ch for ch in checks.values() if ch.max_ratio > 1.0 + tolerance]
+        warnings.warn("the planned trajectory exceeds its limits by more than "
+                      f"{tolerance:.1e}: " + "; ".join(repr(ch) for ch in bad),
+                      PlanVerificationWarning, stacklevel=3)
+    return result
