@@ -14,18 +14,38 @@ from drake_topt.path_dynamics import compute_path_dynamics
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.solve import CAREFUL, SOLVERS, solve_program
-from drake_topt.time_law import time_scaling
-from drake_topt.transcription import (Grid, PaperObjective, SegmentObjective, TorqueLimits,
-                                      TranscriptionProgram)
+from drake_topt.time_law import quintic_hermite, segment_durations, time_scaling
+from drake_topt.transcription import (AccelerationLimits, CartesianSpeedLimit, Grid, JerkPenalty,
+                                      MotorTorqueLimits, PaperObjective, SegmentObjective,
+                                      TorqueLimits, TranscriptionProgram, VelocityLimits,
+                                      jerk_figures)
 from drake_topt.verification import sample_motion, verify
 
-__all__ = ["plan", "OBJECTIVES"]
+__all__ = ["plan", "OBJECTIVES", "PAPER_SMOOTH"]
 
 #: Objective discretizations by name.
 OBJECTIVES = {"segment": SegmentObjective, "paper": PaperObjective}
 
 #: Relative size of ||h'|| below which a grid point counts as stationary (h' = 0).
 STATIONARY_TOLERANCE = 1e-8
+
+
+#: Section V of the paper for the bundled FANUC M-16iB: acceleration limits (rad/s^2) with the ramp
+#: (s_lo, s_hi) = (0.02, 0.98) and the total-jerk weight lambda = 0.02. ``plan(robot, path,
+#: **PAPER_SMOOTH)``; the acceleration limits are the m16ib's (six joints).
+PAPER_SMOOTH = {
+    "acceleration_limits": (60.0, 60.0, 60.0, 30.0, 30.0, 30.0),
+    "acceleration_ramp": (0.02, 0.98),
+    "jerk_weight": 0.02,
+}
+
+#: Duration of an end segment that starts (or ends) at rest with zero acceleration, in units of
+#: ds / s'(inner grid point). There the collocation's interpolant (a linear, a = 0 at the end)
+#: gives b ~ theta^2 and an infinite segment time (s would leave rest only exponentially), so the
+#: time law's exact integral diverges. The quintic time scaling from (0, 0, 0) to
+#: (ds, s', s'') over KAPPA ds / s' is monotone with s'' >= 0 for KAPPA >= 2 and keeps
+#: s'' / s^(1/3) below its end value for KAPPA >= 3.5 (the constant-jerk start has KAPPA = 3).
+REST_END_KAPPA = 3.5
 
 
 def _check_speed(value, what):
@@ -46,11 +66,151 @@ def _check_limits(robot, lower, upper):
     return lower, upper
 
 
+def _positive_vector(robot, value, what):
+    if isinstance(value, str):
+        raise ValueError(f"{what} must be an array of one positive number per joint, got {value!r}")
+    arr = np.asarray(value, dtype=float) if not np.isscalar(value) else value
+    return robot.check_joint_vector(arr, what, positive=True)
+
+
+def _check_smooth(robot, acceleration_limits, acceleration_ramp, jerk_weight, velocity_limits,
+                  cartesian_speed_limit, cartesian_frame, motor_torque_limits):
+    """Validate the Section V and speed options; returns them normalized."""
+    qdd = None if acceleration_limits is None else _positive_vector(robot, acceleration_limits,
+                                                                    "acceleration_limits")
+    ramp = None
+    if acceleration_ramp is not None:
+        try:
+            s_lo, s_hi = (float(x) for x in acceleration_ramp)
+        except (TypeError, ValueError):
+            raise ValueError("acceleration_ramp must be a pair (s_lo, s_hi) with 0 < s_lo < s_hi < 1"
+                             f", or None; got {acceleration_ramp!r}") from None
+        if not (0.0 < s_lo < s_hi < 1.0):
+            raise ValueError(f"acceleration_ramp (s_lo, s_hi) must satisfy 0 < s_lo < s_hi < 1, got "
+                             f"({s_lo}, {s_hi})")
+        if qdd is None:
+            raise ValueError("acceleration_ramp shapes the acceleration limits: give "
+                             "acceleration_limits too (e.g. drake_topt.planner.PAPER_SMOOTH)")
+        ramp = (s_lo, s_hi)
+    if isinstance(jerk_weight, bool) or not isinstance(jerk_weight, numbers.Real) \
+            or not math.isfinite(jerk_weight) or jerk_weight < 0:
+        raise ValueError(f"jerk_weight (lambda) must be a finite number >= 0, got {jerk_weight!r}")
+    jerk_weight = float(jerk_weight)
+    if jerk_weight > 0 and qdd is None:
+        raise ValueError("jerk_weight > 0 needs acceleration_limits: the jerk penalty (14)-(15) "
+                         "normalizes each joint's acceleration change by its limit qdd_max")
+    if isinstance(velocity_limits, str):
+        if velocity_limits != "model":
+            raise ValueError(f"velocity_limits must be 'model', None or an array of one positive "
+                             f"number per joint (rad/s), got {velocity_limits!r}")
+        v_lo, v_hi = np.asarray(robot.velocity_lower, float), np.asarray(robot.velocity_upper, float)
+        bad = np.flatnonzero(~((v_lo < 0) & (v_hi > 0)))
+        if bad.size:
+            i = bad[0]
+            raise ValueError(f"the model's velocity limits of joint {robot.joint_names[i]!r} are "
+                             f"[{v_lo[i]}, {v_hi[i]}] rad/s, which do not contain 0; pass "
+                             "velocity_limits explicitly")
+        vel = None if np.all(np.isinf(v_lo) & np.isinf(v_hi)) else (v_lo, v_hi)
+    elif velocity_limits is None:
+        vel = None
+    else:
+        v = _positive_vector(robot, velocity_limits, "velocity_limits")
+        vel = (-v, v)
+    cart = None
+    if cartesian_speed_limit is not None:
+        if isinstance(cartesian_speed_limit, bool) or not isinstance(cartesian_speed_limit,
+                                                                      numbers.Real) \
+                or not math.isfinite(cartesian_speed_limit) or cartesian_speed_limit <= 0:
+            raise ValueError("cartesian_speed_limit must be a finite number > 0 (m/s) or None, got "
+                             f"{cartesian_speed_limit!r}")
+        frame = robot.tool_frame if cartesian_frame is None else cartesian_frame
+        if not isinstance(frame, str) or not robot.plant.HasFrameNamed(frame):
+            raise ValueError(f"cartesian_frame {frame!r} is not a frame of robot {robot.name!r}")
+        cart = (frame, float(cartesian_speed_limit))
+    elif cartesian_frame is not None:
+        raise ValueError("cartesian_frame is given but cartesian_speed_limit is None")
+    motor = None
+    if isinstance(motor_torque_limits, str):
+        if motor_torque_limits != "model":
+            raise ValueError(f"motor_torque_limits must be 'model', None or an array of one "
+                             f"positive number per joint (N m, motor side), got "
+                             f"{motor_torque_limits!r}")
+        motor = np.asarray(robot.motor_torque_upper, float)
+    elif motor_torque_limits is not None:
+        motor = _positive_vector(robot, motor_torque_limits, "motor_torque_limits")
+    if motor is not None and np.any(robot.gear_ratio == 0):
+        raise ValueError("motor_torque_limits need nonzero gear ratios")
+    return qdd, ramp, jerk_weight, vel, cart, motor
+
+
+def _check_boundary_speeds(robot, dyn, s_dot_start, s_dot_end, vel, cart, ramp):
+    """Boundary speeds that the speed limits or the ramp's q'' = 0 at the ends cannot admit."""
+    from drake_topt.transcription.velocity import frame_speed_factor
+
+    for k, speed, what in ((0, s_dot_start, "s_dot_start"), (-1, s_dot_end, "s_dot_end")):
+        if speed == 0.0:
+            continue
+        dh, ddh = dyn.dh[k], dyn.ddh[k]
+        if vel is not None:
+            qd = dh * speed
+            over = np.flatnonzero((qd > vel[1]) | (qd < vel[0]))
+            if over.size:
+                i = over[0]
+                raise InfeasiblePathError(
+                    f"{what} = {speed:.6g} 1/s moves joint {robot.joint_names[i]!r} at "
+                    f"{qd[i]:.4g} rad/s at s = {dyn.s[k]:.6g}, outside its velocity limits "
+                    f"[{vel[0][i]:.4g}, {vel[1][i]:.4g}] rad/s", s=float(dyn.s[k]),
+                    joint=robot.joint_names[i], constraint="velocity")
+        if cart is not None:
+            v = float(frame_speed_factor(robot, cart[0], dyn.h[k], dh)[0]) * speed
+            if v > cart[1]:
+                raise InfeasiblePathError(
+                    f"{what} = {speed:.6g} 1/s moves frame {cart[0]!r} at {v:.4g} m/s at "
+                    f"s = {dyn.s[k]:.6g}, above cartesian_speed_limit = {cart[1]:.4g} m/s",
+                    s=float(dyn.s[k]), joint=cart[0], constraint="cartesian_speed")
+        if ramp is not None:
+            # q'' = h'' b + h' a = 0 for every joint with b = speed^2 > 0 fixes a only when h'' is
+            # parallel to h' there.
+            target = -ddh * speed**2
+            a_ls = float(dh @ target / max(dh @ dh, 1e-300))
+            residual = np.abs(dh * a_ls - target)
+            if residual.max() > 1e-9 * max(np.abs(target).max(), 1e-300) + 1e-12:
+                raise InfeasiblePathError(
+                    f"acceleration_ramp makes the joint acceleration zero at s = {dyn.s[k]:.6g}, "
+                    f"which with {what} = {speed:.6g} 1/s needs h''(s) parallel to h'(s) there "
+                    "(not so on this path); plan that end from rest, or pass "
+                    "acceleration_ramp=None", s=float(dyn.s[k]), constraint="acceleration")
+
+
+def _rest_end_time_scaling(s, a, b, *, u0, length, rest_start, rest_end):
+    """:func:`~drake_topt.time_law.time_scaling` with the end segments that leave or reach rest
+    with zero acceleration timed by :data:`REST_END_KAPPA` (see there): their collocation time is
+    infinite (and its quadrature, finite only because the Gauss nodes avoid the end, is several
+    times too long and makes the quintic through it oscillate, with s' < 0)."""
+    b = np.maximum(b, 0.0)
+    N = s.size
+    lo, hi = int(rest_start), N - 1 - int(rest_end)  # segments lo..hi-1 keep the exact time law
+    dt = np.empty(N - 1)
+    dt[lo:hi] = segment_durations(s[lo:hi + 1], a[lo:hi + 1], b[lo:hi + 1])
+    ds = np.diff(s)
+    for j, inner in ((0, 1), (N - 2, N - 2)) if N > 2 else ():
+        if (j == 0 and rest_start) or (j == N - 2 and rest_end):
+            if not b[inner] > 0.0:
+                raise ValueError(f"the planned path speed vanishes at s = {s[inner]:.6g}; the "
+                                 "motion never leaves (or reaches) rest")
+            dt[j] = REST_END_KAPPA * ds[j] / math.sqrt(b[inner])
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    u = quintic_hermite(t, u0 + length * s, length * np.sqrt(b), length * a)
+    return t, u
+
+
 def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0,
          s_dot_end: float = 0.0, solver: str = "clarabel", objective: str = "segment",
          alpha: float = 0.01, friction: bool = True, torque_lower=None, torque_upper=None,
          torque_midpoints: bool = True, fallback: bool = True, verify_samples: int = 4,
-         verify_tolerance: float = 1e-3) -> PlanResult:
+         verify_tolerance: float = 1e-3, acceleration_limits=None, acceleration_ramp=None,
+         jerk_weight: float = 0.0, velocity_limits="model", cartesian_speed_limit=None,
+         cartesian_frame=None, motor_torque_limits=None) -> PlanResult:
     """Plan the time-optimal motion of ``robot`` along ``path`` under the complete model (1).
 
     Args:
@@ -69,6 +229,19 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
         fallback: when Clarabel fails (not infeasible), retry with SCS before raising.
         verify_samples: dense verification samples per segment.
         verify_tolerance: relative excess over a limit that still counts as passed.
+        acceleration_limits: joint acceleration limits qdd_max, (n,), rad/s^2, eq. (13); None: none.
+            Enforced at grid points and segment midpoints on q'' = h'' b + h' a.
+        acceleration_ramp: ``(s_lo, s_hi)``, 0 < s_lo < s_hi < 1: the limit rises linearly from 0
+            at s = 0 to qdd_max at s_lo and falls back to 0 at s = 1 from s_hi (Section V), so the
+            acceleration is exactly zero at both ends; None: the constant qdd_max.
+        jerk_weight: lambda >= 0 of the total-jerk penalty (14)-(15) (needs acceleration_limits);
+            0 is the pure time-optimal problem.
+        velocity_limits: joint speed limits: ``"model"`` (the URDF's, default), None (off) or an
+            (n,) array of rad/s (symmetric). Rows h'^2 b <= v^2 at grid points and midpoints.
+        cartesian_speed_limit: m/s limit on the speed of ``cartesian_frame`` (default
+            ``robot.tool_frame``), rows ||J_v h'||^2 b <= v^2; None: off.
+        motor_torque_limits: motor-side torque limits |tau_i| / r_i <= u_max_i: ``"model"``
+            (``robot.motor_torque_upper``), an (n,) array of N m, or None (off).
 
     Returns:
         a :class:`~drake_topt.result.PlanResult`.
@@ -99,6 +272,9 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
             or verify_samples < 1:
         raise ValueError(f"verify_samples must be an integer >= 1, got {verify_samples!r}")
     lower, upper = _check_limits(robot, torque_lower, torque_upper)
+    qdd_max, ramp, jerk_weight, vel, cart, motor_limits = _check_smooth(
+        robot, acceleration_limits, acceleration_ramp, jerk_weight, velocity_limits,
+        cartesian_speed_limit, cartesian_frame, motor_torque_limits)
     obj = PaperObjective(alpha) if objective == "paper" else SegmentObjective()
 
     # ------------------------------------------------------------ path dynamics
@@ -110,11 +286,34 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     # ------------------------------------------------------------ transcription
     speed = np.max(np.abs(samples.dh), axis=1)
     stationary = speed <= STATIONARY_TOLERANCE * max(speed.max(), 1e-300)
+    # At a stationary end (h' = 0) and a requested rest, the joints rest whatever s' is (q' = h' s'):
+    # b(0) = 0 would force the singular optimum "s' jumps at s = 0+" onto the grid (findings,
+    # item 2: huge alternating s''). Freeing s' there gives the same joint motion, well posed.
+    free_start = bool(stationary[0]) and s_dot_start == 0.0
+    free_end = bool(stationary[-1]) and s_dot_end == 0.0
     tp = TranscriptionProgram(grid, s_dot_start=s_dot_start, s_dot_end=s_dot_end,
-                              stationary=stationary)
+                              stationary=stationary, free_start=free_start,
+                              free_end=free_end)
     torque = TorqueLimits(lower, upper, coulomb=robot.coulomb if friction else None,
                           midpoints=torque_midpoints)
     families = [torque]
+    mid = None
+    if qdd_max is not None or vel is not None or cart is not None:
+        mid = path.evaluate(grid.midpoints)
+    if motor_limits is not None:
+        families.append(MotorTorqueLimits(motor_limits, robot.gear_ratio,
+                                          coulomb=robot.coulomb if friction else None,
+                                          midpoints=torque_midpoints))
+    if vel is not None:
+        families.append(VelocityLimits(*vel, mid=mid))
+    if cart is not None:
+        families.append(CartesianSpeedLimit(robot, cart[0], cart[1], mid=mid))
+    if qdd_max is not None:
+        families.append(AccelerationLimits(qdd_max, ramp, mid=mid))
+    jerk = JerkPenalty(jerk_weight, qdd_max) if qdd_max is not None else None
+    if jerk is not None:
+        families.append(jerk)
+    _check_boundary_speeds(robot, dyn, s_dot_start, s_dot_end, vel, cart, ramp)
     for fam in families:
         fam.add_to(tp, dyn)
     obj.add_to(tp)
@@ -143,10 +342,26 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     a = result.GetSolution(tp.a)
     b = np.maximum(result.GetSolution(tp.b), 0.0)
     c = np.maximum(result.GetSolution(tp.c), 0.0)
-    b[[0, -1]] = [s_dot_start**2, s_dot_end**2]
-    c[[0, -1]] = [s_dot_start, s_dot_end]
+    for k, free, value in ((0, free_start, s_dot_start), (-1, free_end, s_dot_end)):
+        if not free:
+            b[k], c[k] = value**2, value
     u0, u1 = path.parameter_interval
-    t_grid, u_of_t = time_scaling(grid.s, a, b, u0=u0, length=u1 - u0)
+    # A ramp pins q'' = 0 at the ends; at a rest end that is a = 0 (a zero-acceleration start).
+    rest_start = ramp is not None and s_dot_start == 0.0 and not free_start
+    rest_end = ramp is not None and s_dot_end == 0.0 and not free_end
+    if rest_start:
+        a[0] = 0.0
+    if rest_end:
+        a[-1] = 0.0
+    try:
+        if rest_start or rest_end:
+            t_grid, u_of_t = _rest_end_time_scaling(grid.s, a, b, u0=u0, length=u1 - u0,
+                                                    rest_start=rest_start, rest_end=rest_end)
+        else:
+            t_grid, u_of_t = time_scaling(grid.s, a, b, u0=u0, length=u1 - u0)
+    except ValueError as e:
+        raise SolverFailedError(f"{stats.solver} returned an unusable solution ({stats.status}): {e}",
+                                solver=stats.solver, status=stats.status) from None
     from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
     trajectory = PathParameterizedTrajectory(path.trajectory, u_of_t)
@@ -161,8 +376,18 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
 
     # ------------------------------------------------------------ verification
     motion = sample_motion(robot, trajectory, u_of_t, path, t_grid, per_segment=int(verify_samples))
+    figures = jerk_figures(trajectory, motion)
+    if jerk is not None:
+        figures["jerk_penalty"] = jerk.penalty(dyn.joint_acceleration(a, b))
     verification = verify(robot, motion, families=families, b=b, c=c, tau_plan=tau, t_grid=t_grid,
-                          tolerance=verify_tolerance)
+                          tolerance=verify_tolerance, extra_figures=figures,
+                          warn=stats.status in ("Solved", "SOLVED"))
+    if not verification.passed and stats.status not in ("Solved", "SOLVED"):
+        # An inaccurate solve whose trajectory fails the check is a failure, not a result.
+        raise SolverFailedError(f"{stats.solver} stopped with {stats.status} after "
+                                f"{stats.iterations} iterations and its trajectory fails the "
+                                f"verification ({verification!r})", solver=stats.solver,
+                                status=stats.status)
     t_end = time.perf_counter()
 
     timings = {
@@ -180,6 +405,12 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
         "friction": friction, "torque_midpoints": torque_midpoints,
         "torque_lower": lower.tolist(), "torque_upper": upper.tolist(),
         "stationary_points": int(stationary.sum()),
+        "acceleration_limits": None if qdd_max is None else qdd_max.tolist(),
+        "acceleration_ramp": None if ramp is None else list(ramp),
+        "jerk_weight": jerk_weight,
+        "velocity_limits": None if vel is None else [vel[0].tolist(), vel[1].tolist()],
+        "cartesian_speed_limit": None if cart is None else {"frame": cart[0], "limit": cart[1]},
+        "motor_torque_limits": None if motor_limits is None else motor_limits.tolist(),
     }
     return PlanResult(
         robot_name=robot.name, joint_names=robot.joint_names, s=grid.s, a=a, b=b, c=c, t=t_grid,
@@ -210,6 +441,19 @@ def _locate_infeasibility(robot, dyn, lower, upper, s_dot_start, s_dot_end, stat
     hi_a = np.where(tiny, np.inf, hi_a)
     L, U = lo_a.max(axis=1), hi_a.min(axis=1)
     bad_point = out_of_band.any(axis=1) | (L > U)
+    # At a rest end the path cannot move backwards: starting needs some s'' >= 0, stopping some
+    # s'' <= 0 (e.g. gravity pulling on beyond what the brake torque can hold).
+    for k, speed, bad in ((0, s_dot_start, U[0] < 0), (N - 1, s_dot_end, L[-1] > 0)):
+        if speed == 0.0 and bad and not bad_point[:k].any():
+            i = int(np.argmin(hi_a[k])) if k == 0 else int(np.argmax(lo_a[k]))
+            verb = "start" if k == 0 else "stop"
+            return InfeasiblePathError(
+                f"infeasible at s = {dyn.s[k]:.6g}, joint {robot.joint_names[i]!r}: the robot "
+                f"cannot {verb} at rest there; its torque limits [{lower[i]:.4g}, {upper[i]:.4g}] "
+                f"N m do not hold the static torque {rest[k, i]:.4g} N m (gravity and friction) "
+                f"while {'accelerating' if k == 0 else 'braking'} along the path; solver status "
+                f"{stats.status}", s=float(dyn.s[k]), joint=robot.joint_names[i],
+                constraint="torque")
     if np.any(bad_point):
         k = int(np.flatnonzero(bad_point)[0])
         where = "start" if k == 0 else "end" if k == N - 1 else "rest"

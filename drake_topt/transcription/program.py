@@ -57,10 +57,13 @@ class TranscriptionProgram:
     """
 
     def __init__(self, grid: Grid, *, s_dot_start: float, s_dot_end: float,
-                 stationary: np.ndarray):
+                 stationary: np.ndarray, free_start: bool = False, free_end: bool = False):
         from pydrake.solvers import MathematicalProgram
 
         self.grid = grid
+        self.free_start, self.free_end = free_start, free_end
+        self.rest_start = s_dot_start == 0.0 and not free_start
+        self.rest_end = s_dot_end == 0.0 and not free_end
         N = grid.num_points
         self.N = N
         self.prog = MathematicalProgram()
@@ -157,6 +160,11 @@ class TranscriptionProgram:
         lo_c = np.zeros(N)
         hi_c = np.full(N, inf)
         lo_c[[0, -1]] = hi_c[[0, -1]] = [s_dot_start, s_dot_end]
+        # A stationary end (h' = 0) is at rest in joint space for every s' (q' = h' s' = 0):
+        # its s' is left free, bounded only by the torque there (see ``plan``).
+        for k, free in ((0, self.free_start), (N - 1, self.free_end)):
+            if free:
+                lo_b[k], hi_b[k], lo_c[k], hi_c[k] = 0.0, inf, 0.0, inf
         self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
         self.prog.AddBoundingBoxConstraint(lo_c, hi_c, self.c)
 

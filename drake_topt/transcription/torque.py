@@ -5,8 +5,12 @@ within the limits between grid points:
 
 * at every Coulomb reversal, where a joint's h' changes sign inside a segment, the torque jumps by
   2 Fc; the limit is enforced on both sides of the jump, at the crossing itself;
-* optionally at segment midpoints, with the collocation's own interpolants (the torque of a
-  bang-bang switch bends between grid points).
+* at segment midpoints, with the collocation's own interpolants (the torque of a bang-bang
+  switch bends between grid points);
+* in a first or last segment that starts or ends at rest, at theta = 1/64, 1/16, 1/4, 1/2 from the
+  resting end with s' = c_other sqrt(theta) (exact for constant s''): there s' grows like the
+  square root of the distance, which the linear c of the other rows misses, and viscous friction
+  would exceed the limit between the grid points (by O(sqrt(ds))).
 
 Rows are scaled by the half-width of each joint's band so that every row is O(1).
 """
@@ -67,6 +71,21 @@ class TorqueLimits:
             lo.append((-1.0 - lerp(offset, seg[:, 0], 0.5)).ravel())
             hi.append((1.0 - lerp(offset, seg[:, 0], 0.5)).ravel())
             rows += (N - 1) * n
+        if self.midpoints:
+            for j, resting_end in ((0, tp.rest_start), (N - 2, tp.rest_end)):
+                if not resting_end:
+                    continue
+                for dist in (1.0 / 64, 1.0 / 16, 0.25, 0.5):
+                    theta = dist if j == 0 else 1.0 - dist
+                    coef = lambda x: lerp(x, j, theta)  # noqa: E731
+                    r = rows + np.arange(n)
+                    entries += segment_entries(tp, r, j, theta, coef(ca), coef(cb), None)
+                    # c at theta from the moving end's c: sqrt(dist) c_{other}
+                    other = j + 1 if j == 0 else j
+                    entries.append((r, np.full(n, tp.col(tp.C, other)), np.sqrt(dist) * coef(cc)))
+                    lo.append(-1.0 - coef(offset))
+                    hi.append(1.0 - coef(offset))
+                    rows += n
         seg, joint, theta = coulomb_crossings(dyn.dh)
         keep = self.coulomb[joint] > 0
         seg, joint, theta = seg[keep], joint[keep], theta[keep]

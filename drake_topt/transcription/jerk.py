@@ -1,0 +1,94 @@
+"""The total-jerk penalty of Section V, eqs. (14)-(15), and the jerk of the returned trajectory.
+
+With q''_i(s_k) = h_i''(s_k) b_k + h_i'(s_k) a_k at the grid points, one slack e_ij >= 0 per joint i
+and segment j:
+
+    | q''_i(s_{j+1}) - q''_i(s_j) | <= qdd_max_i e_ij,          J_jerk = lambda sum_ij e_ij   (14)-(15)
+
+added to the time objective. sum_ij e_ij is the total variation of q'' over the grid, normalized by
+the acceleration limits (hence they are required), so lambda is in seconds per unit of normalized
+acceleration change.
+
+Jerk figures of the returned trajectory (:func:`jerk_figures`), on the dense verification samples:
+
+* ``peak_jerk``: max over samples and joints of |q'''| (rad/s^3), from the trajectory's exact third
+  derivative (``PathParameterizedTrajectory.MakeDerivative(3)`` works in drake 1.51; the time
+  scaling is a C2 quintic, so q''' jumps at grid points and the samples there take one side);
+* ``total_jerk``: sum over joints of integral |dq''_i/dt| dt (rad/s^2), the total variation of the
+  sampled q'' (exact when q''' keeps its sign between samples, a lower bound otherwise);
+* ``start_acceleration``, ``end_acceleration``, ``start_jerk``, ``end_jerk``: per joint, at t = 0 and
+  t = t_f.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["JerkPenalty", "jerk_figures"]
+
+
+class JerkPenalty:
+    """lambda * sum e_ij with |Delta q''_ij| <= qdd_max_i e_ij.
+
+    Args:
+        weight: lambda >= 0 (0 adds nothing).
+        qdd_max: shape (n,), rad/s^2, > 0: the normalization.
+    """
+
+    name = "jerk"
+
+    def __init__(self, weight: float, qdd_max):
+        self.weight = float(weight)
+        self.qdd_max = np.asarray(qdd_max, float)
+
+    def add_to(self, tp, dyn) -> None:
+        if self.weight <= 0.0:
+            return
+        N, n = dyn.dh.shape
+        self.block = tp.new_block((N - 1) * n, "jerk_slack")
+        e = tp.variables(self.block)
+        # Delta q''_ij / qdd_max_i - e_ij  <= 0   and   Delta q''_ij / qdd_max_i + e_ij >= 0.
+        ca, cb = dyn.dh / self.qdd_max, dyn.ddh / self.qdd_max
+        j = np.arange(N - 1)[:, None]
+        cells = np.arange((N - 1) * n).reshape(N - 1, n)
+        e_col = tp.col(self.block, cells)
+        diff = [
+            (cells, np.broadcast_to(tp.col(tp.A, j + 1), cells.shape), ca[1:]),
+            (cells, np.broadcast_to(tp.col(tp.A, j), cells.shape), -ca[:-1]),
+            (cells, np.broadcast_to(tp.col(tp.B, j + 1), cells.shape), cb[1:]),
+            (cells, np.broadcast_to(tp.col(tp.B, j), cells.shape), -cb[:-1]),
+        ]
+        m = cells.size
+        upper = diff + [(cells, e_col, -np.ones(cells.shape))]
+        lower = [(r + m, c, v) for r, c, v in diff] + [(cells + m, e_col, np.ones(cells.shape))]
+        A = tp.sparse_rows(2 * m, upper + lower)
+        tp.add_linear(A, np.concatenate([np.full(m, -np.inf), np.zeros(m)]),
+                      np.concatenate([np.zeros(m), np.full(m, np.inf)]))
+        # e >= 0 follows from the two rows; an explicit bound would only add rows to the KKT system.
+        tp.prog.AddLinearCost(np.full(m, self.weight), 0.0, e)
+
+    def measure(self, motion, labels):
+        return None
+
+    def penalty(self, qdd_grid) -> float:
+        """sum_ij |Delta q''_ij| / qdd_max_i of grid accelerations (N, n): the value of sum e."""
+        return float(np.sum(np.abs(np.diff(qdd_grid, axis=0)) / self.qdd_max))
+
+
+def jerk_figures(trajectory, motion) -> dict:
+    """Jerk and end accelerations of the returned trajectory at the dense samples (see module doc)."""
+    t = motion.t
+    jerk = np.asarray(trajectory.MakeDerivative(3).vector_values(t)).T
+    qdd = motion.vdot
+    peak = np.max(np.abs(jerk), axis=0)
+    total = np.sum(np.abs(np.diff(qdd, axis=0)), axis=0)
+    return {
+        "peak_jerk": float(peak.max()),
+        "peak_jerk_per_joint": peak.tolist(),
+        "total_jerk": float(total.sum()),
+        "total_jerk_per_joint": total.tolist(),
+        "start_acceleration": qdd[0].tolist(),
+        "end_acceleration": qdd[-1].tolist(),
+        "start_jerk": jerk[0].tolist(),
+        "end_jerk": jerk[-1].tolist(),
+    }

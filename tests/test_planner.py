@@ -1,0 +1,274 @@
+"""The planner core against closed-form answers, Drake's Toppra, and its own verification."""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from conftest import one_joint_urdf
+from drake_topt import InfeasiblePathError, JointPath, Robot, SolverFailedError, plan
+from drake_topt.path_dynamics import compute_path_dynamics, inverse_dynamics
+from drake_topt.toppra_check import solve_with_drake_toppra
+from drake_topt.verification import PlanVerificationWarning, sample_motion, verify
+from drake_topt.transcription import TorqueLimits
+
+
+# ---------------------------------------------------------------------------- closed form
+def closed_form_time(J, Dv, Fc, tau_max, L):
+    """Rest-to-rest time over distance L for J q'' + Dv q' + Fc sgn(q') = tau, |tau| <= tau_max.
+
+    Bang-bang: accelerate with +tau_max until the switch speed v1, then brake with -tau_max.
+    In the phase plane, x_acc(v) = -v/k - A/k^2 ln(1 - k v/A) and x_dec(v) = v/k - B/k^2 ln(1 + k v/B)
+    with A = (tau_max - Fc)/J, B = (tau_max + Fc)/J, k = Dv/J; v1 solves x_acc + x_dec = L.
+    """
+    A, B, k = (tau_max - Fc) / J, (tau_max + Fc) / J, Dv / J
+    x_acc = lambda v: -v / k - A / k**2 * np.log(1 - k * v / A)  # noqa: E731
+    x_dec = lambda v: v / k - B / k**2 * np.log(1 + k * v / B)  # noqa: E731
+    v1 = brentq(lambda v: x_acc(v) + x_dec(v) - L, 1e-12, A / k * (1 - 1e-12))
+    return -np.log(1 - k * v1 / A) / k + np.log(1 + k * v1 / B) / k
+
+
+@pytest.fixture(scope="module")
+def one_joint():
+    robot = Robot.from_urdf(one_joint_urdf())
+    J = robot.plant.CalcMassMatrix(robot.plant.CreateDefaultContext())[0, 0]
+    L = 2.0
+    exact = closed_form_time(J, robot.viscous[0], robot.coulomb[0], robot.torque_upper[0], L)
+    return robot, JointPath.from_waypoints(np.array([[0.0], [L]])), exact
+
+
+def test_one_joint_mass_includes_reflected_rotor_inertia(one_joint):
+    robot, _, _ = one_joint
+    J = robot.plant.CalcMassMatrix(robot.plant.CreateDefaultContext())[0, 0]
+    assert J == pytest.approx(0.5 + 1e-4 * 50.0**2)
+
+
+def test_closed_form_traversal_time_converges_with_n(one_joint):
+    robot, path, exact = one_joint
+    errors = []
+    for N in (50, 200, 800):
+        result = plan(robot, path, num_points=N)
+        assert result.verification.passed or N < 800
+        errors.append(abs(result.traversal_time - exact) / exact)
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[-1] < 5e-4
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "scs"])
+def test_closed_form_on_both_solvers(one_joint, solver):
+    robot, path, exact = one_joint
+    # SCS (first order) needs ~30k iterations here already: a small grid keeps it fast.
+    result = plan(robot, path, num_points=40, solver=solver, fallback=False)
+    assert result.solver.solver == solver
+    assert result.traversal_time == pytest.approx(exact, rel=5e-3)
+    reference = plan(robot, path, num_points=40)
+    assert result.traversal_time == pytest.approx(reference.traversal_time, rel=1e-5)
+    assert result.verification.relaxation_gap < 1e-3
+
+
+def test_friction_slows_the_one_joint_motion(one_joint):
+    robot, path, exact = one_joint
+    rigid = plan(robot, path, num_points=200, friction=False)
+    J = robot.plant.CalcMassMatrix(robot.plant.CreateDefaultContext())[0, 0]
+    # Without friction the answer is 2 sqrt(L J / tau_max).
+    assert rigid.traversal_time == pytest.approx(2 * np.sqrt(2.0 * J / 20.0), rel=2e-3)
+    assert exact > rigid.traversal_time * 1.02
+
+
+def test_paper_objective_time_estimate_is_off_but_trajectory_is_true(one_joint):
+    robot, path, exact = one_joint
+    result = plan(robot, path, num_points=200, objective="paper", alpha=0.01)
+    assert result.paper_time is not None
+    # (9)/(11) misjudge the time near zero speed (findings, item 1); the returned trajectory is
+    # the planned motion and its duration is the true time.
+    assert abs(result.paper_time[-1] - exact) / exact > 0.1
+    assert result.traversal_time == pytest.approx(exact, rel=3e-3)
+    assert result.trajectory.end_time() == pytest.approx(result.traversal_time)
+
+
+# ---------------------------------------------------------------------------- result contract
+def test_result_trajectory_matches_the_plan(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=300)
+    traj = result.trajectory
+    assert traj.end_time() - traj.start_time() == pytest.approx(result.traversal_time)
+    qd = np.asarray(traj.MakeDerivative(1).vector_values(result.t)).T
+    qdd = np.asarray(traj.MakeDerivative(2).vector_values(result.t)).T
+    scale_v = np.abs(result.qd).max()
+    scale_a = np.abs(result.qdd).max()
+    assert np.abs(qd - result.qd).max() < 1e-6 * scale_v
+    assert np.abs(qdd - result.qdd).max() < 1e-6 * scale_a
+    assert np.asarray(result.torque.vector_values(result.t)).T == pytest.approx(result.tau)
+    assert result.tau.shape == (300, 6) and result.s.shape == (300,)
+    motor = np.asarray(result.motor_torque.vector_values(result.t)).T
+    assert motor == pytest.approx(result.tau / m16ib.gear_ratio)
+    # Section IV: tau_d - tau_feas = 0 at the grid points.
+    assert result.verification.feasibility_residual < 1e-6 * m16ib.torque_upper.max()
+    assert result.verification.relaxation_gap < 1e-5
+    assert set(result.timings) >= {"coefficients", "build", "solve", "plan", "total"}
+    assert result.solver.iterations > 0
+
+
+def test_plan_respects_torque_limits_between_grid_points(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=1200)
+    assert result.verification.passed
+    assert 0.99 < result.verification.max_torque_ratio <= 1.001  # bang-bang: a limit is active
+
+
+def test_coefficients_agree_with_independent_inverse_dynamics(m16ib, m16ib_path):
+    samples = m16ib_path.evaluate(np.linspace(0, 1, 40))
+    dyn = compute_path_dynamics(m16ib, samples)
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=40), rng.uniform(0.1, 2.0, 40)
+    c = np.sqrt(b)
+    tau = dyn.torque(a, b, c)
+    ref = inverse_dynamics(m16ib, samples.h, samples.dh * c[:, None], dyn.joint_acceleration(a, b))
+    assert np.abs(tau - ref).max() < 1e-9 * np.abs(ref).max()
+
+
+def test_nonzero_boundary_speeds(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=300, s_dot_start=0.5, s_dot_end=0.3)
+    assert result.c[0] == pytest.approx(0.5) and result.c[-1] == pytest.approx(0.3)
+    v0 = result.trajectory.EvalDerivative(0.0, 1)[:, 0]
+    assert v0 == pytest.approx(m16ib_path.evaluate([0.0]).dh[0] * 0.5, rel=1e-6)
+
+
+def test_stationary_ends_give_a_smooth_feasible_answer(m16ib):
+    Q = np.array([[-0.6, 0.1, -0.2, 0.3, -0.7, 0.2], [0.2, 0.4, 0.0, 0.5, -0.9, 0.8],
+                  [0.9, 0.25, -0.1, -0.5, -0.5, 0.7]])
+    path = JointPath.from_waypoints(Q, end_slopes="zero")
+    result = plan(m16ib, path, num_points=600)
+    assert result.options["stationary_points"] == 2
+    assert result.verification.passed, result.verification
+    # The joints rest at both ends although s' is free there (q' = h' s' with h' = 0).
+    for t in (0.0, result.traversal_time):
+        assert np.abs(result.trajectory.EvalDerivative(t, 1)).max() < 1e-9
+    # No alternating s'' near the ends (findings, item 2).
+    for part in (result.a[:30], result.a[-30:]):
+        flips = np.sum(np.diff(np.sign(np.diff(part))) != 0)
+        assert flips <= 3
+    moving = plan(m16ib, JointPath.from_waypoints(Q), num_points=600)
+    assert np.abs(result.a).max() < 1e3 * np.abs(moving.a).max()
+
+
+# ---------------------------------------------------------------------------- Drake Toppra
+def test_agrees_with_drake_toppra_without_friction(m16ib, m16ib_path):
+    ours = plan(m16ib, m16ib_path, num_points=800, friction=False)
+    theirs = solve_with_drake_toppra(m16ib, m16ib_path, num_points=800,
+                                     velocity_limits=m16ib.velocity_upper)
+    assert ours.traversal_time == pytest.approx(theirs.traversal_time, rel=5e-3)
+    # With friction, Toppra's plan replayed through (1) exceeds the limits, ours does not.
+    assert theirs.max_torque_ratio_full > 1.01
+    assert plan(m16ib, m16ib_path, num_points=800).verification.max_torque_ratio < 1.002
+
+
+# ---------------------------------------------------------------------------- verification
+def test_verification_catches_an_injected_violation(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=300)
+    faster = result.time_scaling.Clone()
+    faster.ScaleTime(0.9)  # 10 % faster than planned: the torque must exceed the limits
+    from pydrake.trajectories import PathParameterizedTrajectory
+
+    traj = PathParameterizedTrajectory(m16ib_path.trajectory, faster)
+    motion = sample_motion(m16ib, traj, faster, m16ib_path, result.t * 0.9)
+    fam = TorqueLimits(m16ib.torque_lower, m16ib.torque_upper)
+    with pytest.warns(PlanVerificationWarning):
+        check = verify(m16ib, motion, families=[fam], b=result.b, c=result.c,
+                       tau_plan=result.tau, t_grid=result.t * 0.9)
+    assert not check.passed
+    assert check.max_torque_ratio > 1.1
+
+
+# ---------------------------------------------------------------------------- bad input
+def test_bad_inputs_raise_clear_errors(m16ib, m16ib_path):
+    two = JointPath.from_waypoints(np.zeros((3, 2)) + np.arange(3)[:, None])
+    with pytest.raises(ValueError, match="dimension 2"):
+        plan(m16ib, two)
+    with pytest.raises(ValueError, match="num_points"):
+        plan(m16ib, m16ib_path, num_points=3)
+    with pytest.raises(ValueError, match="num_points"):
+        plan(m16ib, m16ib_path, num_points=100.5)
+    with pytest.raises(ValueError, match="s_dot_start"):
+        plan(m16ib, m16ib_path, s_dot_start=-1.0)
+    with pytest.raises(ValueError, match="s_dot_end"):
+        plan(m16ib, m16ib_path, s_dot_end=float("nan"))
+    with pytest.raises(ValueError, match="joint_2"):
+        upper = m16ib.torque_upper.copy()
+        upper[1] = -2000.0
+        plan(m16ib, m16ib_path, torque_upper=upper)
+    with pytest.raises(ValueError, match="unknown solver 'mosek'"):
+        plan(m16ib, m16ib_path, solver="mosek")
+    with pytest.raises(ValueError, match="unknown objective"):
+        plan(m16ib, m16ib_path, objective="fast")
+    with pytest.raises(ValueError, match="one entry per joint"):
+        plan(m16ib, m16ib_path, torque_upper=[1.0, 2.0])
+
+
+def test_nan_path_values_are_rejected(m16ib):
+    Q = np.zeros((4, 6))
+    Q[2, 3] = np.nan
+    with pytest.raises(ValueError, match="waypoint 2"):
+        JointPath.from_waypoints(Q)
+    from pydrake.trajectories import PiecewisePolynomial
+
+    bad = PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.array([[0.0, np.nan]] * 6))
+    with pytest.raises(ValueError, match="not finite"):
+        plan(m16ib, JointPath(bad), num_points=10)
+
+
+def test_non_c2_path_is_rejected():
+    from pydrake.trajectories import PiecewisePolynomial
+
+    kinked = PiecewisePolynomial.FirstOrderHold([0.0, 1.0, 2.0], np.array([[0.0, 1.0, 0.0]]))
+    with pytest.raises(ValueError, match="not C1"):
+        JointPath(kinked)
+
+
+def test_bad_urdfs_raise():
+    with pytest.raises(ValueError, match="malformed URDF"):
+        Robot.from_urdf("<robot name='x'><link name='a'>")
+    no_actuator = one_joint_urdf().split("<transmission")[0] + "</robot>"
+    with pytest.raises(ValueError, match="no actuators"):
+        Robot.from_urdf(no_actuator)
+    no_effort = one_joint_urdf().replace('effort="20.0"', "")
+    with pytest.raises(ValueError, match="effort limit"):
+        Robot.from_urdf(no_effort)
+    with pytest.raises(ValueError, match="not found"):
+        Robot.from_urdf("/nonexistent/robot.urdf")
+
+
+def test_gravity_beyond_the_limit_is_infeasible_with_location():
+    # A horizontal axis: gravity torque m g r = 1 * 9.81 * 0.5 > effort 3 N m.
+    urdf = one_joint_urdf(effort=3.0, axis="0 1 0", coulomb=0.0, viscous=0.0).replace(
+        '<origin xyz="0 0 0"/>', '<origin xyz="0.5 0 0"/>')
+    robot = Robot.from_urdf(urdf)
+    path = JointPath.from_waypoints(np.array([[-0.5], [0.5]]))
+    with pytest.raises(InfeasiblePathError) as err:
+        plan(robot, path, num_points=50)
+    assert err.value.joint == "j1" and err.value.constraint == "torque"
+    assert 0.0 <= err.value.s <= 1.0
+    assert "j1" in str(err.value) and "s =" in str(err.value)
+
+
+def test_unreachable_end_speed_is_infeasible(one_joint):
+    robot, path, _ = one_joint
+    with pytest.raises(InfeasiblePathError):
+        plan(robot, path, num_points=100, s_dot_end=50.0)
+
+
+def test_solver_failure_reports_status(one_joint, monkeypatch):
+    import drake_topt.solve as solve
+    from pydrake.solvers import ScsSolver, SolverOptions
+
+    def starved():
+        options = SolverOptions()
+        options.SetOption(ScsSolver.id(), "max_iters", 3)
+        return ScsSolver(), options
+
+    monkeypatch.setitem(solve.SOLVERS, "scs", starved)
+    robot, path, _ = one_joint
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(SolverFailedError) as err:
+            plan(robot, path, num_points=200, solver="scs", fallback=False)
+    assert err.value.solver == "scs" and err.value.status

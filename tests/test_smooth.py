@@ -1,0 +1,179 @@
+"""Section V and the speed limits: acceleration ramps (13), the total-jerk penalty (14)-(15), joint and
+Cartesian speed limits, motor-side torque limits, and the jerk figures of the verification."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from drake_topt import InfeasiblePathError, Robot, plan
+from drake_topt.cartesian_path import CartesianPath
+from drake_topt.planner import PAPER_SMOOTH
+from drake_topt.transcription.velocity import frame_speed
+
+N = 300
+TOL = 1e-3
+QDD = np.array(PAPER_SMOOTH["acceleration_limits"])
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.bundled("m16ib")
+
+
+@pytest.fixture(scope="module")
+def path(robot):
+    cp, q_seed = CartesianPath.default_for("m16ib")
+    path, _ = cp.to_joint_path(robot, q_seed=q_seed)
+    return path
+
+
+@pytest.fixture(scope="module")
+def sweep(robot, path):
+    out = {}
+    for lam in (0.0, 0.005, 0.02, 0.08):
+        out[lam] = plan(robot, path, num_points=N, **{**PAPER_SMOOTH, "jerk_weight": lam})
+    return out
+
+
+@pytest.fixture(scope="module")
+def pure(robot, path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the bang-bang plan grazes its torque limit at N = 300
+        return plan(robot, path, num_points=N)
+
+
+def test_paper_defaults():
+    assert PAPER_SMOOTH == {"acceleration_limits": (60.0, 60.0, 60.0, 30.0, 30.0, 30.0),
+                            "acceleration_ramp": (0.02, 0.98), "jerk_weight": 0.02}
+
+
+def test_acceleration_is_zero_at_both_ends(sweep):
+    r = sweep[0.02]
+    v = r.verification
+    # Planned (grid) and returned (trajectory) accelerations at t = 0 and t = t_f.
+    np.testing.assert_allclose(r.qdd[[0, -1]], 0.0, atol=1e-6 * QDD.max())
+    np.testing.assert_allclose(v.start_acceleration, 0.0, atol=1e-6 * QDD.max())
+    np.testing.assert_allclose(v.end_acceleration, 0.0, atol=1e-6 * QDD.max())
+    qdd = r.sample(num=2001)["qdd"]
+    np.testing.assert_allclose(qdd[[0, -1]], 0.0, atol=1e-6 * QDD.max())
+    assert r.solver.iterations < 60
+
+
+def test_ramp_profile_holds_densely_and_is_active(sweep):
+    for lam, r in sweep.items():
+        v = r.verification
+        assert v.passed, (lam, v)
+        assert 0.99 < v.max_acceleration_ratio <= 1 + TOL, (lam, v.checks["acceleration"])
+        assert v.relaxation_gap < 1e-5
+    # The jerk and end figures reach result.json.
+    d = sweep[0.02].summary()["verification"]
+    for key in ("max_acceleration_ratio", "peak_jerk", "total_jerk", "start_acceleration",
+                "end_acceleration", "start_jerk", "end_jerk", "jerk_penalty"):
+        assert key in d
+
+
+def test_flat_acceleration_limits(robot, path):
+    r = plan(robot, path, num_points=N, acceleration_limits=QDD, acceleration_ramp=None)
+    v = r.verification
+    assert 0.99 < v.max_acceleration_ratio <= 1 + TOL
+    assert np.abs(r.qdd).max() > 0.99 * QDD.min()
+    assert np.abs(r.qdd[0]).max() > 1.0  # no ramp: the start is not forced to zero acceleration
+
+
+def test_jerk_weight_trades_time_for_smoothness(sweep):
+    lams = sorted(sweep)
+    times = [sweep[lam].traversal_time for lam in lams]
+    jerks = [sweep[lam].verification.total_jerk for lam in lams]
+    penalty = [sweep[lam].verification.jerk_penalty for lam in lams]
+    assert all(t1 > t0 for t0, t1 in zip(times, times[1:])), times
+    assert all(j1 < j0 for j0, j1 in zip(jerks, jerks[1:])), jerks
+    assert all(p1 < p0 for p0, p1 in zip(penalty, penalty[1:])), penalty
+    assert sweep[0.08].verification.peak_jerk < sweep[0.0].verification.peak_jerk
+
+
+def test_velocity_limits_hold_between_grid_points_and_are_active(robot, path, pure):
+    v_max = 0.6 * np.abs(pure.qd).max(axis=0)
+    r = plan(robot, path, num_points=N, velocity_limits=v_max, **PAPER_SMOOTH)
+    check = r.verification.checks["velocity"]
+    assert 0.99 < check.max_ratio <= 1 + TOL, check
+    assert r.verification.passed
+    assert r.options["velocity_limits"][1] == pytest.approx(v_max.tolist())
+
+
+def test_model_velocity_limits_are_the_default(robot, path, pure):
+    assert "velocity" in pure.verification.checks
+    assert pure.verification.checks["velocity"].max_ratio <= 1 + TOL
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        off = plan(robot, path, num_points=N, velocity_limits=None)
+    assert set(off.verification.checks) == {"torque"}
+    assert off.options["velocity_limits"] is None
+    # The bundled model's speed limits bind on the default path: switching them off is faster.
+    assert off.traversal_time < pure.traversal_time
+
+
+def test_cartesian_speed_limit_holds_densely_and_is_active(robot, path, pure):
+    motion = pure.sample(num=4 * N)
+    peak = frame_speed(robot, robot.tool_frame, motion["q"], motion["qd"]).max()
+    limit = 0.5 * peak
+    r = plan(robot, path, num_points=N, cartesian_speed_limit=limit)
+    check = r.verification.checks["cartesian_speed"]
+    assert 0.99 < check.max_ratio <= 1 + TOL, check
+    assert check.joint == robot.tool_frame
+    # An independent check on a finer, uniform time grid.
+    motion = r.sample(num=8 * N)
+    speed = frame_speed(robot, robot.tool_frame, motion["q"], motion["qd"])
+    assert speed.max() <= limit * (1 + TOL)
+
+
+def test_motor_torque_limits(robot, path):
+    u_max = 0.7 * robot.motor_torque_upper
+    r = plan(robot, path, num_points=N, motor_torque_limits=u_max)
+    check = r.verification.checks["motor_torque"]
+    assert 0.99 < check.max_ratio <= 1 + TOL, check
+    motor = np.abs(r.tau / robot.gear_ratio).max(axis=0)
+    assert np.all(motor <= u_max * (1 + TOL))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "model" = the link limits / r: the pure plan's own band
+        model = plan(robot, path, num_points=N, motor_torque_limits="model")
+    assert model.options["motor_torque_limits"] == pytest.approx(robot.motor_torque_upper.tolist())
+    assert model.verification.checks["motor_torque"].max_ratio == pytest.approx(
+        model.verification.max_torque_ratio, rel=1e-9)
+
+
+def test_boundary_speed_and_speed_limits(robot, path):
+    with pytest.raises(InfeasiblePathError, match="velocity limits"):
+        plan(robot, path, num_points=50, s_dot_start=100.0)
+    with pytest.raises(InfeasiblePathError, match="h''"):
+        plan(robot, path, num_points=50, s_dot_start=0.1, **PAPER_SMOOTH)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"jerk_weight": -0.01, "acceleration_limits": QDD}, "jerk_weight"),
+    ({"jerk_weight": float("nan"), "acceleration_limits": QDD}, "jerk_weight"),
+    ({"jerk_weight": 0.02}, "needs acceleration_limits"),
+    ({"acceleration_limits": QDD, "acceleration_ramp": (0.5, 0.5)}, "0 < s_lo < s_hi < 1"),
+    ({"acceleration_limits": QDD, "acceleration_ramp": (0.6, 0.4)}, "0 < s_lo < s_hi < 1"),
+    ({"acceleration_limits": QDD, "acceleration_ramp": (0.0, 0.9)}, "0 < s_lo < s_hi < 1"),
+    ({"acceleration_limits": QDD, "acceleration_ramp": (0.1, 1.0)}, "0 < s_lo < s_hi < 1"),
+    ({"acceleration_limits": QDD, "acceleration_ramp": (0.1,)}, "pair"),
+    ({"acceleration_ramp": (0.1, 0.9)}, "acceleration_limits"),
+    ({"acceleration_limits": QDD[:5]}, "one entry per joint"),
+    ({"acceleration_limits": -QDD}, "> 0"),
+    ({"acceleration_limits": np.zeros(6)}, "> 0"),
+    ({"velocity_limits": "urdf"}, "velocity_limits"),
+    ({"velocity_limits": np.ones(3)}, "one entry per joint"),
+    ({"velocity_limits": -np.ones(6)}, "> 0"),
+    ({"cartesian_speed_limit": -1.0}, "cartesian_speed_limit"),
+    ({"cartesian_speed_limit": 1.0, "cartesian_frame": "no_such_frame"}, "cartesian_frame"),
+    ({"cartesian_frame": "tool0"}, "cartesian_speed_limit is None"),
+    ({"motor_torque_limits": "motor"}, "motor_torque_limits"),
+    ({"motor_torque_limits": np.ones(7)}, "one entry per joint"),
+    ({"motor_torque_limits": np.array([1, 1, 1, 1, 1, -1.0])}, "> 0"),
+])
+def test_bad_arguments_raise_value_error(robot, path, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        plan(robot, path, num_points=20, **kwargs)
