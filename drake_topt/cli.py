@@ -109,7 +109,8 @@ def toppra_comparison(robot, path, scenario) -> dict:
 def cmd_simulate(args) -> int:
     from drake_topt import plan
     from drake_topt.config import load_robot_and_path
-    from drake_topt.simulation import plot_simulation, simulate
+    from drake_topt.plotting_sim import plot_simulation
+    from drake_topt.simulation import simulate
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

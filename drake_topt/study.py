@@ -1,0 +1,198 @@
+"""The paper's study end to end: ``drake-topt paper --out DIR``.
+
+On a bundled robot and its default Cartesian path (Fig. 1): the pure time-optimal plan (Section IV)
+and the smooth plan (Section V: acceleration ramps and total-jerk penalty), both verified against
+(1), cross-checked with Drake's Toppra, simulated on the flexible-joint robot, with PNG figures
+that correspond to the paper's Figs. 1-8, ``summary.json`` and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_study"]
+
+
+def _plot_path(cartesian, path, out):
+    from drake_topt.plotting import _save, new_figure
+
+    s = np.linspace(0.0, 1.0, 400)
+    p, rpy = cartesian.pose(s)
+    fig = None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 4.5))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
+    ax.plot(p[:, 0], p[:, 1], p[:, 2])
+    ax.scatter(*p[0], marker="*", s=80)
+    ax.scatter(*p[-1], marker="o", s=40)
+    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.set_zlabel("z [m]")
+    ax.set_title("(a) tool path, world frame")
+    ax2 = fig.add_subplot(1, 3, 2)
+    ax2.plot(s, np.degrees(rpy))
+    ax2.set_xlabel("s"), ax2.set_ylabel("roll, pitch, yaw [deg]")
+    ax2.set_title("orientation along the path")
+    samples = path.evaluate(s)
+    ax3 = fig.add_subplot(1, 3, 3)
+    ax3.plot(s, samples.h, lw=1.0)
+    ax3.plot(s, samples.dh, ":", lw=0.8)
+    ax3.plot(s, samples.ddh / 10.0, "--", lw=0.6)
+    ax3.set_xlabel("s"), ax3.set_title("(b) h (solid), h' (dotted), h''/10 (dashed)")
+    del new_figure
+    return _save(fig, out)
+
+
+def _plot_acceleration_profile(result, robot, limits, ramp, out):
+    from drake_topt.plotting import _save, new_figure
+
+    fig, axes = new_figure(2, 1, figsize=(8, 6))
+    s = result.s
+    lo, hi = ramp
+    shape = np.clip(np.minimum(s / lo, (1.0 - s) / (1.0 - hi)), 0.0, 1.0)
+    for i in range(robot.num_joints):
+        axes[0, 0].plot(s, limits[i] * shape, lw=1.0, label=robot.joint_names[i])
+    axes[0, 0].set_ylabel("qdd_max(s) [rad/s^2]"), axes[0, 0].set_xlabel("s")
+    axes[0, 0].set_title("Fig. 5: acceleration limit profile")
+    axes[0, 0].legend(fontsize=7, ncol=3)
+    axes[1, 0].plot(result.t, result.qdd, lw=1.0)
+    axes[1, 0].set_xlabel("t [s]"), axes[1, 0].set_ylabel("q'' [rad/s^2]")
+    axes[1, 0].set_title("smooth plan: joint accelerations (zero at both ends)")
+    return _save(fig, out)
+
+
+def _plot_comparison(sims, out):
+    from drake_topt.plotting import _save, new_figure
+
+    fig, axes = new_figure(3, 1, figsize=(9, 8))
+    for label, sim in sims.items():
+        axes[0, 0].plot(sim.t, np.degrees(np.abs(sim.tracking_error).max(axis=1)), label=label)
+        axes[1, 0].plot(sim.t, 1e3 * np.linalg.norm(np.atleast_2d(sim.tcp_error).reshape(len(sim.t), -1),
+                                                    axis=1), label=label)
+        axes[2, 0].plot(sim.t, np.linalg.norm(sim.accelerometer, axis=1), label=label)
+    axes[0, 0].set_ylabel("max |theta_d - theta| [deg]")
+    axes[1, 0].set_ylabel("|tcp error| [mm]")
+    axes[2, 0].set_ylabel("|accelerometer| [m/s^2]")
+    axes[2, 0].set_xlabel("t [s]")
+    for ax in axes[:, 0]:
+        ax.legend()
+    fig.suptitle("Fig. 8: simulated tracking of the two plans")
+    return _save(fig, out)
+
+
+def _metrics_table(summary):
+    rows = [("traversal time [s]", "traversal_time"),
+            ("max torque ratio (dense, model (1))", "max_torque_ratio"),
+            ("relaxation gap", "relaxation_gap"),
+            ("max acceleration ratio", "max_acceleration_ratio"),
+            ("total jerk [rad/s^2]", "total_jerk"),
+            ("peak jerk [rad/s^3]", "peak_jerk"),
+            ("plan time [s]", "plan_time")]
+    lines = ["| quantity | time-optimal | smooth |", "|---|---|---|"]
+    for label, key in rows:
+        vals = [summary[k].get(key) for k in ("time_optimal", "smooth")]
+        lines.append(f"| {label} | " + " | ".join("-" if v is None else f"{v:.5g}" for v in vals)
+                     + " |")
+    sim_keys = ["peak_tracking_error", "rms_tracking_error", "peak_tcp_error",
+                "peak_torque_deviation", "peak_applied_torque_ratio", "peak_accelerometer_deviation"]
+    for key in sim_keys:
+        vals = [summary[k].get("simulation", {}).get(key) for k in ("time_optimal", "smooth")]
+        fmt = lambda v: "-" if v is None else (f"{v:.4g}" if np.isscalar(v) else  # noqa: E731
+                                               f"{np.max(v):.4g} (max)")
+        lines.append(f"| sim: {key} | {fmt(vals[0])} | {fmt(vals[1])} |")
+    return "\n".join(lines)
+
+
+def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress=None,
+              meshcat: bool = True, simulate_plans: bool = True) -> dict:
+    """Run the study and write its figures, ``summary.json`` and ``report.md`` into ``out_dir``."""
+    from drake_topt import CartesianPath, Robot, plan
+    from drake_topt.planner import PAPER_SMOOTH
+    from drake_topt.plotting import plot_joint_motion, plot_speed, plot_torques
+    from drake_topt.toppra_check import solve_with_drake_toppra
+    from drake_topt.verification import PlanVerificationWarning
+
+    say = progress or (lambda msg: None)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    say(f"robot {robot!r}: Cartesian path and inverse kinematics")
+    bot = Robot.bundled(robot)
+    cartesian, q_seed = CartesianPath.default_for(robot)
+    path, ik = cartesian.to_joint_path(bot, q_seed=q_seed)
+    _plot_path(cartesian, path, out / "fig1_path.png")
+    smooth_kw = dict(PAPER_SMOOTH)
+    if robot != "m16ib":  # the paper's qdd_max belongs to the M-16iB; scale for other arms
+        smooth_kw["acceleration_limits"] = tuple(0.5 * np.asarray(smooth_kw["acceleration_limits"]))
+    plans = {}
+    for name, kw in (("time_optimal", {}), ("smooth", smooth_kw)):
+        say(f"planning {name} (N = {num_points})")
+        plans[name] = plan(bot, path, num_points=num_points, **kw)
+    say("cross-checking with Drake's Toppra (rigid model, same grid and limits)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PlanVerificationWarning)
+        rigid = plan(bot, path, num_points=num_points, friction=False)
+    toppra = solve_with_drake_toppra(bot, path, num_points=num_points,
+                                     velocity_limits=bot.velocity_upper)
+    say("figures of the plans")
+    plot_torques(plans["time_optimal"], bot, out / "fig2a_torques_time_optimal.png")
+    plot_speed(plans["time_optimal"], out / "fig2b_speed_time_optimal.png")
+    plot_joint_motion(plans["time_optimal"], out / "fig3_trajectory_time_optimal.png")
+    _plot_acceleration_profile(plans["smooth"], bot, smooth_kw["acceleration_limits"],
+                               smooth_kw["acceleration_ramp"], out / "fig5_acceleration_profile.png")
+    plot_torques(plans["smooth"], bot, out / "fig6a_torques_smooth.png",
+                 title="smooth plan: motor-side torques")
+    plot_speed(plans["smooth"], out / "fig6b_speed_smooth.png")
+    plot_joint_motion(plans["smooth"], out / "fig6c_trajectory_smooth.png",
+                      title="smooth plan (acceleration ramps, jerk penalty)")
+    summary = {"robot": robot, "num_points": num_points,
+               "ik": {"max_position_error_m": ik.max_position_error,
+                      "max_orientation_error_rad": ik.max_orientation_error},
+               "toppra": {**toppra.as_dict(), "ours_rigid_traversal_time": rigid.traversal_time}}
+    for name, res in plans.items():
+        v = res.verification
+        summary[name] = {"traversal_time": res.traversal_time, "plan_time": res.timings["plan"],
+                         "max_torque_ratio": v.max_torque_ratio, "relaxation_gap": v.relaxation_gap,
+                         "verification_passed": v.passed, "verification": v.as_dict(),
+                         "max_acceleration_ratio": v.extra.get("max_acceleration_ratio"),
+                         "total_jerk": v.extra.get("total_jerk"),
+                         "peak_jerk": v.extra.get("peak_jerk")}
+    summary["time_difference"] = plans["smooth"].traversal_time - plans["time_optimal"].traversal_time
+    if simulate_plans:
+        from drake_topt.plotting_sim import plot_simulation
+        from drake_topt.simulation import simulate
+
+        sims = {}
+        for name, res in plans.items():
+            say(f"simulating the {name} plan on the flexible-joint robot")
+            html = out / f"{name}.html" if meshcat else None
+            sim = simulate(bot, res, meshcat_html=html)
+            sims[name] = sim
+            summary[name]["simulation"] = {k: (np.asarray(v).tolist() if not np.isscalar(v) else v)
+                                           for k, v in sim.metrics.items()}
+            sub = out / f"sim_{name}"
+            plot_simulation(sim, sub)
+        _plot_comparison(sims, out / "fig8_simulation_comparison.png")
+    summary["wall_time"] = time.perf_counter() - t0
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    report = [f"# drake_topt study: {robot}, N = {num_points}", "",
+              f"Paper (FANUC M-16iB, its own path): 3.447 s time-optimal, 4.238 s smooth "
+              f"(+0.791 s). Here: {plans['time_optimal'].traversal_time:.3f} s and "
+              f"{plans['smooth'].traversal_time:.3f} s (+{summary['time_difference']:.3f} s) on "
+              "the bundled model and path (estimated masses and friction; see models/).", "",
+              _metrics_table(summary), "",
+              f"Drake Toppra (no friction): t_f = {toppra.traversal_time:.4f} s (ours, rigid: "
+              f"{rigid.traversal_time:.4f} s); its plan replayed through (1) reaches "
+              f"{toppra.max_torque_ratio_full:.4f} of the torque limits "
+              f"({toppra.max_torque_ratio_rigid:.4f} through the rigid model).", "",
+              f"Total run time {summary['wall_time']:.1f} s."]
+    (out / "report.md").write_text("\n".join(report) + "\n")
+    say(f"wrote {out}/summary.json and report.md")
+    return summary
