@@ -14,7 +14,7 @@ from drake_topt.path_dynamics import compute_path_dynamics
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.solve import CAREFUL, SOLVERS, solve_program
-from drake_topt.time_law import quintic_hermite, segment_durations, time_scaling
+from drake_topt.time_law import time_scaling
 from drake_topt.transcription import (AccelerationLimits, CartesianSpeedLimit, Grid, JerkPenalty,
                                       MotorTorqueLimits, PaperObjective, SegmentObjective,
                                       TorqueLimits, TranscriptionProgram, VelocityLimits,
@@ -38,15 +38,6 @@ PAPER_SMOOTH = {
     "acceleration_ramp": (0.02, 0.98),
     "jerk_weight": 0.02,
 }
-
-#: Duration of an end segment that starts (or ends) at rest with zero acceleration, in units of
-#: ds / s'(inner grid point). There the collocation's interpolant (a linear, a = 0 at the end)
-#: gives b ~ theta^2 and an infinite segment time (s would leave rest only exponentially), so the
-#: time law's exact integral diverges. The quintic time scaling from (0, 0, 0) to
-#: (ds, s', s'') over KAPPA ds / s' is monotone with s'' >= 0 for KAPPA >= 2 and keeps
-#: s'' / s^(1/3) below its end value for KAPPA >= 3.5 (the constant-jerk start has KAPPA = 3).
-REST_END_KAPPA = 3.5
-
 
 def _check_speed(value, what):
     if not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
@@ -180,28 +171,6 @@ def _check_boundary_speeds(robot, dyn, s_dot_start, s_dot_end, vel, cart, ramp):
                     f"which with {what} = {speed:.6g} 1/s needs h''(s) parallel to h'(s) there "
                     "(not so on this path); plan that end from rest, or pass "
                     "acceleration_ramp=None", s=float(dyn.s[k]), constraint="acceleration")
-
-
-def _rest_end_time_scaling(s, a, b, *, u0, length, rest_start, rest_end):
-    """:func:`~drake_topt.time_law.time_scaling` with the end segments that leave or reach rest
-    with zero acceleration timed by :data:`REST_END_KAPPA` (see there): their collocation time is
-    infinite (and its quadrature, finite only because the Gauss nodes avoid the end, is several
-    times too long and makes the quintic through it oscillate, with s' < 0)."""
-    b = np.maximum(b, 0.0)
-    N = s.size
-    lo, hi = int(rest_start), N - 1 - int(rest_end)  # segments lo..hi-1 keep the exact time law
-    dt = np.empty(N - 1)
-    dt[lo:hi] = segment_durations(s[lo:hi + 1], a[lo:hi + 1], b[lo:hi + 1])
-    ds = np.diff(s)
-    for j, inner in ((0, 1), (N - 2, N - 2)) if N > 2 else ():
-        if (j == 0 and rest_start) or (j == N - 2 and rest_end):
-            if not b[inner] > 0.0:
-                raise ValueError(f"the planned path speed vanishes at s = {s[inner]:.6g}; the "
-                                 "motion never leaves (or reaches) rest")
-            dt[j] = REST_END_KAPPA * ds[j] / math.sqrt(b[inner])
-    t = np.concatenate([[0.0], np.cumsum(dt)])
-    u = quintic_hermite(t, u0 + length * s, length * np.sqrt(b), length * a)
-    return t, u
 
 
 def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0,
@@ -354,11 +323,8 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     if rest_end:
         a[-1] = 0.0
     try:
-        if rest_start or rest_end:
-            t_grid, u_of_t = _rest_end_time_scaling(grid.s, a, b, u0=u0, length=u1 - u0,
-                                                    rest_start=rest_start, rest_end=rest_end)
-        else:
-            t_grid, u_of_t = time_scaling(grid.s, a, b, u0=u0, length=u1 - u0)
+        t_grid, u_of_t = time_scaling(grid.s, a, b, u0=u0, length=u1 - u0,
+                                      rest_start=rest_start, rest_end=rest_end)
     except ValueError as e:
         raise SolverFailedError(f"{stats.solver} returned an unusable solution ({stats.status}): {e}",
                                 solver=stats.solver, status=stats.status) from None

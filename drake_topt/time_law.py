@@ -15,7 +15,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segment_durations", "time_scaling", "quintic_hermite"]
+import math
+
+__all__ = ["segment_durations", "time_scaling", "quintic_hermite", "REST_END_KAPPA"]
+
+#: Duration of an end segment that starts (or ends) at rest with zero acceleration, in units of
+#: ds / s'(inner grid point). There the collocation's interpolant (a linear, a = 0 at the end)
+#: gives b ~ theta^2 and an infinite segment time (s would leave rest only exponentially), so the
+#: time law's exact integral diverges. The quintic time scaling from (0, 0, 0) to
+#: (ds, s', s'') over KAPPA ds / s' is monotone with s'' >= 0 for KAPPA >= 2 and keeps
+#: s'' / s^(1/3) below its end value for KAPPA >= 3.5 (the constant-jerk start has KAPPA = 3).
+REST_END_KAPPA = 3.5
+
 
 _GAUSS_U, _GAUSS_W = np.polynomial.legendre.leggauss(12)
 _GAUSS_U = 0.5 * (_GAUSS_U + 1.0)
@@ -70,13 +81,29 @@ def quintic_hermite(t, y, yd, ydd):
     return PiecewisePolynomial(polys, list(t))
 
 
-def time_scaling(s, a, b, *, u0: float = 0.0, length: float = 1.0):
+def time_scaling(s, a, b, *, u0: float = 0.0, length: float = 1.0, rest_start: bool = False,
+                 rest_end: bool = False):
     """Times of the grid points and the time scaling u(t) = u0 + length * s(t).
+
+    ``rest_start`` / ``rest_end``: the first / last segment leaves / reaches rest with zero
+    acceleration (the acceleration ramp); it is timed by :data:`REST_END_KAPPA` because its
+    collocation time is infinite (s would leave rest only exponentially).
 
     Returns:
         (t, u_of_t): t shape (N,) s; u_of_t a scalar ``PiecewisePolynomial`` on [0, t_N].
     """
     b = np.maximum(b, 0.0)
-    t = np.concatenate([[0.0], np.cumsum(segment_durations(s, a, b))])
+    N = s.size
+    lo, hi = int(rest_start), N - 1 - int(rest_end)  # segments lo..hi-1 keep the exact time law
+    dt = np.empty(N - 1)
+    dt[lo:hi] = segment_durations(s[lo:hi + 1], a[lo:hi + 1], b[lo:hi + 1])
+    ds = np.diff(s)
+    for j, inner, flag in ((0, 1, rest_start), (N - 2, N - 2, rest_end)):
+        if flag:
+            if not b[inner] > 0.0:
+                raise ValueError(f"the planned path speed vanishes at s = {s[inner]:.6g}; the "
+                                 "motion never leaves (or reaches) rest")
+            dt[j] = REST_END_KAPPA * ds[j] / math.sqrt(b[inner])
+    t = np.concatenate([[0.0], np.cumsum(dt)])
     u = quintic_hermite(t, u0 + length * s, length * np.sqrt(b), length * a)
     return t, u

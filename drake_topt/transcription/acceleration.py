@@ -24,7 +24,7 @@ first interior grid point (s_2, and s_{N-1} at the end). No motion that leaves r
 can follow a ramp that is linear in s down to s = 0: q'' ~ h' s'' <= K s with b(0) = 0 gives
 b <= K s^2, i.e. s' <= sqrt(K) s, and s never leaves 0. The grid enforces the ramp at its points
 and midpoints, q''(0) = 0 holds exactly (a_1 = b_1 = 0), and the time scaling of the end segment
-(``planner.REST_END_KAPPA``) lets s'' rise monotonically from 0 to its value at s_2, so |q''| stays
+(``time_law.REST_END_KAPPA``) lets s'' rise monotonically from 0 to its value at s_2, so |q''| stays
 below the ramp's value at s_2 there. A consequence of the same fact: the traversal time of a ramped
 rest-to-rest plan grows like log(N s_lo) / sqrt(K) with the grid (slowly; see the sweep).
 """
