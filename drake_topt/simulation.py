@@ -440,8 +440,8 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
         max_step_size: largest integrator step, s.
         deflection_compensation, saturate_motor_torque, coulomb_smoothing, log_period: see
             :func:`add_flexible_robot`.
-        divergence_threshold: largest |q_d - q| (rad, link side) still considered a tracking
-            error rather than a diverged simulation.
+        divergence_threshold: largest |q_d - q| and |q_d - theta / r| (rad, link side) still
+            considered a tracking error rather than a diverged simulation.
         meshcat_html: if given, a path where a self-contained Meshcat HTML recording of the run is
             written (no network resources; open it in any browser).
 
@@ -505,6 +505,7 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
     t_end = systems.traversal_time + t0 + settle_time
 
     plant, trajectory, joint_names = systems.plant, systems.trajectory, robot.joint_names
+    drive_system, gear, n = systems.drive, systems.gear_ratio, robot.num_joints
     divergence = {}
 
     def monitor(context):
@@ -514,13 +515,18 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
             divergence.update(time=t, joint=None, message="the state became non-finite")
             return EventStatus.Failed(diagram, divergence["message"])
         q = plant.GetPositions(plant.GetMyContextFromRoot(context))
-        err = np.abs(np.asarray(trajectory.value(t)).reshape(-1) - q)
-        j = int(np.argmax(err))
-        if err[j] > divergence_threshold:
-            divergence.update(time=t, joint=joint_names[j],
-                              message=f"link tracking error {err[j]:.3g} rad > "
-                                      f"{divergence_threshold} rad")
-            return EventStatus.Failed(diagram, divergence["message"])
+        q_d = np.asarray(trajectory.value(t)).reshape(-1)
+        theta = drive_system.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector()
+        # Link error, and the motor's deviation expressed link side (the motor runs away first
+        # when the motor loop is unstable, filtered from the link by the spring).
+        for what, err in (("link", np.abs(q_d - q)),
+                          ("motor (link-side equivalent)", np.abs(q_d - theta[:n] / gear))):
+            j = int(np.argmax(err))
+            if err[j] > divergence_threshold:
+                divergence.update(time=t, joint=joint_names[j],
+                                  message=f"{what} tracking error {err[j]:.3g} rad > "
+                                          f"{divergence_threshold} rad")
+                return EventStatus.Failed(diagram, divergence["message"])
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)

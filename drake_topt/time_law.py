@@ -9,13 +9,15 @@ the substitutions theta = u^2/2 and theta = 1 - u^2/2, which remove the 1/sqrt s
 zero end speed. The traversal time handed out is always this integral of the planned motion
 (never the objective's estimate). s(t) is then the quintic Hermite interpolant of
 (s_k, s'_k = sqrt(b_k), s''_k = a_k) at the times t_k: C2, matching the plan at every grid point.
+The one exception is an end segment that leaves or reaches rest with zero acceleration (the
+acceleration ramp): see :data:`REST_END_KAPPA`.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 import math
+
+import numpy as np
 
 __all__ = ["segment_durations", "time_scaling", "quintic_hermite", "REST_END_KAPPA"]
 
