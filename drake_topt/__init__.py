@@ -9,10 +9,14 @@ a closed-loop simulation of the planned motion on a flexible-joint robot.
 from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDivergedError,
                                SolverFailedError)
 from drake_topt.cartesian_path import CartesianPath, IkOptions, IkReport
+from drake_topt.drive import DriveParameters, load_drive_parameters
 from drake_topt.path import JointPath
 from drake_topt.planner import plan
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
+from drake_topt.simulation import (DeflectionCompensation, SimulationResult, add_flexible_robot,
+                                   simulate)
+from drake_topt.plotting_sim import plot_simulation
 
 __all__ = [
     "Robot",
@@ -20,6 +24,13 @@ __all__ = [
     "CartesianPath",
     "IkOptions",
     "IkReport",
+    "DriveParameters",
+    "load_drive_parameters",
+    "simulate",
+    "add_flexible_robot",
+    "SimulationResult",
+    "DeflectionCompensation",
+    "plot_simulation",
     "plan",
     "PlanResult",
     "PlanningError",

@@ -215,7 +215,8 @@ def add_flexible_robot(*, builder, robot, drive, plan,
             ``"gravity"``, ``"full"``); default ``GRAVITY``: it removes the static sag without
             turning the torque jumps of a time-optimal plan into reference jumps (on the bundled
             M-16iB time-optimal plan ``FULL`` asked for peak motor torques of about 100 times the
-            limit, ``NONE`` and ``GRAVITY`` about 3 times).
+            limit, ``GRAVITY`` and ``NONE`` about 1.2 times; ``GRAVITY`` ends with no static
+            TCP error, ``NONE`` with the sag).
         saturate_motor_torque: clip u at +- the motor-side limits (Drake's ``Saturation``).
         coulomb_smoothing: v_eps of :class:`~drake_topt.systems.CoulombFriction`, rad/s. The
             default 1e-2 rad/s is 4 times faster to integrate than 1e-3 on the bundled M-16iB

@@ -1,0 +1,348 @@
+"""Closed-loop simulation on a flexible-joint robot (issue 4): systems, drive parameters, simulate.
+
+The plans come from the ``make_smooth_plan`` / ``make_bang_bang_plan`` helpers below (a quintic
+rest-to-rest motion and a trapezoidal-velocity motion whose torques jump, standing in for the
+time-optimal plan). To run the same tests on planner output, replace the helpers (or the
+``smooth_plan`` / ``bang_bang_plan`` fixtures) by functions returning a ``PlanResult``: only
+``trajectory``, ``torque`` and ``traversal_time`` are used.
+"""
+
+import types
+
+import numpy as np
+import pytest
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_topt.drive import DriveParameters, load_drive_parameters
+from drake_topt.errors import SimulationDivergedError
+from drake_topt.path_dynamics import inverse_dynamics
+from drake_topt.robot import Robot
+from drake_topt.simulation import DeflectionCompensation, add_flexible_robot, simulate
+from drake_topt.systems import CoulombFriction, FlexibleJointDrive
+
+# A two-link arm moving in a vertical plane (gravity acts), with gears, rotor inertia, viscous and
+# Coulomb friction.
+URDF = """<?xml version="1.0"?>
+<robot name="arm2" xmlns:drake="http://drake.mit.edu">
+  <link name="world"/>
+  <link name="base"><visual><geometry><box size="0.2 0.2 0.1"/></geometry></visual></link>
+  <joint name="fix" type="fixed"><parent link="world"/><child link="base"/></joint>
+  <link name="l1">
+    <inertial><origin xyz="0.25 0 0"/><mass value="6"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.13" iyz="0" izz="0.13"/></inertial>
+    <visual><origin xyz="0.25 0 0"/><geometry><box size="0.5 0.06 0.06"/></geometry>
+      <material name="orange"><color rgba="0.9 0.5 0.1 1"/></material></visual>
+  </link>
+  <link name="l2">
+    <inertial><origin xyz="0.2 0 0"/><mass value="3"/>
+      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.04" iyz="0" izz="0.04"/></inertial>
+    <visual><origin xyz="0.2 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.03" length="0.4"/></geometry>
+      <material name="blue"><color rgba="0.2 0.3 0.9 1"/></material></visual>
+  </link>
+  <link name="tool0"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" velocity="3" effort="150"/><dynamics damping="2.0" friction="3.0"/>
+  </joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.5 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" velocity="3" effort="60"/><dynamics damping="0.8" friction="1.5"/>
+  </joint>
+  <joint name="tool" type="fixed"><parent link="l2"/><child link="tool0"/><origin xyz="0.4 0 0"/></joint>
+  <transmission name="t1"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="j1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="m1"><drake:rotor_inertia value="1e-4"/><drake:gear_ratio value="GEAR1"/></actuator>
+  </transmission>
+  <transmission name="t2"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="j2"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="m2"><drake:rotor_inertia value="ROTOR2"/><drake:gear_ratio value="80"/></actuator>
+  </transmission>
+</robot>
+"""
+
+Q_START = np.array([0.2, -0.5])
+Q_END = np.array([1.2, 0.6])
+DURATION = 0.8  # s
+SETTLE = 0.15  # s
+
+
+def make_robot(*, gear1=100.0, rotor2=5e-5) -> Robot:
+    return Robot.from_urdf(URDF.replace("GEAR1", repr(gear1)).replace("ROTOR2", repr(rotor2)))
+
+
+def _plan_from_samples(robot, t, q, v, a, *, torque_robot=None):
+    """A result-like object: q_d(t) (cubic Hermite, exact for the piecewise-quadratic and
+    accurate for the quintic motion) and tau_d(t) = model (1) sampled densely (first-order hold)."""
+    tau = inverse_dynamics(torque_robot or robot, q, v, a)
+    return types.SimpleNamespace(
+        trajectory=PiecewisePolynomial.CubicHermite(t, q.T, v.T),
+        torque=PiecewisePolynomial.FirstOrderHold(t, tau.T),
+        traversal_time=float(t[-1] - t[0]), robot_name=robot.name)
+
+
+def make_smooth_plan(robot, *, q0=Q_START, q1=Q_END, duration=DURATION, num=400,
+                     torque_robot=None):
+    """Quintic rest-to-rest motion: zero velocity and acceleration at both ends, smooth torque."""
+    t = np.linspace(0.0, duration, num)
+    s = t / duration
+    p = 10 * s**3 - 15 * s**4 + 6 * s**5
+    dp = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    ddp = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    d = q1 - q0
+    return _plan_from_samples(robot, t, q0 + np.outer(p, d), np.outer(dp, d), np.outer(ddp, d),
+                              torque_robot=torque_robot)
+
+
+def bang_bang_switch_times(duration=DURATION):
+    return (duration / 3, 2 * duration / 3)
+
+
+def make_bang_bang_plan(robot, *, q0=Q_START, q1=Q_END, duration=DURATION, num=400,
+                        torque_robot=None):
+    """Trapezoidal velocity (piecewise-constant acceleration, like a time-optimal plan): the
+    acceleration, and so the torque, jumps at the two switch times (over 0.2 ms) and at the end."""
+    ta, tb = bang_bang_switch_times(duration)
+    amax = 1.0 / (ta * (duration - ta))  # so that the normalized position reaches 1
+    eps = 1e-4
+    t = np.union1d(np.linspace(0.0, duration, num), [ta - eps, ta + eps, tb - eps, tb + eps])
+    acc = np.where(t <= ta, amax, np.where(t < tb, 0.0, -amax))
+    vel = np.where(t < ta, amax * t, np.where(t < tb, amax * ta, amax * (duration - t)))
+    pos = np.where(t < ta, 0.5 * amax * t**2,
+                   np.where(t < tb, 0.5 * amax * ta**2 + amax * ta * (t - ta),
+                            1.0 - 0.5 * amax * (duration - t)**2))
+    d = q1 - q0
+    return _plan_from_samples(robot, t, q0 + np.outer(pos, d), np.outer(vel, d),
+                              np.outer(acc, d), torque_robot=torque_robot)
+
+
+def flexible_drive(robot, *, stiffness_scale=1.0, kp=(0.3, 0.15), kd=(0.012, 0.006),
+                   ki=(1.0, 0.5)) -> DriveParameters:
+    """Springs of about 30 Hz (link side), damped at 30 % of critical, and a PID of (12)."""
+    K = np.array([2e4, 1e4]) * stiffness_scale
+    D = 2 * 0.3 * np.sqrt(K * 0.5)
+    return DriveParameters(stiffness=list(K), damping=list(D), kp=list(kp), kd=list(kd),
+                           ki=list(ki))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return make_robot()
+
+
+@pytest.fixture(scope="module")
+def smooth_plan(robot):
+    return make_smooth_plan(robot)
+
+
+@pytest.fixture(scope="module")
+def bang_bang_plan(robot):
+    return make_bang_bang_plan(robot)
+
+
+# ------------------------------------------------------------------------------- systems
+def test_drive_has_no_feedthrough_from_motor_torque():
+    drive = FlexibleJointDrive(gear_ratio=[100, 80], motor_inertia=[1e-4, 5e-5],
+                               stiffness=[2e4, 1e4], damping=[10, 5])
+    u, link = drive.motor_torque_input.get_index(), drive.link_state_input.get_index()
+    act, motor = drive.actuation_output.get_index(), drive.motor_state_output.get_index()
+    assert not drive.HasDirectFeedthrough(u, act)
+    assert not drive.HasDirectFeedthrough(u, motor)
+    assert not drive.HasDirectFeedthrough(link, motor)
+    assert drive.HasDirectFeedthrough(link, act)
+
+
+def test_drive_dynamics_known_answer():
+    drive = FlexibleJointDrive(gear_ratio=[100, 80], motor_inertia=[1e-4, 5e-5],
+                               stiffness=[2e4, 1e4], damping=[10, 5], motor_viscous=[1e-3, 0])
+    context = drive.CreateDefaultContext()
+    drive.set_motor_state(context, [1.0, -2.0], [10.0, 0.0])
+    drive.link_state_input.FixValue(context, [0.009, -0.02, 0.05, 0.0])
+    drive.motor_torque_input.FixValue(context, [0.5, 0.1])
+    tau_s = np.array([2e4 * (0.01 - 0.009) + 10 * (0.1 - 0.05), 1e4 * (-2.0 / 80 + 0.02)])
+    np.testing.assert_allclose(drive.actuation_output.Eval(context), tau_s)
+    np.testing.assert_allclose(drive.motor_state_output.Eval(context), [1, -2, 10, 0])
+    xdot = drive.EvalTimeDerivatives(context).CopyToVector()
+    theta_ddot = (np.array([0.5, 0.1]) - tau_s / [100, 80] - [1e-2, 0]) / [1e-4, 5e-5]
+    np.testing.assert_allclose(xdot, np.concatenate([[10, 0], theta_ddot]))
+
+
+def test_coulomb_friction_is_smoothed_sign():
+    friction = CoulombFriction([3.0, 1.5], velocity_smoothing=1e-3)
+    context = friction.CreateDefaultContext()
+    friction.state_input.FixValue(context, [0, 0, 1.0, 0.0])
+    np.testing.assert_allclose(friction.generalized_force_output.Eval(context), [-3.0, 0.0])
+    with pytest.raises(ValueError, match="velocity_smoothing"):
+        CoulombFriction([1.0], velocity_smoothing=0.0)
+
+
+def test_add_flexible_robot_builds_a_diagram(robot, smooth_plan):
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    added = add_flexible_robot(builder=builder, robot=robot, drive=flexible_drive(robot),
+                               plan=smooth_plan, saturate_motor_torque=True)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    added.set_initial_state(context)
+    # Drake found no algebraic loop, and the saturated motor torque is within the limits.
+    u = added.motor_torque.Eval(added.saturation.GetMyContextFromRoot(context))
+    assert np.all(np.abs(u) <= robot.motor_torque_upper + 1e-12)
+    assert set(added.loggers) == {"plant_state", "motor_state", "motor_torque", "feedforward",
+                                  "desired_motor_state", "accelerometer"}
+
+
+# ------------------------------------------------------------------------------- consistency
+# With a very stiff drive, zero feedback gains and the exact model, the feedforward alone must
+# reproduce the plan. The residual comes from the tanh smoothing of Coulomb friction (measured
+# 4e-4 rad smooth, 6e-4 rad bang-bang with v_eps = 1e-3 rad/s); a double-counted rotor inertia,
+# a 10 % wrong gear ratio or torques from the wrong model gave 0.04 rad to 0.4 rad.
+EXACT_LINK_ERROR = 3e-3  # rad, link side
+STIFF = dict(stiffness_scale=1000.0, kp=(0, 0), kd=(0, 0), ki=(0, 0))
+
+
+@pytest.mark.parametrize("make_plan", [make_smooth_plan, make_bang_bang_plan])
+def test_feedforward_alone_tracks_plan_on_stiff_exact_model(robot, make_plan):
+    sim = simulate(robot, make_plan(robot), drive=flexible_drive(robot, **STIFF),
+                   settle_time=SETTLE, coulomb_smoothing=1e-3,
+                   deflection_compensation="full")
+    assert sim.metrics["peak_link_error_max"] < EXACT_LINK_ERROR, sim.metrics
+    np.testing.assert_allclose(sim.u_applied, sim.u_feedforward, atol=1e-12)
+
+
+def _double_counted_inertia(monkeypatch):
+    original = Robot.make_plant
+
+    def make_plant(self, builder=None, **kwargs):
+        kwargs["reflected_inertia"] = True  # the plant reflects J_m r^2 and the drive has J_m
+        return original(self, builder, **kwargs)
+
+    monkeypatch.setattr(Robot, "make_plant", make_plant)
+
+
+@pytest.mark.parametrize("mistake", ["double_counted_rotor_inertia", "wrong_gear_ratio",
+                                     "plan_torque_from_wrong_model"])
+def test_feedforward_check_detects_a_wrong_model(robot, monkeypatch, mistake):
+    sim_robot, plan = robot, make_smooth_plan(robot)
+    if mistake == "double_counted_rotor_inertia":
+        _double_counted_inertia(monkeypatch)
+    elif mistake == "wrong_gear_ratio":
+        sim_robot = make_robot(gear1=110.0)
+    else:
+        plan = make_smooth_plan(robot, torque_robot=make_robot(rotor2=1e-4))
+    sim = simulate(sim_robot, plan, drive=flexible_drive(sim_robot, **STIFF),
+                   settle_time=SETTLE, coulomb_smoothing=1e-3, deflection_compensation="full")
+    assert sim.metrics["peak_link_error_max"] > 10 * EXACT_LINK_ERROR, sim.metrics
+
+
+# ------------------------------------------------------------------------------- flexible drive
+@pytest.fixture(scope="module")
+def flexible_runs(robot, smooth_plan, bang_bang_plan):
+    drive = flexible_drive(robot)
+    return {"smooth": simulate(robot, smooth_plan, drive=drive, settle_time=SETTLE),
+            "bang_bang": simulate(robot, bang_bang_plan, drive=drive, settle_time=SETTLE)}
+
+
+def test_result_shapes_and_repr(flexible_runs, robot):
+    sim = flexible_runs["smooth"]
+    K, n = sim.t.size, robot.num_joints
+    assert sim.t[-1] == pytest.approx(DURATION + SETTLE, abs=1.1e-3)
+    for name in ("q", "q_desired", "link_error", "theta", "theta_desired", "tracking_error",
+                 "u_applied", "u_feedforward"):
+        assert getattr(sim, name).shape == (K, n), name
+    for name in ("tcp_error", "accelerometer", "accelerometer_planned"):
+        assert getattr(sim, name).shape == (K, 3), name
+    assert sim.tcp_error_norm.shape == (K,)
+    assert "SimulationResult('arm2'" in repr(sim) and "\n" not in repr(sim)
+    with pytest.raises(ValueError):
+        sim.q[0, 0] = 1.0  # read-only
+    m = sim.metrics
+    assert len(m["peak_tracking_error"]) == n and m["real_time_factor"] > 0
+    # At rest after the move the accelerometer reads gravity as specific force (9.81 m/s^2 up).
+    assert np.linalg.norm(sim.accelerometer[-1]) == pytest.approx(9.81, rel=1e-3)
+
+
+def test_bang_bang_plan_shows_torque_peaks_at_the_jumps(flexible_runs):
+    sim = flexible_runs["bang_bang"]
+    deviation = np.max(np.abs(sim.u_applied - sim.u_feedforward), axis=1)
+    jumps = np.array(bang_bang_switch_times() + (DURATION,))
+    distance = np.min(np.abs(sim.t[:, None] - jumps[None, :]), axis=1)
+    near, far = distance < 0.05, distance > 0.1
+    assert sim.t[np.argmax(deviation)] == pytest.approx(jumps[np.argmin(
+        np.abs(jumps - sim.t[np.argmax(deviation)]))], abs=0.05)
+    assert deviation[near].max() > 3 * deviation[far].max()
+
+
+def test_smooth_plan_tracks_better_than_bang_bang(flexible_runs):
+    smooth, bang = flexible_runs["smooth"].metrics, flexible_runs["bang_bang"].metrics
+    assert smooth["peak_tracking_error_max"] < bang["peak_tracking_error_max"]
+    assert smooth["peak_torque_deviation_max"] < bang["peak_torque_deviation_max"]
+    assert smooth["peak_accelerometer_deviation"] < bang["peak_accelerometer_deviation"]
+
+
+@pytest.mark.parametrize("gains", [dict(kd=(-0.05, -0.03)), dict(kp=(-3.0, -1.5))])
+def test_unstable_gains_raise(robot, smooth_plan, gains):
+    drive = flexible_drive(robot, **gains)
+    with pytest.raises(SimulationDivergedError, match=r"t = \d"):
+        simulate(robot, smooth_plan, drive=drive, settle_time=SETTLE)
+
+
+def test_simulate_rejects_bad_options(robot, smooth_plan):
+    drive = flexible_drive(robot)
+    with pytest.raises(ValueError, match="integration_scheme"):
+        simulate(robot, smooth_plan, drive=drive, integration_scheme="euler_forward_magic")
+    with pytest.raises(ValueError, match="deflection_compensation"):
+        simulate(robot, smooth_plan, drive=drive, deflection_compensation="some")
+    with pytest.raises(ValueError, match="no bundled drive"):
+        simulate(robot, smooth_plan)
+
+
+def test_plot_simulation_writes_pngs(flexible_runs, tmp_path):
+    from drake_topt.plotting_sim import plot_simulation
+
+    paths = plot_simulation(flexible_runs["bang_bang"], tmp_path)
+    assert [p.name for p in paths] == ["tracking_error.png", "motor_torque.png",
+                                       "accelerometer.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+# ------------------------------------------------------------------------------- DriveParameters
+def test_drive_parameters_validation(robot):
+    good = flexible_drive(robot)
+    resolved = good.resolved(robot)
+    np.testing.assert_array_equal(resolved.motor_inertia, robot.rotor_inertia)  # empty = robot's
+    np.testing.assert_array_equal(resolved.motor_viscous, [0, 0])
+    cases = [
+        (dict(stiffness=[1.0]), r"'stiffness' must have 2 entries"),
+        (dict(stiffness=[2e4, -1.0]), r"'stiffness', joint 'j2': must be > 0"),
+        (dict(damping=[-1.0, 0.0]), r"'damping', joint 'j1': must be >= 0"),
+        (dict(kp=[float("nan"), 0.0]), r"'kp', joint 'j1': must be finite"),
+        (dict(motor_inertia=[1e-4, 0.0]), r"'motor_inertia', joint 'j2': must be > 0"),
+        (dict(motor_inertia=[2e-4, 5e-5]), r"'motor_inertia', joint 'j1'.*differs"),
+    ]
+    for change, message in cases:
+        with pytest.raises(ValueError, match=message):
+            DriveParameters(**{**good.__dict__, **change}).resolved(robot)
+    mismatch = DriveParameters(**{**good.__dict__, "motor_inertia": [2e-4, 5e-5],
+                                  "allow_inertia_mismatch": True})
+    assert mismatch.resolved(robot).motor_inertia[0] == 2e-4
+
+
+def test_drive_parameters_yaml(tmp_path, robot):
+    path = tmp_path / "drive.yaml"
+    path.write_text("stiffness: [2.0e4, 1.0e4]\ndamping: [85, 60]\nmotor_inertia: [1.0e-4, 5.0e-5]\n"
+                    "motor_viscous: [0, 0]\nkp: [0.3, 0.15]\nkd: [0.012, 0.006]\nki: [1, 0.5]\n")
+    drive = load_drive_parameters(path)
+    assert drive.stiffness == [2e4, 1e4] and drive.resolved(robot).kd[1] == 0.006
+    (tmp_path / "bad.yaml").write_text("stifness: [1, 2]\n")
+    with pytest.raises(ValueError, match="stifness"):
+        load_drive_parameters(tmp_path / "bad.yaml")
+    with pytest.raises(ValueError, match="not found"):
+        load_drive_parameters(tmp_path / "missing.yaml")
+
+
+def test_bundled_drive_parameters_match_the_bundled_robot():
+    from drake_topt.drive import bundled_drive_path
+
+    if not bundled_drive_path("m16ib").is_file():
+        pytest.skip("models/m16ib/drive.yaml is not there yet")
+    resolved = DriveParameters.bundled("m16ib").resolved(Robot.bundled("m16ib"))
+    assert resolved.stiffness.shape == (6,)
