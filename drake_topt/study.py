@@ -19,11 +19,10 @@ __all__ = ["run_study"]
 
 
 def _plot_path(cartesian, path, out):
-    from drake_topt.plotting import _save, new_figure
+    from drake_topt.plotting import _save
 
     s = np.linspace(0.0, 1.0, 400)
     p, rpy = cartesian.pose(s)
-    fig = None
     import matplotlib
 
     matplotlib.use("Agg")
@@ -46,7 +45,6 @@ def _plot_path(cartesian, path, out):
     ax3.plot(s, samples.dh, ":", lw=0.8)
     ax3.plot(s, samples.ddh / 10.0, "--", lw=0.6)
     ax3.set_xlabel("s"), ax3.set_title("(b) h (solid), h' (dotted), h''/10 (dashed)")
-    del new_figure
     return _save(fig, out)
 
 
@@ -68,18 +66,52 @@ def _plot_acceleration_profile(result, robot, limits, ramp, out):
     return _save(fig, out)
 
 
+def _plot_simulation_figure(sim, title, out, *, joints=3):
+    """The paper's Figs. 4 / 7 in one picture: (a) motor-side and Cartesian tracking errors,
+    (b) applied and feedforward motor torques of the first joints, (c) accelerometer readings."""
+    from drake_topt.plotting import _save, new_figure
+
+    fig, axes = new_figure(2, 2, figsize=(12, 7))
+    t = sim.t
+    ax = axes[0, 0]
+    ax.plot(t, np.degrees(sim.tracking_error), lw=0.9)
+    ax.set_ylabel("theta_d - theta [deg, motor side]")
+    ax.legend(sim.joint_names, fontsize=6, ncol=3)
+    ax = axes[0, 1]
+    ax.plot(t, 1e3 * sim.tcp_error_norm, "k", lw=1.0)
+    ax.set_ylabel("|x_d - x| [mm]")
+    ax = axes[1, 0]
+    for i in range(min(joints, len(sim.joint_names))):
+        line, = ax.plot(t, sim.u_applied[:, i], lw=1.0, label=f"u_ap {sim.joint_names[i]}")
+        ax.plot(t, sim.u_feedforward[:, i], "--", lw=0.8, color=line.get_color())
+        ax.axhline(sim.motor_torque_limit[i], color=line.get_color(), ls=":", lw=0.6)
+        ax.axhline(-sim.motor_torque_limit[i], color=line.get_color(), ls=":", lw=0.6)
+    ax.set_ylabel("motor torque [N m] (dashed: u_ff)")
+    ax.legend(fontsize=6)
+    ax = axes[1, 1]
+    ax.plot(t, sim.accelerometer, lw=0.9)
+    ax.plot(t, sim.accelerometer_planned, ":", lw=0.8)
+    ax.set_ylabel("accelerometer [m/s^2, tool frame]")
+    ax.legend(["x", "y", "z"], fontsize=6)
+    for a in axes.ravel():
+        a.axvline(sim.traversal_time, color="0.6", lw=0.6, ls="--")
+        a.set_xlabel("t [s]")
+    fig.suptitle(title)
+    return _save(fig, out)
+
+
 def _plot_comparison(sims, out):
     from drake_topt.plotting import _save, new_figure
 
     fig, axes = new_figure(3, 1, figsize=(9, 8))
     for label, sim in sims.items():
         axes[0, 0].plot(sim.t, np.degrees(np.abs(sim.tracking_error).max(axis=1)), label=label)
-        axes[1, 0].plot(sim.t, 1e3 * np.linalg.norm(np.atleast_2d(sim.tcp_error).reshape(len(sim.t), -1),
-                                                    axis=1), label=label)
-        axes[2, 0].plot(sim.t, np.linalg.norm(sim.accelerometer, axis=1), label=label)
+        axes[1, 0].plot(sim.t, 1e3 * sim.tcp_error_norm, label=label)
+        axes[2, 0].plot(sim.t, np.linalg.norm(sim.accelerometer - sim.accelerometer_planned, axis=1),
+                        label=label)
     axes[0, 0].set_ylabel("max |theta_d - theta| [deg]")
     axes[1, 0].set_ylabel("|tcp error| [mm]")
-    axes[2, 0].set_ylabel("|accelerometer| [m/s^2]")
+    axes[2, 0].set_ylabel("|accel. - planned| [m/s^2]")
     axes[2, 0].set_xlabel("t [s]")
     for ax in axes[:, 0]:
         ax.legend()
@@ -177,8 +209,12 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
             sims[name] = sim
             summary[name]["simulation"] = {k: (np.asarray(v).tolist() if not np.isscalar(v) else v)
                                            for k, v in sim.metrics.items()}
-            sub = out / f"sim_{name}"
-            plot_simulation(sim, sub)
+            plot_simulation(sim, out / f"sim_{name}")
+        _plot_simulation_figure(sims["time_optimal"], "Fig. 4: simulation of the time-optimal plan",
+                                out / "fig4_simulation_time_optimal.png")
+        _plot_simulation_figure(sims["smooth"], "Fig. 7: simulation of the smooth plan "
+                                "(applied torques and accelerometer)",
+                                out / "fig7_simulation_smooth.png")
         _plot_comparison(sims, out / "fig8_simulation_comparison.png")
     summary["wall_time"] = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")

@@ -16,7 +16,8 @@ def test_study_on_a_reduced_grid(tmp_path):
     assert data["smooth"]["traversal_time"] > data["time_optimal"]["traversal_time"]
     for name in ("fig1_path", "fig2a_torques_time_optimal", "fig2b_speed_time_optimal",
                  "fig3_trajectory_time_optimal", "fig5_acceleration_profile",
-                 "fig6a_torques_smooth", "fig8_simulation_comparison"):
+                 "fig6a_torques_smooth", "fig4_simulation_time_optimal",
+                 "fig7_simulation_smooth", "fig8_simulation_comparison"):
         assert (tmp_path / f"{name}.png").stat().st_size > 5000
     assert (tmp_path / "report.md").read_text().count("|") > 20
     # The paper's point: the smooth plan tracks better on the flexible robot.
