@@ -20,7 +20,7 @@ import numpy as np
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--sizes", type=int, nargs="+", default=[300, 1200, 4800])
     parser.add_argument("--out", default=None, help="write the table as JSON here")
     args = parser.parse_args(argv)
@@ -37,16 +37,22 @@ def main(argv=None):
     for N in args.sizes:
         print(f"N = {N}: {args.runs} runs ...", file=sys.stderr, flush=True)
         rec = {"N": N}
-        for label, kw in (("friction", {}), ("rigid", {"friction": False})):
-            runs = [plan(robot, path, num_points=N, **kw) for _ in range(args.runs)]
+        # Interleaved (other processes share the cores): one of each per round, medians over rounds.
+        plan(robot, path, num_points=N)  # warm-up
+        by_label = {"friction": [], "rigid": []}
+        toppra = []
+        for i in range(args.runs):
+            by_label["friction"].append(plan(robot, path, num_points=N))
+            by_label["rigid"].append(plan(robot, path, num_points=N, friction=False))
+            toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
+                                                  velocity_limits=robot.velocity_upper,
+                                                  replay=(i == 0)))
+        for label, runs in by_label.items():
             for key in ("coefficients", "build", "solve", "plan", "result", "verification", "total"):
                 rec[f"{label}_{key}"] = statistics.median(r.timings[key] for r in runs)
             rec[f"{label}_iterations"] = statistics.median(r.solver.iterations for r in runs)
             rec[f"{label}_traversal_time"] = runs[0].traversal_time
             rec[f"{label}_max_torque_ratio"] = runs[0].verification.max_torque_ratio
-        toppra = [solve_with_drake_toppra(robot, path, num_points=N,
-                                          velocity_limits=robot.velocity_upper,
-                                          replay=(i == 0)) for i in range(args.runs)]
         rec["toppra_time"] = statistics.median(t.wall_time for t in toppra)
         rec["toppra_traversal_time"] = toppra[0].traversal_time
         rec["toppra_ratio_full_model"] = toppra[0].max_torque_ratio_full

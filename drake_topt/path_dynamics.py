@@ -66,12 +66,15 @@ def compute_path_dynamics(robot, samples, *, friction: bool = True) -> PathDynam
     gravity = np.empty((N, n))
     # One Drake evaluation per grid point is unavoidable (there is no batched mass matrix);
     # everything else below is vectorized.
+    state = np.hstack([samples.h, samples.dh])
+    set_state, calc_mass = plant.SetPositionsAndVelocities, plant.CalcMassMatrix
+    calc_bias, calc_gravity = plant.CalcBiasTerm, plant.CalcGravityGeneralizedForces
     for k in range(N):
-        plant.SetPositions(context, samples.h[k])
-        plant.SetVelocities(context, samples.dh[k])
-        mass[k] = plant.CalcMassMatrix(context)
-        bias[k] = plant.CalcBiasTerm(context)
-        gravity[k] = -plant.CalcGravityGeneralizedForces(context)
+        set_state(context, state[k])
+        mass[k] = calc_mass(context)
+        bias[k] = calc_bias(context)
+        gravity[k] = calc_gravity(context)
+    gravity = -gravity
     a1 = np.einsum("kij,kj->ki", mass, samples.dh)
     a2 = np.einsum("kij,kj->ki", mass, samples.ddh) + bias
     if friction:

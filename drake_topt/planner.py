@@ -286,6 +286,9 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     for fam in families:
         fam.add_to(tp, dyn)
     obj.add_to(tp)
+    # Now that the speed limits and the cones c^2 <= b are known, the torque rows leave out the
+    # sides that the other rows of their point imply (the feasible set is unchanged).
+    tp.finalize()
     t_build = time.perf_counter()
 
     # ------------------------------------------------------------ solve

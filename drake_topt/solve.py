@@ -42,7 +42,9 @@ class SolverStats:
 #: Clarabel settings for the fast first attempt. Iterative refinement of the KKT solves costs
 #: about half of each iteration on this problem and changes the solution by ~1e-10 (measured on a
 #: 6-joint arm, N = 1200); a solve that does not reach "Solved" is repeated with Clarabel's defaults.
-CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.995,
+#: A step fraction of 0.99 took 2-5 fewer iterations than 0.995 on the m16ib at N = 1200 and 4800
+#: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved").
+CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.99,
                  "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
 
 

@@ -97,3 +97,99 @@ def lerp(x, seg, theta):
     """Linear interpolation of grid values x (N, ...) inside segments ``seg`` at ``theta``."""
     theta = np.asarray(theta)
     return (1.0 - theta) * x[seg] + theta * x[seg + 1]
+
+
+def _test_vectors(b_lo, b_hi, c_lo, c_hi):
+    """(w, B, C) test vectors of the box [b_lo, b_hi] x [c_lo, c_hi] (shape (K,) each, possibly
+    infinite), shape (K, 4 + r, 3): its vertices (w = 1, repeated where fewer than 4) and r <= 4
+    rays (w = 0, zero where a point has fewer), so that an affine f0 + fB B + fC C is <= 0 on the
+    box iff (f0, fB, fC) . t <= 0 for every test vector t."""
+    def one(lo, hi):
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        v1 = np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))
+        v2 = np.where(np.isfinite(hi), hi, v1)
+        return v1, v2, np.where(np.isfinite(hi), 0.0, 1.0), np.where(np.isfinite(lo), 0.0, -1.0)
+
+    b1, b2, rb1, rb2 = one(b_lo, b_hi)
+    c1, c2, rc1, rc2 = one(c_lo, c_hi)
+    one_, zero = np.ones_like(b1), np.zeros_like(b1)
+    t = [(one_, b1, c1), (one_, b1, c2), (one_, b2, c1), (one_, b2, c2),
+         (zero, rb1, zero), (zero, rb2, zero), (zero, zero, rc1), (zero, zero, rc2)]
+    t = t[:4] + [v for v in t[4:] if np.any(v[1]) or np.any(v[2])]  # rays that are not all zero
+    return np.stack([np.stack(v, axis=-1) for v in t], axis=1)
+
+
+def _sides(ca, cb, cc, lo, hi, tests):
+    """Both sides of ``lo <= ca A + cb B + cc C <= hi`` as ``+-A <= f(B, C)``, by sign.
+
+    Returns (T_plus, T_minus, ok_plus, ok_minus, up_is_plus): T_* shape (K, m, T) is f . t at the
+    test vectors for the side bounding A from above (plus) and from below (minus); ok_* where that
+    side is usable (ca != 0, finite bound); up_is_plus where the plus side is the ``hi`` side.
+    """
+    ca, cb, cc, lo, hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (ca, cb, cc, lo, hi)))
+    up_is_plus = ca > 0
+    g = np.abs(ca)
+    nonzero = g > 1e-12 * np.maximum(1.0, np.abs(cb) + np.abs(cc))
+    scale = np.where(nonzero, g, 1.0)
+    # hi side: ca A <= hi - cb B - cc C;  lo side: -ca A <= -lo + cb B + cc C.
+    w, tb, tc = (tests[:, None, :, x] for x in range(3))  # (K, 1, 8)
+    with np.errstate(invalid="ignore"):
+        sb, sc = (cb / scale)[..., None], (cc / scale)[..., None]
+        base = (tb * sb + tc * sc)
+        T_hi = (hi / scale)[..., None] * w - base
+        T_lo = (-lo / scale)[..., None] * w + base
+    ok_hi = nonzero & np.isfinite(hi)
+    ok_lo = nonzero & np.isfinite(lo)
+    u = up_is_plus[..., None]
+    return (np.where(u, T_hi, T_lo), np.where(u, T_lo, T_hi), np.where(up_is_plus, ok_hi, ok_lo),
+            np.where(up_is_plus, ok_lo, ok_hi), up_is_plus)
+
+
+def _dominated(T, ok):
+    """Sides (K, m) that another usable side of the same group lies below everywhere."""
+    K, m, _ = T.shape
+    dom = ok[:, :, None] & ok[:, None, :] & ~np.eye(m, dtype=bool)[None]  # dom[k, j, i]: j below i
+    with np.errstate(invalid="ignore"):
+        for t in range(T.shape[2]):
+            dom &= T[:, :, None, t] <= T[:, None, :, t]
+    equal = dom & dom.transpose(0, 2, 1)
+    j_first = np.arange(m)[:, None] < np.arange(m)[None, :]
+    return np.any(dom & (~equal | j_first[None]), axis=1)
+
+
+def dominated_sides(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
+    """Sides of the rows ``lo <= ca A + cb B + cc C <= hi`` that the other rows at the same point imply.
+
+    At each point k there are m rows (shape (K, m) arrays) in the same three quantities
+    (A, B, C) = (s'', s'^2, s') -- at a grid point the variables themselves, inside a segment the
+    collocation's interpolants, which are the same combination of variables for every row of the
+    point. Every side with ca != 0 is a bound on A, ``A <= f(B, C)`` or ``-A <= f(B, C)``, with f
+    affine. A side is redundant where another side of the same kind has f' <= f everywhere on the
+    box ``b_lo <= B <= b_hi``, ``c_lo <= C <= c_hi`` (shape (K,) each, possibly infinite), which
+    the program's other constraints imply: then dropping it leaves the feasible set unchanged.
+    Among sides that dominate each other only the first is kept, so a kept side dominates every
+    dropped one (domination is transitive).
+
+    Returns:
+        (drop_lo, drop_hi): shape (K, m) bool.
+    """
+    tests = _test_vectors(b_lo, b_hi, c_lo, c_hi)
+    T_p, T_m, ok_p, ok_m, up_is_plus = _sides(ca, cb, cc, lo, hi, tests)
+    drop_p, drop_m = _dominated(T_p, ok_p), _dominated(T_m, ok_m)
+    return np.where(up_is_plus, drop_m, drop_p), np.where(up_is_plus, drop_p, drop_m)
+
+
+def implied_a_bounds(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
+    """Bounds (a_lo, a_hi), shape (K,), on A that rows ``lo <= ca A + cb B + cc C <= hi`` imply on
+    the (B, C) box (infinite where none)."""
+    tests = _test_vectors(b_lo, b_hi, c_lo, c_hi)
+    T_p, T_m, ok_p, ok_m, _ = _sides(ca, cb, cc, lo, hi, tests)
+
+    def top(T, ok):
+        with np.errstate(invalid="ignore"):
+            m = T[..., :4].max(axis=-1)
+            if T.shape[-1] > 4:
+                m = np.where(np.any(T[..., 4:] > 0, axis=-1), np.inf, m)
+        return np.min(np.where(ok & ~np.isnan(m), m, np.inf), axis=1)
+
+    return -top(T_m, ok_m), top(T_p, ok_p)

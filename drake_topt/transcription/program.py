@@ -72,6 +72,13 @@ class TranscriptionProgram:
         self.c = self.prog.NewContinuousVariables(N, "c")
         self._blocks = [self.a, self.b, self.c]
         self.num_cones = 0
+        self.cone_points = np.zeros(N, dtype=bool)  # where c_k^2 <= b_k is a constraint
+        # Bounds on b = s'^2 that the program's constraints imply, at the grid points and for the
+        # collocation's interpolant at the segment midpoints (speed limits tighten them); the
+        # torque rows use them to drop sides that the other rows already imply.
+        self.b_upper = np.full(N, np.inf)
+        self.b_upper_mid = np.full(N - 1, np.inf)
+        self._finalizers = []
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
         self._tie_stationary_points(np.asarray(stationary, dtype=bool))
@@ -167,6 +174,26 @@ class TranscriptionProgram:
                 lo_b[k], hi_b[k], lo_c[k], hi_c[k] = 0.0, inf, 0.0, inf
         self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
         self.prog.AddBoundingBoxConstraint(lo_c, hi_c, self.c)
+        self.b_lower, self.c_lower, self.c_upper = lo_b, lo_c, hi_c
+        self.b_upper = np.minimum(self.b_upper, hi_b)
+
+    def on_finalize(self, fn) -> None:
+        """Call ``fn()`` in :meth:`finalize`, once every family and the objective are added."""
+        self._finalizers.append(fn)
+
+    def finalize(self) -> None:
+        """Run the deferred steps (e.g. the torque rows' reduction, which needs the speed limits
+        and the cones). The program is complete without it, only larger."""
+        fns, self._finalizers = self._finalizers, []
+        for fn in fns:
+            fn()
+
+    def limit_b(self, grid=None, mid=None) -> None:
+        """Record that the constraints imply b_k <= grid[k] and b(midpoint_j) <= mid[j]."""
+        if grid is not None:
+            self.b_upper = np.minimum(self.b_upper, grid)
+        if mid is not None:
+            self.b_upper_mid = np.minimum(self.b_upper_mid, mid)
 
     def _tie_stationary_points(self, stationary: np.ndarray) -> None:
         """Remove the alternating null mode of (8) where h'(s_k) = 0.
@@ -195,3 +222,4 @@ class TranscriptionProgram:
         A = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])  # over (c_k, b_k)
         bvec = np.array([0.0, 1.0, 0.0])
         self.add_rotated_cones(A, bvec, [[self.c[k], self.b[k]] for k in points])
+        self.cone_points[np.asarray(points, dtype=int)] = True

@@ -44,6 +44,8 @@ def _add_b_rows(tp, w_grid, w_mid):
         entries += segment_entries(tp, rows + seg, seg, 0.5, None, w_mid, None)
         rows += N - 1
     tp.add_linear(tp.sparse_rows(rows, entries), np.full(rows, -np.inf), np.ones(rows))
+    with np.errstate(divide="ignore"):
+        tp.limit_b(1.0 / w_grid[:, 0], None if w_mid is None else 1.0 / w_mid[:, 0])
 
 
 class VelocityLimits:
