@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import time
 from pathlib import Path
 
@@ -416,8 +417,63 @@ def _default_drive(robot):
     raise ValueError(f"robot {robot.name!r} has no bundled drive.yaml; pass drive=DriveParameters(...)")
 
 
+#: Longest interval between two divergence checks, s (shorter if ``log_period`` is).
+_MONITOR_PERIOD = 1e-3
+
+
+@functools.cache
+def _divergence_monitor_class():
+    from pydrake.systems.framework import EventStatus, LeafSystem
+
+    class DivergenceMonitor(LeafSystem):
+        """Stops the simulation when the loop has run away (checked every ``period`` s).
+
+        A periodic publish event rather than a per-step ``Simulator`` monitor: the check runs in
+        Python, and at every integrator step it cost about a third of the simulation's time. At
+        the loggers' period it adds no step boundary. Fills ``divergence`` (time, joint,
+        message) and fails the event, which makes the simulator throw.
+        """
+
+        def __init__(self, systems, joint_names, *, threshold, period):
+            super().__init__()
+            n = len(joint_names)
+            self._trajectory = systems.trajectory
+            self._gear = np.asarray(systems.gear_ratio, dtype=float)
+            self._joint_names = tuple(joint_names)
+            self._threshold = float(threshold)
+            self._n = n
+            self.divergence = {}
+            self.link_state_input = self.DeclareVectorInputPort("link_state", 2 * n)
+            self.motor_state_input = self.DeclareVectorInputPort("motor_state", 2 * n)
+            self.DeclarePeriodicPublishEvent(period, 0.0, self._check)
+
+        def _fail(self, **what):
+            self.divergence.update(what)
+            return EventStatus.Failed(None, what["message"])  # (self: a segfault in pydrake)
+
+        def _check(self, context):
+            n, t = self._n, context.get_time()
+            x = self.link_state_input.Eval(context)
+            theta = self.motor_state_input.Eval(context)
+            if not (np.all(np.isfinite(x)) and np.all(np.isfinite(theta))):
+                return self._fail(time=t, joint=None, message="the state became non-finite")
+            q_d = self._trajectory.value(t).reshape(-1)
+            # Link error, and the motor's deviation expressed link side (the motor runs away
+            # first when the motor loop is unstable, filtered from the link by the spring).
+            for what, err in (("link", np.abs(q_d - x[:n])),
+                              ("motor (link-side equivalent)", np.abs(q_d - theta[:n] / self._gear))):
+                j = int(np.argmax(err))
+                if err[j] > self._threshold:
+                    return self._fail(time=t, joint=self._joint_names[j],
+                                      message=f"{what} tracking error {err[j]:.3g} rad > "
+                                              f"{self._threshold} rad")
+            return EventStatus.Succeeded()
+
+    return DivergenceMonitor
+
+
 def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
-             integration_scheme: str = "runge_kutta3", accuracy: float = 1e-4,
+             integration_scheme: str = "radau3", accuracy: float = 1e-3,
              max_step_size: float = 1e-2,
              deflection_compensation=DeflectionCompensation.GRAVITY,
              saturate_motor_torque: bool = False, coulomb_smoothing: float = 1e-2,
@@ -435,9 +491,17 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
         drive: :class:`~drake_topt.drive.DriveParameters`; default: the bundled robot's
             ``drive.yaml``.
         settle_time: simulated time after the end of the plan, s.
-        integration_scheme: a Drake integrator name (one of :data:`INTEGRATION_SCHEMES`); the
-            default error-controlled ``runge_kutta3`` was the fastest on the bundled M-16iB case.
+        integration_scheme: a Drake integrator name (one of :data:`INTEGRATION_SCHEMES`). The
+            default, the error-controlled implicit ``radau3`` (L-stable), was the fastest on the
+            bundled M-16iB: near rest the smoothed Coulomb friction makes the link dynamics stiff
+            (about Fc / v_eps / I), which holds an explicit integrator to tiny steps. With
+            ``runge_kutta3`` at 1e-4 the bundled time-optimal and smooth plans (N = 300 to 4800)
+            ran 1.4 to 2.8 times slower with metrics within 0.03 % of ``radau3`` at 1e-3.
         accuracy: the integrator's target accuracy (Drake's ``SimulatorConfig.accuracy``).
+            ``radau3`` at 3e-3 needed ten times more steps on the bundled time-optimal plan
+            (Newton failures). ``runge_kutta3`` needs about 1e-4: looser settings (1e-2, 2e-2)
+            kept the metrics within 0.4 % but let the friction-stiff modes at rest chatter (the
+            accelerometer of a resting test arm read 9.6 instead of 9.81 m/s^2).
         max_step_size: largest integrator step, s.
         deflection_compensation, saturate_motor_torque, coulomb_smoothing, log_period: see
             :func:`add_flexible_robot`.
@@ -467,7 +531,7 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
             ``divergence_threshold`` (reports time and joint), or the integrator failed.
     """
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-    from pydrake.systems.framework import DiagramBuilder, EventStatus
+    from pydrake.systems.framework import DiagramBuilder
 
     if integration_scheme not in INTEGRATION_SCHEMES:
         raise ValueError(f"unknown integration_scheme {integration_scheme!r}; choose one of "
@@ -486,6 +550,11 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
                                  saturate_motor_torque=saturate_motor_torque,
                                  coulomb_smoothing=coulomb_smoothing,
                                  hold_time=max(settle_time, log_period), log_period=log_period)
+    monitor = builder.AddNamedSystem("divergence_monitor", _divergence_monitor_class()(
+        systems, robot.joint_names, threshold=divergence_threshold,
+        period=min(log_period, _MONITOR_PERIOD)))
+    builder.Connect(systems.plant.get_state_output_port(), monitor.link_state_input)
+    builder.Connect(systems.drive.motor_state_output, monitor.motor_state_input)
     meshcat = visualizer = None
     if meshcat_html is not None:
         from pydrake.geometry import Meshcat, MeshcatVisualizer
@@ -505,32 +574,7 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3,
     t0 = root.get_time()
     t_end = systems.traversal_time + t0 + settle_time
 
-    plant, trajectory, joint_names = systems.plant, systems.trajectory, robot.joint_names
-    drive_system, gear, n = systems.drive, systems.gear_ratio, robot.num_joints
-    divergence = {}
-
-    def monitor(context):
-        x = context.get_continuous_state_vector().CopyToVector()
-        t = context.get_time()
-        if not np.all(np.isfinite(x)):
-            divergence.update(time=t, joint=None, message="the state became non-finite")
-            return EventStatus.Failed(diagram, divergence["message"])
-        q = plant.GetPositions(plant.GetMyContextFromRoot(context))
-        q_d = np.asarray(trajectory.value(t)).reshape(-1)
-        theta = drive_system.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector()
-        # Link error, and the motor's deviation expressed link side (the motor runs away first
-        # when the motor loop is unstable, filtered from the link by the spring).
-        for what, err in (("link", np.abs(q_d - q)),
-                          ("motor (link-side equivalent)", np.abs(q_d - theta[:n] / gear))):
-            j = int(np.argmax(err))
-            if err[j] > divergence_threshold:
-                divergence.update(time=t, joint=joint_names[j],
-                                  message=f"{what} tracking error {err[j]:.3g} rad > "
-                                          f"{divergence_threshold} rad")
-                return EventStatus.Failed(diagram, divergence["message"])
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(monitor)
+    divergence = monitor.divergence
     if visualizer is not None:
         visualizer.StartRecording(False)
     wall_start = time.perf_counter()

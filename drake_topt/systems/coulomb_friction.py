@@ -13,17 +13,21 @@ rest the term acts like a viscous damper of ``Fc / v_eps`` (N m s/rad), so a sma
 more faithful but needs smaller steps. ``v_eps = 1e-3`` rad/s is well below any speed of interest on
 a planned motion. The smoothed model has no stiction (a body under a load below ``Fc`` creeps at
 about ``v_eps * artanh(load / Fc)``).
+
+The term is evaluated by Drake's ``SymbolicVectorSystem`` (C++), not in Python: it is evaluated
+at every derivative evaluation of the simulator, where a Python ``LeafSystem`` cost more than the
+whole rest of the diagram.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
 
 __all__ = ["CoulombFriction"]
 
 
-class CoulombFriction(LeafSystem):
+class CoulombFriction(Diagram):
     """Link-side Coulomb friction ``-Fc tanh(q_dot / v_eps)``, vectorized over the joints.
 
     .. pydrake_system::
@@ -40,12 +44,20 @@ class CoulombFriction(LeafSystem):
     - ``generalized_force``: shape (n,), N m, link side (to the plant's
       ``applied_generalized_force`` input).
 
+    Inside, a Drake ``Diagram`` holding one ``SymbolicVectorSystem``. That system carries one
+    dummy continuous state with zero derivative (it never changes and adds no integration error):
+    a stateless ``SymbolicVectorSystem`` aborts when a ``Diagram`` asks it for time derivatives
+    (Drake 1.51).
+
     Args:
         coulomb: Fc, shape (n,), N m, link side (>= 0).
         velocity_smoothing: v_eps, rad/s, link side (> 0); see the module docstring.
     """
 
     def __init__(self, coulomb, *, velocity_smoothing: float = 1e-3):
+        from pydrake.symbolic import MakeVectorVariable, tanh
+        from pydrake.systems.primitives import SymbolicVectorSystem
+
         super().__init__()
         self.coulomb = np.asarray(coulomb, dtype=float).reshape(-1)
         bad = np.flatnonzero(~np.isfinite(self.coulomb) | (self.coulomb < 0))
@@ -56,15 +68,21 @@ class CoulombFriction(LeafSystem):
         self.velocity_smoothing = float(velocity_smoothing)
         n = self.coulomb.size
         self.num_joints = n
-        self.state_input = self.DeclareVectorInputPort("state", 2 * n)
-        self.generalized_force_output = self.DeclareVectorOutputPort(
-            "generalized_force", BasicVector(n), self._calc_force,
-            prerequisites_of_calc={self.input_port_ticket(self.state_input.get_index())})
+
+        x = MakeVectorVariable(2 * n, "x")
+        inv_eps = 1.0 / self.velocity_smoothing
+        force = [-float(self.coulomb[i]) * tanh(x[n + i] * inv_eps) for i in range(n)]
+        builder = DiagramBuilder()
+        z = MakeVectorVariable(1, "z")
+        law = builder.AddNamedSystem("tanh_friction", SymbolicVectorSystem(
+            state=z, input=x, dynamics=[0.0 * z[0]], output=force))
+        builder.ExportInput(law.get_input_port(0), "state")
+        builder.ExportOutput(law.get_output_port(0), "generalized_force")
+        builder.BuildInto(self)
+        self.set_name("coulomb_friction")
+        self.state_input = self.GetInputPort("state")
+        self.generalized_force_output = self.GetOutputPort("generalized_force")
 
     def friction_torque(self, q_dot) -> np.ndarray:
         """-Fc tanh(q_dot / v_eps), shape (n,) (or (K, n) for q_dot of shape (K, n)), N m."""
         return -self.coulomb * np.tanh(np.asarray(q_dot, dtype=float) / self.velocity_smoothing)
-
-    def _calc_force(self, context, output):
-        x = self.state_input.Eval(context)
-        output.SetFromVector(self.friction_torque(x[self.num_joints:]))

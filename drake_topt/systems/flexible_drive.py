@@ -11,12 +11,17 @@ side), ``J_m`` the rotor inertia and ``b_m`` the motor viscous friction (motor s
 joint flexibility the paper's simulator adds to model (1) (Section IV.A). Because the motor inertia
 lives here, the ``MultibodyPlant`` driven by this system must *not* also reflect it into ``M``
 (``Robot.make_plant(reflected_inertia=False)``).
+
+Both equations are linear, so the drive is built from Drake's C++ primitives (a ``LinearSystem``
+for the motors, a ``MatrixGain`` for the spring torque, two ``Multiplexer`` s): no Python runs when
+the simulator evaluates it, which made the bundled closed loop several times faster than the same
+equations in a Python ``LeafSystem``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, ContinuousStateIndex, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
 
 __all__ = ["FlexibleJointDrive"]
 
@@ -34,7 +39,7 @@ def _vector(name: str, value, n: int | None, *, positive: bool = False,
     return arr
 
 
-class FlexibleJointDrive(LeafSystem):
+class FlexibleJointDrive(Diagram):
     """Motors behind elastic gearboxes, one per joint, vectorized over the joints.
 
     .. pydrake_system::
@@ -59,8 +64,12 @@ class FlexibleJointDrive(LeafSystem):
 
     Continuous state: [theta, theta_dot], shape (2n,), motor side.
 
-    Neither output depends on ``motor_torque`` (declared through the ports' prerequisites), so a
-    controller that reads ``motor_state`` and writes ``motor_torque`` forms no algebraic loop.
+    Neither output depends on ``motor_torque``, so a controller that reads ``motor_state`` and
+    writes ``motor_torque`` forms no algebraic loop.
+
+    Inside, a Drake ``Diagram`` (all C++): a ``LinearSystem`` ``motors`` with state
+    [theta, theta_dot], input [u, q, q_dot] and output [theta, theta_dot] (no feedthrough), and a
+    ``MatrixGain`` ``spring`` mapping [theta, theta_dot, q, q_dot] to tau_s.
 
     Args:
         gear_ratio: r, shape (n,), motor angle per link angle (> 0).
@@ -71,6 +80,8 @@ class FlexibleJointDrive(LeafSystem):
     """
 
     def __init__(self, *, gear_ratio, motor_inertia, stiffness, damping, motor_viscous=None):
+        from pydrake.systems.primitives import LinearSystem, MatrixGain, Multiplexer
+
         super().__init__()
         self.gear_ratio = _vector("gear_ratio", gear_ratio, None, positive=True)
         n = self.gear_ratio.size
@@ -81,15 +92,38 @@ class FlexibleJointDrive(LeafSystem):
         self.motor_viscous = (np.zeros(n) if motor_viscous is None else
                               _vector("motor_viscous", motor_viscous, n, nonnegative=True))
 
-        self.DeclareContinuousState(n, n, 0)  # theta (q-like), theta_dot (v-like)
-        self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", n)
-        self.link_state_input = self.DeclareVectorInputPort("link_state", 2 * n)
-        self.actuation_output = self.DeclareVectorOutputPort(
-            "actuation", BasicVector(n), self._calc_actuation,
-            prerequisites_of_calc={self.xc_ticket(),
-                                   self.input_port_ticket(self.link_state_input.get_index())})
-        self.motor_state_output = self.DeclareStateOutputPort("motor_state",
-                                                              ContinuousStateIndex(0))
+        r, J, K, D, b = (self.gear_ratio, self.motor_inertia, self.stiffness, self.damping,
+                         self.motor_viscous)
+        I, Z = np.eye(n), np.zeros((n, n))
+        # tau_s = S_m [theta, theta_dot] + S_l [q, q_dot]
+        S_m = np.hstack([np.diag(K / r), np.diag(D / r)])
+        S_l = np.hstack([np.diag(-K), np.diag(-D)])
+        # theta_ddot = (u - tau_s / r - b theta_dot) / J
+        A = np.block([[Z, I], [np.diag(-K / (r ** 2 * J)), np.diag(-(D / r ** 2 + b) / J)]])
+        B = np.block([[Z, Z, Z], [np.diag(1.0 / J), np.diag(K / (r * J)), np.diag(D / (r * J))]])
+        C = np.eye(2 * n)
+        D_ff = np.zeros((2 * n, 3 * n))
+
+        builder = DiagramBuilder()
+        motor_inputs = builder.AddNamedSystem("motor_inputs", Multiplexer([n, 2 * n]))
+        motors = builder.AddNamedSystem("motors", LinearSystem(A, B, C, D_ff))
+        spring_inputs = builder.AddNamedSystem("spring_inputs", Multiplexer([2 * n, 2 * n]))
+        spring = builder.AddNamedSystem("spring", MatrixGain(np.hstack([S_m, S_l])))
+        builder.Connect(motor_inputs.get_output_port(0), motors.get_input_port())
+        builder.Connect(motors.get_output_port(), spring_inputs.get_input_port(0))
+        builder.Connect(spring_inputs.get_output_port(0), spring.get_input_port())
+        builder.ExportInput(motor_inputs.get_input_port(0), "motor_torque")
+        link_state = builder.ExportInput(motor_inputs.get_input_port(1), "link_state")
+        builder.ConnectInput(link_state, spring_inputs.get_input_port(1))
+        builder.ExportOutput(spring.get_output_port(), "actuation")
+        builder.ExportOutput(motors.get_output_port(), "motor_state")
+        builder.BuildInto(self)
+        self.set_name("flexible_drive")
+
+        self.motor_torque_input = self.GetInputPort("motor_torque")
+        self.link_state_input = self.GetInputPort("link_state")
+        self.actuation_output = self.GetOutputPort("actuation")
+        self.motor_state_output = self.GetOutputPort("motor_state")
 
     # ------------------------------------------------------------------ helpers
     def spring_torque(self, motor_state, link_state) -> np.ndarray:
@@ -107,17 +141,3 @@ class FlexibleJointDrive(LeafSystem):
         n = self.num_joints
         x = np.concatenate([_vector("theta", theta, n), _vector("theta_dot", theta_dot, n)])
         context.SetContinuousState(x)
-
-    # ------------------------------------------------------------------ calc
-    def _calc_actuation(self, context, output):
-        x = context.get_continuous_state_vector().CopyToVector()
-        output.SetFromVector(self.spring_torque(x, self.link_state_input.Eval(context)))
-
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        n = self.num_joints
-        x = context.get_continuous_state_vector().CopyToVector()
-        u = self.motor_torque_input.Eval(context)
-        tau_s = self.spring_torque(x, self.link_state_input.Eval(context))
-        theta_dot = x[n:]
-        theta_ddot = (u - tau_s / self.gear_ratio - self.motor_viscous * theta_dot) / self.motor_inertia
-        derivatives.get_mutable_vector().SetFromVector(np.concatenate([theta_dot, theta_ddot]))
