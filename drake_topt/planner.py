@@ -176,7 +176,8 @@ def _check_boundary_speeds(robot, dyn, s_dot_start, s_dot_end, vel, cart, ramp):
 def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0,
          s_dot_end: float = 0.0, solver: str = "clarabel", objective: str = "segment",
          alpha: float = 0.01, friction: bool = True, torque_lower=None, torque_upper=None,
-         torque_midpoints: bool = True, fallback: bool = True, verify_samples: int = 4,
+         torque_midpoints: bool = True, s_ddot_regularization: float = 1e-4,
+         fallback: bool = True, verify_samples: int = 4,
          verify_tolerance: float = 1e-3, acceleration_limits=None, acceleration_ramp=None,
          jerk_weight: float = 0.0, velocity_limits="model", cartesian_speed_limit=None,
          cartesian_frame=None, motor_torque_limits=None) -> PlanResult:
@@ -198,6 +199,9 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
         fallback: when Clarabel fails (not infeasible), retry with SCS before raising.
         verify_samples: dense verification samples per segment.
         verify_tolerance: relative excess over a limit that still counts as passed.
+        s_ddot_regularization: weight (s^5) of ``sum ds (a_{j+1} - a_j)^2`` added to the objective
+            to remove the collocation's alternating s'' mode (see
+            ``TranscriptionProgram.add_s_ddot_regularization``); 0 gives the paper's pure objective.
         acceleration_limits: joint acceleration limits qdd_max, (n,), rad/s^2, eq. (13); None: none.
             Enforced at grid points and segment midpoints on q'' = h'' b + h' a.
         acceleration_ramp: ``(s_lo, s_hi)``, 0 < s_lo < s_hi < 1: the limit rises linearly from 0
@@ -240,6 +244,10 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     if isinstance(verify_samples, bool) or not isinstance(verify_samples, numbers.Integral) \
             or verify_samples < 1:
         raise ValueError(f"verify_samples must be an integer >= 1, got {verify_samples!r}")
+    if not isinstance(s_ddot_regularization, numbers.Real) or isinstance(s_ddot_regularization, bool) \
+            or not math.isfinite(s_ddot_regularization) or s_ddot_regularization < 0:
+        raise ValueError("s_ddot_regularization must be a finite number >= 0, got "
+                         f"{s_ddot_regularization!r}")
     lower, upper = _check_limits(robot, torque_lower, torque_upper)
     qdd_max, ramp, jerk_weight, vel, cart, motor_limits = _check_smooth(
         robot, acceleration_limits, acceleration_ramp, jerk_weight, velocity_limits,
@@ -286,6 +294,7 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     for fam in families:
         fam.add_to(tp, dyn)
     obj.add_to(tp)
+    tp.add_s_ddot_regularization(s_ddot_regularization)
     # Now that the speed limits and the cones c^2 <= b are known, the torque rows leave out the
     # sides that the other rows of their point imply (the feasible set is unchanged).
     tp.finalize()
@@ -372,6 +381,7 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
         "num_points": int(num_points), "s_dot_start": s_dot_start, "s_dot_end": s_dot_end,
         "solver": solver, "objective": objective, "alpha": alpha if objective == "paper" else None,
         "friction": friction, "torque_midpoints": torque_midpoints,
+        "s_ddot_regularization": s_ddot_regularization,
         "torque_lower": lower.tolist(), "torque_upper": upper.tolist(),
         "stationary_points": int(stationary.sum()),
         "acceleration_limits": None if qdd_max is None else qdd_max.tolist(),

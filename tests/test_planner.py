@@ -272,3 +272,18 @@ def test_solver_failure_reports_status(one_joint, monkeypatch):
         with pytest.raises(SolverFailedError) as err:
             plan(robot, path, num_points=200, solver="scs", fallback=False)
     assert err.value.solver == "scs" and err.value.status
+
+
+def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib):
+    from drake_topt import CartesianPath
+
+    cartesian, q_seed = CartesianPath.default_for("m16ib")
+    path, _ = cartesian.to_joint_path(m16ib, q_seed=q_seed)
+    raw = plan(m16ib, path, num_points=1200, s_ddot_regularization=0.0)
+    smooth = plan(m16ib, path, num_points=1200)
+    spikes = lambda r: np.sort(np.abs(np.diff(r.a, 2)))[-5:].mean()  # noqa: E731
+    assert spikes(smooth) < 0.6 * spikes(raw)
+    assert smooth.traversal_time == pytest.approx(raw.traversal_time, rel=1e-3)
+    assert smooth.verification.passed
+    with pytest.raises(ValueError, match="s_ddot_regularization"):
+        plan(m16ib, path, num_points=100, s_ddot_regularization=-1.0)

@@ -216,6 +216,31 @@ class TranscriptionProgram:
         ])
         self.stationary_ties = self.add_linear_equality(A, np.zeros(idx.size))
 
+    def add_s_ddot_regularization(self, weight: float) -> None:
+        """Add ``weight * sum_j ds_j (a_{j+1} - a_j)^2`` (weight in s^5) to the objective.
+
+        (8) fixes only a_j + a_{j+1}, so the alternating mode a_k = (-1)^k X is held only by the
+        torque rows through a1 = M h'; where no row is active (speed-limited arcs, Coulomb
+        reversals) the interior-point solution carries spikes of s'' that show as torque spikes in
+        the plan and in the simulated robot. This small convex term removes them; at the default
+        weight it lengthens t_f by about 3e-4 relative (bundled m16ib, N = 1200).
+        """
+        if weight <= 0.0:
+            return
+        from pydrake.solvers import QuadraticCost
+
+        ds = self.grid.ds
+        add = self.prog.AddCost
+        # One shared cost object per distinct ds keeps the build cheap (uniform grids: one).
+        costs = {}
+        for j in range(self.N - 1):
+            w = float(weight * ds[j])
+            cost = costs.get(w)
+            if cost is None:
+                cost = costs[w] = QuadraticCost(2.0 * w * np.array([[1.0, -1.0], [-1.0, 1.0]]),
+                                                np.zeros(2), 0.0)
+            add(cost, [self.a[j], self.a[j + 1]])
+
     def add_relaxation_cones(self, points: np.ndarray) -> None:
         """c_k^2 <= b_k (the convex relaxation of c = sqrt(b)) at grid indices ``points``."""
         # z = (b_k, 1, c_k):  b_k * 1 >= c_k^2.
