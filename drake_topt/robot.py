@@ -41,6 +41,10 @@ def bundled_model_path(name: str) -> Path:
     return _models_dir() / BUNDLED_MODELS[name]
 
 
+def _ignore_friction_warning(record) -> bool:
+    return "'friction' attribute" not in record.getMessage()
+
+
 def _looks_like_xml(text: str) -> bool:
     return text.lstrip().startswith("<")
 
@@ -143,19 +147,19 @@ class Robot:
         if own:
             plant = MultibodyPlant(time_step=0.0)
         parser = Parser(plant)
-        # Drake warns that it ignores the URDF friction attribute; we carry Coulomb friction.
         parser.SetAutoRenaming(True)
+        # Drake warns once per joint that it ignores <dynamics friction>; we carry Coulomb
+        # friction ourselves, so that one warning is dropped (all others pass).
+        import logging
+
+        drake_logger = logging.getLogger("drake")
+        drake_logger.addFilter(_ignore_friction_warning)
         try:
-            import logging
-            drake_logger = logging.getLogger("drake")
-            old = drake_logger.level
-            drake_logger.setLevel(logging.ERROR)
-            try:
-                parser.AddModelsFromString(text, "urdf")
-            finally:
-                drake_logger.setLevel(old)
+            parser.AddModelsFromString(text, "urdf")
         except RuntimeError as e:
             raise ValueError(f"malformed URDF ({source}): {e}") from None
+        finally:
+            drake_logger.removeFilter(_ignore_friction_warning)
         if own:
             plant.Finalize()
         return plant
