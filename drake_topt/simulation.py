@@ -142,22 +142,29 @@ class FlexibleRobotSystems:
 
         The motor sits at its reference, theta = theta_d(t0) = r (q_d(t0) + tau_c(t0) / K) (tau_c
         the compensated torque of :class:`DeflectionCompensation`, zero for ``NONE``), and the link
-        where the spring, carrying the planned spring torque tau_s = tau_d(t0) - J_m r^2 q_d''(t0),
-        puts it: q = theta / r - tau_s / K. So with ``FULL`` compensation (or ``GRAVITY`` on a plan
-        that starts at rest with zero acceleration) q = q_d(t0) exactly and the spring holds the
-        arm statically; with ``NONE`` the link starts sagged by tau_s / K, as a real arm would.
+        where the spring puts it, q = theta / r - tau_s / K, with tau_s the spring torque before the
+        start: the static gravity torque g(q_d(t0)) for a plan that starts at rest (the arm stood
+        still), else the planned spring torque tau_d(t0) - J_m r^2 q_d''(t0). So with ``GRAVITY``
+        compensation (the default) a rest start has q = q_d(t0) exactly and zero tracking error;
+        with ``NONE`` the link starts sagged by g / K, as a real arm would.
         Velocities: q_dot = q_d'(t0), theta_dot = r q_d'(t0). The PID integrator starts at zero.
         """
         t0 = self.trajectory.start_time()
         q_d = np.asarray(self.trajectory.value(t0)).reshape(-1)
         v_d = np.asarray(self.trajectory.EvalDerivative(t0, 1)).reshape(-1)
         a_d = np.asarray(self.trajectory.EvalDerivative(t0, 2)).reshape(-1)
-        tau_s = (np.asarray(self.torque.value(t0)).reshape(-1)
-                 - self.rotor_inertia * self.gear_ratio ** 2 * a_d)
         tau_c = (np.zeros_like(q_d) if self.deflection_torque is None
                  else np.asarray(self.deflection_torque.value(t0)).reshape(-1))
         root_context.SetTime(t0)
         plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        if np.all(np.abs(v_d) < 1e-9):
+            # A plan that starts at rest: before t0 the arm stood still, so the spring carries the
+            # static torque g(q_d(t0)), not the planned tau_d(t0) (which already accelerates).
+            self.plant.SetPositions(plant_context, q_d)
+            tau_s = -self.plant.CalcGravityGeneralizedForces(plant_context)
+        else:
+            tau_s = (np.asarray(self.torque.value(t0)).reshape(-1)
+                     - self.rotor_inertia * self.gear_ratio ** 2 * a_d)
         self.plant.SetPositions(plant_context, q_d + (tau_c - tau_s) / self.stiffness)
         self.plant.SetVelocities(plant_context, v_d)
         drive_context = self.drive.GetMyMutableContextFromRoot(root_context)

@@ -263,7 +263,8 @@ def test_result_shapes_and_repr(flexible_runs, robot):
 def test_bang_bang_plan_shows_torque_peaks_at_the_jumps(flexible_runs):
     sim = flexible_runs["bang_bang"]
     deviation = np.max(np.abs(sim.u_applied - sim.u_feedforward), axis=1)
-    jumps = np.array(bang_bang_switch_times() + (DURATION,))
+    # The start from rest is a torque jump too (static g -> full acceleration torque).
+    jumps = np.array((0.0,) + tuple(bang_bang_switch_times()) + (DURATION,))
     distance = np.min(np.abs(sim.t[:, None] - jumps[None, :]), axis=1)
     near, far = distance < 0.05, distance > 0.1
     assert sim.t[np.argmax(deviation)] == pytest.approx(jumps[np.argmin(
