@@ -295,8 +295,9 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
         fam.add_to(tp, dyn)
     obj.add_to(tp)
     tp.add_s_ddot_regularization(s_ddot_regularization)
-    # Now that the speed limits and the cones c^2 <= b are known, the torque rows leave out the
-    # sides that the other rows of their point imply (the feasible set is unchanged).
+    # Now that the speed limits and the cones c^2 <= b are known, the torque and acceleration rows
+    # leave out the sides that the other rows of their point imply, pooled over both families (the
+    # feasible set is unchanged).
     tp.finalize()
     t_build = time.perf_counter()
 

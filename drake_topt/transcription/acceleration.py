@@ -14,6 +14,12 @@ so the returned trajectory keeps the profile between grid points as well. Each r
 the profile value at its point (by qdd_max where the profile is zero: those rows are equalities
 q'' = 0, which with b = s'(0)^2 fixed pins a at the end, e.g. a_1 = 0 at rest).
 
+Every side is a bound on s'' affine in s'^2, like the torque rows of the same point, so with
+``reduce`` (default) the grid and midpoint sides that other rows of the point imply -- this
+family's or the torque's -- are left out in ``TranscriptionProgram.finalize``
+(:func:`~drake_topt.transcription.family.reduce_pointwise`); usually only one or two joints' sides
+can bind at a point. The feasible set is unchanged.
+
 Dense measure: the ratio |q''| / (profile(s) + floor) with ``floor = ZERO_FLOOR * qdd_max``. The
 floor keeps the zero-width band at s = 0 and s = 1 from turning round-off into an infinite ratio
 (:func:`~drake_topt.transcription.family.band_check` counts any deviation from a zero-width band as
@@ -33,7 +39,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.transcription.family import band_check, pointwise_entries, segment_entries
+from drake_topt.transcription.family import (PointwiseRows, band_check, pointwise_entries,
+                                             segment_entries)
 
 __all__ = ["AccelerationLimits", "acceleration_profile", "ZERO_FLOOR"]
 
@@ -66,8 +73,10 @@ class AccelerationLimits:
         name: family name in reports.
     """
 
-    def __init__(self, qdd_max, ramp=None, *, mid=None, name: str = "acceleration"):
+    def __init__(self, qdd_max, ramp=None, *, mid=None, name: str = "acceleration",
+                 reduce: bool = True):
         self.qdd_max = np.asarray(qdd_max, float)
+        self.reduce = reduce
         self.ramp = None if ramp is None else (float(ramp[0]), float(ramp[1]))
         self.mid = mid
         self.name = name
@@ -86,15 +95,24 @@ class AccelerationLimits:
         entries = pointwise_entries(tp, 0, ca, cb, None)
         lo, hi = [-bound.ravel()], [bound.ravel()]
         rows = N * n
+        mid = None
         if self.mid is not None:
             ca_m, cb_m, bound_m = self._scaled(self.mid.s, self.mid.dh, self.mid.ddh)
+            mid = (ca_m, cb_m, None)
             seg = np.arange(N - 1)[:, None]
             r = rows + np.arange((N - 1) * n).reshape(N - 1, n)
             entries += segment_entries(tp, r, seg, 0.5, ca_m, cb_m, None)
             lo.append(-bound_m.ravel())
             hi.append(bound_m.ravel())
             rows += (N - 1) * n
-        tp.add_linear(tp.sparse_rows(rows, entries), np.concatenate(lo), np.concatenate(hi))
+        A = tp.sparse_rows(rows, entries)
+        lo, hi = np.concatenate(lo), np.concatenate(hi)
+        self.num_rows = int(lo.size)
+        binding = tp.add_linear(A, lo, hi)
+        if self.reduce:
+            # Pooled with the torque rows of the same point: most sides are implied by others.
+            tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, None), mid,
+                                                done=lambda k: setattr(self, "num_rows", k)))
 
     def dense_limit(self, s) -> np.ndarray:
         """The profile plus the absolute floor at dense samples, shape (K, n); with a ramp, held

@@ -6,7 +6,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["LimitCheck", "pointwise_entries", "segment_entries", "lerp", "band_check"]
+__all__ = ["LimitCheck", "pointwise_entries", "segment_entries", "lerp", "band_check",
+           "PointwiseRows", "reduce_pointwise"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -193,3 +194,112 @@ def implied_a_bounds(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
         return np.min(np.where(ok & ~np.isnan(m), m, np.inf), axis=1)
 
     return -top(T_m, ok_m), top(T_p, ok_p)
+
+
+@dataclasses.dataclass(eq=False)
+class PointwiseRows:
+    """One family's rows ``lo <= ca A + cb B + cc C <= hi`` for the pooled reduction
+    (:func:`reduce_pointwise`).
+
+    Rows ``[0, N m)`` are the grid rows (point k, column i at ``k m + i``), rows
+    ``[N m, (2N - 1) m)`` the segment-midpoint rows when ``mid`` is given (with the collocation's
+    interpolants: A = (a_j + a_{j+1}) / 2, B = b(midpoint), C = (c_j + c_{j+1}) / 2); any later
+    rows are kept as they are.
+
+    Attributes:
+        binding: the ``LinearConstraint`` binding the rows were added with (its variables are
+            the columns of ``A``).
+        A, lo, hi: the rows and their bounds.
+        grid: ``(ca, cb, cc)`` shape (N, m) each (``cc`` may be None) of the grid rows.
+        mid: the same, shape (N - 1, m), of the midpoint rows, or None.
+        done: called with the number of rows kept, after the binding is updated.
+    """
+
+    binding: object
+    A: object
+    lo: np.ndarray
+    hi: np.ndarray
+    grid: tuple
+    mid: tuple | None = None
+    done: object = None
+
+
+def _pool(members, which):
+    """Stack the members' coefficient blocks along the joint axis (cc None -> 0)."""
+    blocks = [getattr(m, which) for m in members]
+    ca = np.concatenate([b[0] for b in blocks], axis=1)
+    cb = np.concatenate([b[1] for b in blocks], axis=1)
+    cc = np.concatenate([np.zeros_like(b[0]) if b[2] is None else b[2] for b in blocks], axis=1)
+    return ca, cb, cc
+
+
+def _split_apply(members, which, offset, drop_lo, drop_hi, lo_all, hi_all):
+    """Set the dropped sides of the pooled block ``which`` to -inf / inf in each member's lo/hi."""
+    col = 0
+    for mem, lo, hi in zip(members, lo_all, hi_all):
+        K, m = getattr(mem, which)[0].shape
+        r = slice(offset(K, m)[0], offset(K, m)[1])
+        mem.lo[r] = np.where(drop_lo[:, col:col + m], -np.inf, lo).ravel()
+        mem.hi[r] = np.where(drop_hi[:, col:col + m], np.inf, hi).ravel()
+        col += m
+
+
+def reduce_pointwise(tp, members) -> None:
+    """Leave out the sides of the members' grid and midpoint rows that the other rows of the same
+    point imply, pooled over all members (torque, motor torque, acceleration, ...: all of them
+    bound the same (A, B, C) at a point), and update each member's binding.
+
+    The box of (B, C) is the one the program's bounds, speed limits and cones c^2 <= b imply
+    (see :func:`dominated_sides`); at the midpoints B is bounded through (8) with the bounds on
+    A that the grid rows imply. The feasible set is unchanged.
+    """
+    members = list(members)
+    if not members:
+        return
+    N = tp.N
+    b_lo, b_hi = tp.b_lower, tp.b_upper
+    c_lo = tp.c_lower
+    c_hi = np.where(tp.cone_points, np.sqrt(b_hi), tp.c_upper)
+    for mem in members:
+        mem.lo, mem.hi = np.array(mem.lo, float), np.array(mem.hi, float)
+
+    def block(mem, K, first):
+        m = mem.grid[0].shape[1]
+        r0 = 0 if first else N * m
+        return (mem.lo[r0:r0 + K * m].reshape(K, m), mem.hi[r0:r0 + K * m].reshape(K, m))
+
+    # grid points
+    ca, cb, cc = _pool(members, "grid")
+    lo_g = [block(m, N, True)[0] for m in members]
+    hi_g = [block(m, N, True)[1] for m in members]
+    LO, HI = np.concatenate(lo_g, axis=1), np.concatenate(hi_g, axis=1)
+    a_lo, a_hi = implied_a_bounds(ca, cb, cc, LO, HI, b_lo, b_hi, c_lo, c_hi)
+    d_lo, d_hi = dominated_sides(ca, cb, cc, LO, HI, b_lo, b_hi, c_lo, c_hi)
+    _split_apply(members, "grid", lambda K, m: (0, K * m), d_lo, d_hi, lo_g, hi_g)
+
+    # midpoints
+    with_mid = [m for m in members if m.mid is not None]
+    if with_mid:
+        ds = tp.grid.ds
+        with np.errstate(invalid="ignore"):
+            bm_lo = 0.5 * (b_lo[:-1] + b_lo[1:]) + 0.25 * ds * (a_lo[:-1] - a_hi[1:])
+            bm_hi = np.minimum(tp.b_upper_mid, 0.5 * (b_hi[:-1] + b_hi[1:])
+                               + 0.25 * ds * (a_hi[:-1] - a_lo[1:]))
+        bm_lo = np.where(np.isnan(bm_lo), -np.inf, bm_lo)
+        bm_hi = np.where(np.isnan(bm_hi), np.inf, bm_hi)
+        cm_lo, cm_hi = 0.5 * (c_lo[:-1] + c_lo[1:]), 0.5 * (c_hi[:-1] + c_hi[1:])
+        ca, cb, cc = _pool(with_mid, "mid")
+        lo_m = [block(m, N - 1, False)[0] for m in with_mid]
+        hi_m = [block(m, N - 1, False)[1] for m in with_mid]
+        LO, HI = np.concatenate(lo_m, axis=1), np.concatenate(hi_m, axis=1)
+        d_lo, d_hi = dominated_sides(ca, cb, cc, LO, HI, bm_lo, bm_hi, cm_lo, cm_hi)
+        _split_apply(with_mid, "mid", lambda K, m: (N * m, N * m + K * m), d_lo, d_hi, lo_m, hi_m)
+
+    import scipy.sparse as sp
+
+    for mem in members:
+        keep = np.isfinite(mem.lo) | np.isfinite(mem.hi)
+        A = sp.csc_matrix(sp.csr_matrix(mem.A)[keep])
+        mem.binding.evaluator().UpdateCoefficients(A, mem.lo[keep], mem.hi[keep])
+        if mem.done is not None:
+            mem.done(int(keep.sum()))

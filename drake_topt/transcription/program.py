@@ -79,6 +79,7 @@ class TranscriptionProgram:
         self.b_upper = np.full(N, np.inf)
         self.b_upper_mid = np.full(N - 1, np.inf)
         self._finalizers = []
+        self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
         self._tie_stationary_points(np.asarray(stationary, dtype=bool))
@@ -181,9 +182,20 @@ class TranscriptionProgram:
         """Call ``fn()`` in :meth:`finalize`, once every family and the objective are added."""
         self._finalizers.append(fn)
 
+    def add_pointwise_rows(self, rows) -> None:
+        """Register a family's :class:`~drake_topt.transcription.family.PointwiseRows` for the
+        pooled reduction of :meth:`finalize`."""
+        self._pointwise.append(rows)
+
     def finalize(self) -> None:
-        """Run the deferred steps (e.g. the torque rows' reduction, which needs the speed limits
-        and the cones). The program is complete without it, only larger."""
+        """Run the deferred steps: the pooled reduction of the pointwise rows (torque,
+        acceleration, ...; :func:`~drake_topt.transcription.family.reduce_pointwise`), which needs
+        the speed limits and the cones, then the other finalizers. The program is complete
+        without it, only larger."""
+        from drake_topt.transcription.family import reduce_pointwise
+
+        members, self._pointwise = self._pointwise, []
+        reduce_pointwise(self, members)
         fns, self._finalizers = self._finalizers, []
         for fn in fns:
             fn()

@@ -25,10 +25,9 @@ solver has a quarter of the rows to factor.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
-from drake_topt.transcription.family import (band_check, dominated_sides, implied_a_bounds, lerp,
-                                             pointwise_entries, segment_entries)
+from drake_topt.transcription.family import (PointwiseRows, band_check, lerp, pointwise_entries,
+                                             segment_entries)
 
 __all__ = ["TorqueLimits", "coulomb_crossings"]
 
@@ -118,49 +117,11 @@ class TorqueLimits:
         self.num_rows = int(lo.size)
         binding = tp.add_linear(A, lo, hi)
         if self.reduce:
-            tp.on_finalize(lambda: self._reduce(tp, binding, A, ca, cb, cc, lo, hi))
-
-    def _reduce(self, tp, binding, A, ca, cb, cc, lo, hi) -> None:
-        """Replace the rows by those with a side that the other rows do not imply."""
-        lo, hi = lo.copy(), hi.copy()
-        keep = self._drop_implied_sides(tp, ca, cb, cc, lo, hi)
-        A = sp.csc_matrix(A.tocsr()[keep])  # over the binding's variables (x when it was added)
-        binding.evaluator().UpdateCoefficients(A, lo[keep], hi[keep])
-        self.num_rows = int(keep.sum())
-
-    def _drop_implied_sides(self, tp, ca, cb, cc, lo, hi):
-        """Set implied sides of the grid and midpoint rows to -inf / inf in ``lo``, ``hi`` (in
-        place); returns the mask of rows that keep a side."""
-        N, n = ca.shape
-        b_lo, b_hi = tp.b_lower, tp.b_upper
-        c_lo = tp.c_lower
-        c_hi = np.where(tp.cone_points, np.sqrt(b_hi), tp.c_upper)
-        g = slice(0, N * n)
-        lo_g, hi_g = lo[g].reshape(N, n), hi[g].reshape(N, n)
-        a_lo, a_hi = implied_a_bounds(ca, cb, cc, lo_g, hi_g, b_lo, b_hi, c_lo, c_hi)
-        drop_lo, drop_hi = dominated_sides(ca, cb, cc, lo_g, hi_g, b_lo, b_hi, c_lo, c_hi)
-        lo[g] = np.where(drop_lo, -np.inf, lo_g).ravel()
-        hi[g] = np.where(drop_hi, np.inf, hi_g).ravel()
-        if self.midpoints:
-            # At the midpoint: A = (a_j + a_{j+1}) / 2, C = (c_j + c_{j+1}) / 2 and
-            # B = b_j + ds (3 a_j + a_{j+1}) / 4 = (b_j + b_{j+1}) / 2 + ds (a_j - a_{j+1}) / 4 by (8).
-            ds = tp.grid.ds
-            with np.errstate(invalid="ignore"):
-                bm_lo = 0.5 * (b_lo[:-1] + b_lo[1:]) + 0.25 * ds * (a_lo[:-1] - a_hi[1:])
-                bm_hi = np.minimum(tp.b_upper_mid, 0.5 * (b_hi[:-1] + b_hi[1:])
-                                   + 0.25 * ds * (a_hi[:-1] - a_lo[1:]))
-            bm_lo = np.where(np.isnan(bm_lo), -np.inf, bm_lo)
-            bm_hi = np.where(np.isnan(bm_hi), np.inf, bm_hi)
-            cm_lo, cm_hi = 0.5 * (c_lo[:-1] + c_lo[1:]), 0.5 * (c_hi[:-1] + c_hi[1:])
             j = np.arange(N - 1)
-            m = slice(N * n, (2 * N - 1) * n)
-            lo_m, hi_m = lo[m].reshape(N - 1, n), hi[m].reshape(N - 1, n)
-            drop_lo, drop_hi = dominated_sides(lerp(ca, j, 0.5), lerp(cb, j, 0.5),
-                                               lerp(cc, j, 0.5), lo_m, hi_m, bm_lo, bm_hi, cm_lo,
-                                               cm_hi)
-            lo[m] = np.where(drop_lo, -np.inf, lo_m).ravel()
-            hi[m] = np.where(drop_hi, np.inf, hi_m).ravel()
-        return np.isfinite(lo) | np.isfinite(hi)
+            mid = ((lerp(ca, j, 0.5), lerp(cb, j, 0.5), lerp(cc, j, 0.5)) if self.midpoints
+                   else None)
+            tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, cc), mid,
+                                                done=lambda k: setattr(self, "num_rows", k)))
 
     def measure(self, motion, labels):
         """Dense check on the full-model torque of the returned trajectory."""
