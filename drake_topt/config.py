@@ -16,7 +16,6 @@ Relative paths in a problem file are taken relative to the file.
 # No ``from __future__ import annotations`` here: yaml_load_typed reads the field types.
 import dataclasses
 from pathlib import Path
-from typing import List
 
 import numpy as np
 
@@ -28,7 +27,7 @@ class PlanScenario:
     """One planning problem. Units: rad, s, N m, link side unless a field says otherwise."""
 
     robot: str = "m16ib"  # bundled model ("m16ib", "puma560") or a URDF file path
-    waypoints: List[List[float]] = dataclasses.field(default_factory=list)  # rad, K x n
+    waypoints: list[list[float]] = dataclasses.field(default_factory=list)  # rad, K x n
     path_file: str = ""  # CSV of joint waypoints, rad, one row per waypoint (instead of waypoints)
     end_slopes: str = ""  # "" for a not-a-knot spline, "zero" for stationary ends (h' = 0)
     ik_samples: int = 300  # IK samples of the bundled Cartesian path (when no waypoints are given)
@@ -39,8 +38,8 @@ class PlanScenario:
     objective: str = "segment"  # "segment" (default) or "paper" (eq. (9) with alpha)
     alpha: float = 0.01  # the paper's interior end-point offset (objective "paper")
     friction: bool = True  # plan with viscous and Coulomb friction
-    acceleration_limits: List[float] = dataclasses.field(default_factory=list)  # rad/s^2, (n,)
-    acceleration_ramp: List[float] = dataclasses.field(default_factory=list)  # [s_lo, s_hi]
+    acceleration_limits: list[float] = dataclasses.field(default_factory=list)  # rad/s^2, (n,)
+    acceleration_ramp: list[float] = dataclasses.field(default_factory=list)  # [s_lo, s_hi]
     jerk_weight: float = 0.0  # lambda of the total-jerk penalty (15)
     toppra_check: bool = True  # cross-check with Drake's Toppra
 
