@@ -15,7 +15,6 @@ import statistics
 import sys
 import warnings
 
-import numpy as np
 
 
 def main(argv=None):

@@ -46,7 +46,7 @@ def segment_durations(s, a, b) -> np.ndarray:
         ValueError: if s' vanishes inside the path so that a segment takes infinitely long.
     """
     ds = np.diff(s)[:, None]
-    b0, b1 = b[:-1, None], b[1:, None]
+    b0 = b[:-1, None]
     a0, a1 = a[:-1, None], a[1:, None]
     u = _GAUSS_U[None, :]
     th_lo, th_hi = 0.5 * u**2, 1.0 - 0.5 * u**2

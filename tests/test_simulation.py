@@ -17,7 +17,7 @@ from drake_topt.drive import DriveParameters, load_drive_parameters
 from drake_topt.errors import SimulationDivergedError
 from drake_topt.path_dynamics import inverse_dynamics
 from drake_topt.robot import Robot
-from drake_topt.simulation import DeflectionCompensation, add_flexible_robot, simulate
+from drake_topt.simulation import add_flexible_robot, simulate
 from drake_topt.systems import CoulombFriction, FlexibleJointDrive
 
 # A two-link arm moving in a vertical plane (gravity acts), with gears, rotor inertia, viscous and
