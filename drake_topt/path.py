@@ -117,6 +117,16 @@ class JointPath:
     def num_joints(self) -> int:
         return self._traj.rows()
 
+    def breaks(self):
+        """Interior breaks of a ``PiecewisePolynomial`` path as path positions s (where the
+        third derivative may jump), shape (K,); ``None`` for other trajectories (unknown)."""
+        from pydrake.trajectories import PiecewisePolynomial
+
+        if not isinstance(self._traj, PiecewisePolynomial):
+            return None
+        u = np.asarray(self._traj.get_segment_times())[1:-1]
+        return (u - self._u0) / (self._u1 - self._u0)
+
     @property
     def parameter_interval(self) -> tuple[float, float]:
         """[u0, u1] of the wrapped trajectory; s = (u - u0) / (u1 - u0)."""

@@ -173,6 +173,35 @@ def _check_boundary_speeds(robot, dyn, s_dot_start, s_dot_end, vel, cart, ramp):
                     "acceleration_ramp=None", s=float(dyn.s[k]), constraint="acceleration")
 
 
+def _midpoint_dynamics(robot, path, grid, dyn, mid, friction):
+    """The coefficients of (2) at the segment midpoints.
+
+    Where the path is smooth inside a segment, the linear interpolation of the grid values is
+    accurate to O(ds^2); in a segment that contains a break of a piecewise-polynomial path (where
+    the third derivative jumps, e.g. a knot of a joint spline) it is off by O(ds), and the torque
+    between grid points would exceed the limits by as much. There the dynamics are evaluated
+    exactly (for a path of unknown structure, everywhere).
+    """
+    import dataclasses
+
+    from drake_topt.path import PathSamples
+
+    breaks = path.breaks()
+    if breaks is None:
+        return compute_path_dynamics(robot, mid, friction=friction)
+    seg = np.unique(np.clip(np.searchsorted(grid.s, breaks, side="right") - 1, 0, grid.s.size - 2))
+    values = {name: 0.5 * (getattr(dyn, name)[:-1] + getattr(dyn, name)[1:])
+              for name in ("a1", "a2", "a3", "a4", "gravity")}
+    if seg.size:
+        exact = compute_path_dynamics(robot, PathSamples(mid.s[seg], mid.h[seg], mid.dh[seg],
+                                                         mid.ddh[seg]), friction=friction)
+        for name in values:
+            values[name][seg] = getattr(exact, name)
+    if friction:  # the Coulomb sign at the midpoint itself, not the mean of its neighbours'
+        values["a4"] = values["gravity"] + robot.coulomb * np.sign(mid.dh)
+    return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=mid.ddh, **values)
+
+
 def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0,
          s_dot_end: float = 0.0, solver: str = "clarabel", objective: str = "segment",
          alpha: float = 0.01, friction: bool = True, torque_lower=None, torque_upper=None,
@@ -258,6 +287,9 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     grid = Grid(np.linspace(0.0, 1.0, int(num_points)))
     samples = path.evaluate(grid.s)
     dyn = compute_path_dynamics(robot, samples, friction=friction)
+    # The path and its dynamics at the segment midpoints, for the rows enforced there.
+    mid = path.evaluate(grid.midpoints)
+    mid_dyn = _midpoint_dynamics(robot, path, grid, dyn, mid, friction) if torque_midpoints else None
     t_coef = time.perf_counter()
 
     # ------------------------------------------------------------ transcription
@@ -272,15 +304,12 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
                               stationary=stationary, free_start=free_start,
                               free_end=free_end)
     torque = TorqueLimits(lower, upper, coulomb=robot.coulomb if friction else None,
-                          midpoints=torque_midpoints)
+                          midpoints=torque_midpoints, mid_dynamics=mid_dyn)
     families = [torque]
-    mid = None
-    if qdd_max is not None or vel is not None or cart is not None:
-        mid = path.evaluate(grid.midpoints)
     if motor_limits is not None:
         families.append(MotorTorqueLimits(motor_limits, robot.gear_ratio,
                                           coulomb=robot.coulomb if friction else None,
-                                          midpoints=torque_midpoints))
+                                          midpoints=torque_midpoints, mid_dynamics=mid_dyn))
     if vel is not None:
         families.append(VelocityLimits(*vel, mid=mid))
     if cart is not None:

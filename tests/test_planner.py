@@ -287,3 +287,15 @@ def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib):
     assert smooth.verification.passed
     with pytest.raises(ValueError, match="s_ddot_regularization"):
         plan(m16ib, path, num_points=100, s_ddot_regularization=-1.0)
+
+
+@pytest.mark.parametrize("N", [400, 1600])
+def test_between_grid_torque_at_spline_knots(m16ib, N):
+    # The default path is a joint spline through IK samples: its third derivative jumps at every
+    # knot, which linear interpolation of the coefficients to the midpoints would miss (~0.3 %).
+    from drake_topt import CartesianPath
+
+    cartesian, q_seed = CartesianPath.default_for("m16ib")
+    path, _ = cartesian.to_joint_path(m16ib, q_seed=q_seed)
+    result = plan(m16ib, path, num_points=N)
+    assert result.verification.max_torque_ratio < 1.001

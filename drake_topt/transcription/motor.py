@@ -26,11 +26,11 @@ class MotorTorqueLimits(TorqueLimits):
     """
 
     def __init__(self, u_max, gear_ratio, *, coulomb=None, midpoints: bool = True,
-                 name: str = "motor_torque"):
+                 name: str = "motor_torque", mid_dynamics=None):
         self.u_max = np.asarray(u_max, float)
         self.ratio = np.abs(np.asarray(gear_ratio, float))
         super().__init__(-self.u_max * self.ratio, self.u_max * self.ratio, coulomb=coulomb,
-                         midpoints=midpoints, name=name)
+                         midpoints=midpoints, name=name, mid_dynamics=mid_dynamics)
 
     def measure(self, motion, labels):
         """Dense check of the full-model torque, converted to the motor side."""

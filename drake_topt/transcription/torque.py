@@ -56,13 +56,24 @@ class TorqueLimits:
     """
 
     def __init__(self, lower, upper, *, coulomb=None, midpoints: bool = True, name: str = "torque",
-                 reduce: bool = True):
+                 reduce: bool = True, mid_dynamics=None):
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
         self.coulomb = np.zeros_like(self.lower) if coulomb is None else np.asarray(coulomb, float)
         self.midpoints = midpoints
         self.name = name
         self.reduce = reduce
+        self.mid_dynamics = mid_dynamics
+
+    def _midpoint_coefficients(self, ca, cb, cc, offset, centre, half):
+        """Scaled coefficients at the segment midpoints: the path dynamics evaluated there when
+        given (exact where the path's third derivative jumps inside a segment, e.g. at a knot of a
+        joint spline), else the linear interpolation of the grid values."""
+        md = self.mid_dynamics
+        if md is None:
+            j = np.arange(ca.shape[0] - 1)
+            return tuple(lerp(x, j, 0.5) for x in (ca, cb, cc, offset))
+        return md.a1 / half, md.a2 / half, md.a3 / half, (md.a4 - centre) / half
 
     def add_to(self, tp, dyn) -> None:
         centre = 0.5 * (self.upper + self.lower)
@@ -76,10 +87,10 @@ class TorqueLimits:
         if self.midpoints:
             seg = np.arange(N - 1)[:, None]
             r = rows + np.arange((N - 1) * n).reshape(N - 1, n)
-            entries += segment_entries(tp, r, seg, 0.5, lerp(ca, seg[:, 0], 0.5),
-                                       lerp(cb, seg[:, 0], 0.5), lerp(cc, seg[:, 0], 0.5))
-            lo.append((-1.0 - lerp(offset, seg[:, 0], 0.5)).ravel())
-            hi.append((1.0 - lerp(offset, seg[:, 0], 0.5)).ravel())
+            ma, mb, mc, moff = self._midpoint_coefficients(ca, cb, cc, offset, centre, half)
+            entries += segment_entries(tp, r, seg, 0.5, ma, mb, mc)
+            lo.append((-1.0 - moff).ravel())
+            hi.append((1.0 - moff).ravel())
             rows += (N - 1) * n
         if self.midpoints:
             for j, resting_end in ((0, tp.rest_start), (N - 2, tp.rest_end)):
@@ -117,9 +128,7 @@ class TorqueLimits:
         self.num_rows = int(lo.size)
         binding = tp.add_linear(A, lo, hi)
         if self.reduce:
-            j = np.arange(N - 1)
-            mid = ((lerp(ca, j, 0.5), lerp(cb, j, 0.5), lerp(cc, j, 0.5)) if self.midpoints
-                   else None)
+            mid = (ma, mb, mc) if self.midpoints else None
             tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, cc), mid,
                                                 done=lambda k: setattr(self, "num_rows", k)))
 
