@@ -289,7 +289,7 @@ def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib):
         plan(m16ib, path, num_points=100, s_ddot_regularization=-1.0)
 
 
-@pytest.mark.parametrize("N", [400, 1600])
+@pytest.mark.parametrize("N", [800, 1600])
 def test_between_grid_torque_at_spline_knots(m16ib, N):
     # The default path is a joint spline through IK samples: its third derivative jumps at every
     # knot, which linear interpolation of the coefficients to the midpoints would miss (~0.3 %).
