@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from drake_topt.path import JointPath
+from drake_topt.path import JointPath, chord_length_parameter
 
 __all__ = ["CartesianPath", "IkOptions", "IkReport"]
 
@@ -256,11 +256,8 @@ class CartesianPath:
             raise ValueError(f"rpy[:, {j}] jumps by {jump[k, j]:.4g} rad between waypoints {k} and "
                              f"{k + 1}; give the angles unwrapped (e.g. numpy.unwrap)")
         if s is None:
-            chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
-            if np.any(chord <= 0):
-                raise ValueError(f"positions {int(np.flatnonzero(chord <= 0)[0])} and the next "
-                                 "coincide; give s explicitly for a pure reorientation")
-            s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+            s = chord_length_parameter(P, what="positions",
+                                       hint="give s explicitly for a pure reorientation")
         s = np.asarray(s, dtype=float)
         if (s.shape != (P.shape[0],) or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0)
                 or s[0] != 0.0 or s[-1] != 1.0):

@@ -9,7 +9,20 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["JointPath", "PathSamples"]
+__all__ = ["JointPath", "PathSamples", "chord_length_parameter"]
+
+
+def chord_length_parameter(points, *, what: str = "waypoints", hint: str = "give s explicitly"):
+    """Cumulative chord length of ``points`` (K, m), normalized to [0, 1], shape (K,).
+
+    Raises:
+        ValueError: two consecutive points coincide (naming them and the ``hint``).
+    """
+    chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if np.any(chord <= 0):
+        raise ValueError(f"{what} {int(np.flatnonzero(chord <= 0)[0])} and the next coincide; "
+                         f"{hint}")
+    return np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
 
 
 class PathSamples:
@@ -82,11 +95,7 @@ class JointPath:
             row = int(np.flatnonzero(~np.all(np.isfinite(Q), axis=1))[0])
             raise ValueError(f"waypoint {row} is not finite: {Q[row]}")
         if s is None:
-            chord = np.linalg.norm(np.diff(Q, axis=0), axis=1)
-            if np.any(chord <= 0):
-                raise ValueError(f"waypoints {int(np.flatnonzero(chord <= 0)[0])} and the next "
-                                 "coincide; remove repeated waypoints or give s explicitly")
-            s = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+            s = chord_length_parameter(Q, hint="remove repeated waypoints or give s explicitly")
         s = np.asarray(s, dtype=float)
         if s.shape != (Q.shape[0],) or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0):
             raise ValueError(f"s must be {Q.shape[0]} strictly increasing finite values")
