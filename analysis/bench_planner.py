@@ -59,11 +59,19 @@ def main(argv=None):
         rec["ratio_friction_vs_toppra"] = rec["friction_plan"] / rec["toppra_time"]
         rec["ratio_rigid_vs_toppra"] = rec["rigid_plan"] / rec["toppra_time"]
         if N == 1200:
-            smooth = [plan(robot, path, num_points=N, **PAPER_SMOOTH) for _ in range(args.runs)]
-            rec["smooth_plan"] = statistics.median(r.timings["plan"] for r in smooth)
+            # Smooth against pure, interleaved in pairs; "plan" is coefficients + build + solve,
+            # "total" the whole plan() call (result construction and verification included).
+            pure, smooth = [], []
+            for _ in range(args.runs):
+                pure.append(plan(robot, path, num_points=N))
+                smooth.append(plan(robot, path, num_points=N, **PAPER_SMOOTH))
+            for key in ("plan", "total"):
+                p = statistics.median(r.timings[key] for r in pure)
+                q = statistics.median(r.timings[key] for r in smooth)
+                rec[f"smooth_{key}"], rec[f"pure_{key}"] = q, p
+                rec[f"ratio_smooth_vs_pure_{key}"] = q / p
             rec["smooth_iterations"] = statistics.median(r.solver.iterations for r in smooth)
             rec["smooth_traversal_time"] = smooth[0].traversal_time
-            rec["ratio_smooth_vs_pure"] = rec["smooth_plan"] / rec["friction_plan"]
         rows.append(rec)
 
     head = ("N", "coef", "build", "solve", "plan", "it", "toppra", "ratio", "rigid ratio",
@@ -78,9 +86,11 @@ def main(argv=None):
               f"{r['rigid_traversal_time']:.4f} | {r['toppra_traversal_time']:.4f} |")
     for r in rows:
         if "smooth_plan" in r:
-            print(f"smooth plan at N = {r['N']}: {r['smooth_plan']:.3f} s, "
-                  f"{r['smooth_iterations']:.0f} iterations, {r['ratio_smooth_vs_pure']:.2f} x the "
-                  f"pure time-optimal plan; t_f = {r['smooth_traversal_time']:.4f} s")
+            print(f"smooth plan at N = {r['N']}: plan {r['smooth_plan']:.3f} s against "
+                  f"{r['pure_plan']:.3f} s pure ({r['ratio_smooth_vs_pure_plan']:.2f} x); whole "
+                  f"plan() call {r['smooth_total']:.3f} s against {r['pure_total']:.3f} s "
+                  f"({r['ratio_smooth_vs_pure_total']:.2f} x); {r['smooth_iterations']:.0f} "
+                  f"iterations; t_f = {r['smooth_traversal_time']:.4f} s")
     if args.out:
         with open(args.out, "w") as f:
             json.dump(rows, f, indent=2, default=float)
