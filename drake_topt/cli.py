@@ -33,12 +33,9 @@ def _scenario(args):
     from drake_topt.config import load_scenario
 
     scenario = load_scenario(args.problem)
-    if getattr(args, "robot", None):
-        scenario.robot = args.robot
-    if getattr(args, "num_points", None):
-        scenario.num_points = args.num_points
-    if getattr(args, "solver", None):
-        scenario.solver = args.solver
+    for name in ("robot", "num_points", "solver"):
+        if getattr(args, name, None) is not None:
+            setattr(scenario, name, getattr(args, name))
     if getattr(args, "smooth", False):
         from drake_topt.planner import PAPER_SMOOTH
 
@@ -49,7 +46,7 @@ def _scenario(args):
 
 
 def cmd_plan(args) -> int:
-    from drake_topt import plan
+    from drake_topt import PlanningError, plan
     from drake_topt.config import load_robot_and_path
     from drake_topt.plotting import plot_plan
 
@@ -66,11 +63,15 @@ def cmd_plan(args) -> int:
     if ik is not None:
         extra["ik"] = {"max_position_error_m": ik.max_position_error,
                        "max_orientation_error_rad": ik.max_orientation_error}
-    if not args.no_toppra and scenario.toppra_check:
-        progress("cross-checking with Drake's Toppra (friction off, same grid and limits)")
-        extra["toppra"] = toppra_comparison(robot, path, scenario)
     progress(f"writing {out}/result.json, trajectory.csv and plots")
     result.write_json(out / "result.json", **extra)
+    if not args.no_toppra and scenario.toppra_check:
+        progress("cross-checking with Drake's Toppra (friction off, same grid and limits)")
+        try:
+            extra["toppra"] = toppra_comparison(robot, path, scenario)
+        except PlanningError as e:  # the plan itself stands; the cross-check could not be made
+            extra["toppra"] = {"error": str(e)}
+        result.write_json(out / "result.json", **extra)
     result.write_csv(out / "trajectory.csv")
     plot_plan(result, robot, out)
     progress(f"done: t_f = {result.traversal_time:.4f} s, verification "
@@ -80,21 +81,27 @@ def cmd_plan(args) -> int:
 
 def toppra_comparison(robot, path, scenario) -> dict:
     """Our rigid-body plan against Drake's Toppra on the same grid, and Toppra replayed in (1)."""
-    from drake_topt import plan
-    from drake_topt.toppra_check import solve_with_drake_toppra
-
     import warnings
 
+    import numpy as np
+
+    from drake_topt import plan
+    from drake_topt.toppra_check import solve_with_drake_toppra
     from drake_topt.verification import PlanVerificationWarning
 
     kw = scenario.plan_kwargs()
     kw["friction"] = False
+    # Toppra has no acceleration ramp and no jerk penalty: compare on the problem it can state,
+    # with the same (possibly asymmetric) velocity band.
+    kw.pop("acceleration_ramp", None)
+    kw.pop("jerk_weight", None)
+    kw["velocity_limits"] = np.minimum(-robot.velocity_lower, robot.velocity_upper)
     with warnings.catch_warnings():  # the rigid plan exceeds the limits of (1): that is the point
         warnings.simplefilter("ignore", PlanVerificationWarning)
         ours = plan(robot, path, **kw)
     theirs = solve_with_drake_toppra(robot, path, num_points=scenario.num_points,
                                      s_dot_start=scenario.s_dot_start, s_dot_end=scenario.s_dot_end,
-                                     velocity_limits=robot.velocity_upper,
+                                     velocity_limits=kw["velocity_limits"],
                                      acceleration_limits=kw.get("acceleration_limits"))
     return {
         "drake_toppra": theirs.as_dict(),
@@ -126,7 +133,7 @@ def cmd_simulate(args) -> int:
     (out / "metrics.json").write_text(json.dumps({"plan": result.summary(), "simulation":
                                                   sim.metrics}, indent=2, default=str) + "\n")
     plot_simulation(sim, out)
-    return 0
+    return 0 if result.verification.passed else 3
 
 
 def cmd_paper(args) -> int:

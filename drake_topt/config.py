@@ -70,14 +70,12 @@ def load_scenario(path=None) -> PlanScenario:
         scenario = yaml_load_typed(schema=PlanScenario, filename=str(path))
     except RuntimeError as e:
         raise ValueError(f"problem file {path}: {e}") from None
-    for name in ("path_file",):
-        value = getattr(scenario, name)
-        if value and not Path(value).is_absolute():
-            setattr(scenario, name, str(path.parent / value))
-    if scenario.robot not in ("m16ib", "puma560") and not Path(scenario.robot).is_absolute():
-        candidate = path.parent / scenario.robot
-        if candidate.is_file():
-            scenario.robot = str(candidate)
+    from drake_topt.robot import BUNDLED_MODELS
+
+    if scenario.path_file and not Path(scenario.path_file).is_absolute():
+        scenario.path_file = str(path.parent / scenario.path_file)
+    if scenario.robot not in BUNDLED_MODELS and not Path(scenario.robot).is_absolute():
+        scenario.robot = str(path.parent / scenario.robot)
     return scenario
 
 

@@ -99,7 +99,9 @@ class JointPath:
         s = np.asarray(s, dtype=float)
         if s.shape != (Q.shape[0],) or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0):
             raise ValueError(f"s must be {Q.shape[0]} strictly increasing finite values")
-        if Q.shape[0] == 2:
+        if isinstance(end_slopes, str) and end_slopes != "zero":
+            raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
+        if Q.shape[0] == 2 and end_slopes is None:
             return cls(PiecewisePolynomial.FirstOrderHold(s, Q.T))
         if end_slopes is None:
             pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, Q.T, False)

@@ -60,8 +60,7 @@ def _check_limits(robot, lower, upper):
 def _positive_vector(robot, value, what):
     if isinstance(value, str):
         raise ValueError(f"{what} must be an array of one positive number per joint, got {value!r}")
-    arr = np.asarray(value, dtype=float) if not np.isscalar(value) else value
-    return robot.check_joint_vector(arr, what, positive=True)
+    return robot.check_joint_vector(value, what, positive=True)
 
 
 def _check_smooth(robot, acceleration_limits, acceleration_ramp, jerk_weight, velocity_limits,
@@ -122,12 +121,11 @@ def _check_smooth(robot, acceleration_limits, acceleration_ramp, jerk_weight, ve
         raise ValueError("cartesian_frame is given but cartesian_speed_limit is None")
     motor = None
     if isinstance(motor_torque_limits, str):
-        if motor_torque_limits != "model":
-            raise ValueError(f"motor_torque_limits must be 'model', None or an array of one "
-                             f"positive number per joint (N m, motor side), got "
-                             f"{motor_torque_limits!r}")
-        motor = np.asarray(robot.motor_torque_upper, float)
-    elif motor_torque_limits is not None:
+        raise ValueError("motor_torque_limits must be None or an array of one positive number per "
+                         "joint (N m, motor side); the URDF's effort limits are link side, and "
+                         "their motor-side image (robot.motor_torque_upper) is the torque band "
+                         f"itself, got {motor_torque_limits!r}")
+    if motor_torque_limits is not None:
         motor = _positive_vector(robot, motor_torque_limits, "motor_torque_limits")
     if motor is not None and np.any(robot.gear_ratio == 0):
         raise ValueError("motor_torque_limits need nonzero gear ratios")
@@ -171,6 +169,18 @@ def _check_boundary_speeds(robot, dyn, s_dot_start, s_dot_end, vel, cart, ramp):
                     f"which with {what} = {speed:.6g} 1/s needs h''(s) parallel to h'(s) there "
                     "(not so on this path); plan that end from rest, or pass "
                     "acceleration_ramp=None", s=float(dyn.s[k]), constraint="acceleration")
+
+
+def _check_position_limits(robot, samples) -> None:
+    """The path must stay within the joint position limits (rad)."""
+    low = samples.h < robot.position_lower
+    high = samples.h > robot.position_upper
+    if np.any(low | high):
+        k, i = (int(x[0]) for x in np.nonzero(low | high))
+        bound = robot.position_lower[i] if low[k, i] else robot.position_upper[i]
+        raise ValueError(f"the path leaves the position limits of joint {robot.joint_names[i]!r} "
+                         f"at s = {samples.s[k]:.6g}: q = {samples.h[k, i]:.6g} rad, limit "
+                         f"{bound:.6g} rad")
 
 
 def _midpoint_dynamics(robot, path, grid, dyn, mid, friction):
@@ -242,8 +252,8 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
             (n,) array of rad/s (symmetric). Rows h'^2 b <= v^2 at grid points and midpoints.
         cartesian_speed_limit: m/s limit on the speed of ``cartesian_frame`` (default
             ``robot.tool_frame``), rows ||J_v h'||^2 b <= v^2; None: off.
-        motor_torque_limits: motor-side torque limits |tau_i| / r_i <= u_max_i: ``"model"``
-            (``robot.motor_torque_upper``), an (n,) array of N m, or None (off).
+        motor_torque_limits: motor-side torque limits |tau_i| / r_i <= u_max_i: an (n,) array of
+            N m (motor side), or None (off).
 
     Returns:
         a :class:`~drake_topt.result.PlanResult`.
@@ -273,6 +283,13 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     if isinstance(verify_samples, bool) or not isinstance(verify_samples, numbers.Integral) \
             or verify_samples < 1:
         raise ValueError(f"verify_samples must be an integer >= 1, got {verify_samples!r}")
+    if not isinstance(verify_tolerance, numbers.Real) or not math.isfinite(verify_tolerance) \
+            or verify_tolerance < 0:
+        raise ValueError(f"verify_tolerance must be a finite number >= 0, got {verify_tolerance!r}")
+    for flag, value in (("friction", friction), ("torque_midpoints", torque_midpoints),
+                        ("fallback", fallback)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{flag} must be True or False, got {value!r}")
     if not isinstance(s_ddot_regularization, numbers.Real) or isinstance(s_ddot_regularization, bool) \
             or not math.isfinite(s_ddot_regularization) or s_ddot_regularization < 0:
         raise ValueError("s_ddot_regularization must be a finite number >= 0, got "
@@ -286,6 +303,7 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     # ------------------------------------------------------------ path dynamics
     grid = Grid(np.linspace(0.0, 1.0, int(num_points)))
     samples = path.evaluate(grid.s)
+    _check_position_limits(robot, samples)
     dyn = compute_path_dynamics(robot, samples, friction=friction)
     # The path and its dynamics at the segment midpoints, for the rows enforced there.
     mid = path.evaluate(grid.midpoints)
@@ -373,7 +391,10 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
 
     trajectory = PathParameterizedTrajectory(path.trajectory, u_of_t)
-    tau = dyn.torque(a, b, c)
+    # The returned motion moves at s' = sqrt(b) (the time law); its torque and speeds are
+    # reported for that motion. c differs from sqrt(b) only by the relaxation gap (verified).
+    speed = np.sqrt(b)
+    tau = dyn.torque(a, b, speed)
     torque_traj = PiecewisePolynomial.FirstOrderHold(t_grid, tau.T)
     motor = (PiecewisePolynomial.FirstOrderHold(t_grid, (tau / robot.gear_ratio).T)
              if robot.has_gears else None)
@@ -423,7 +444,7 @@ def plan(robot: Robot, path, *, num_points: int = 1200, s_dot_start: float = 0.0
     }
     return PlanResult(
         robot_name=robot.name, joint_names=robot.joint_names, s=grid.s, a=a, b=b, c=c, t=t_grid,
-        tau=tau, qd=samples.dh * c[:, None], qdd=dyn.joint_acceleration(a, b),
+        tau=tau, qd=samples.dh * speed[:, None], qdd=dyn.joint_acceleration(a, b),
         traversal_time=float(t_grid[-1]), trajectory=trajectory, torque=torque_traj,
         motor_torque=motor, time_scaling=u_of_t, objective_time=objective_time,
         verification=verification, solver=stats, timings=timings, options=options,

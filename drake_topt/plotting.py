@@ -12,7 +12,7 @@ __all__ = ["plot_plan", "plot_torques", "plot_speed", "plot_joint_motion", "new_
 def new_figure(rows=1, cols=1, **kw):
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(rows, cols, squeeze=False, **kw)

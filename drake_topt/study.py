@@ -25,7 +25,7 @@ def _plot_path(cartesian, path, out):
     p, rpy = cartesian.pose(s)
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=(12, 4.5))

@@ -299,3 +299,21 @@ def test_between_grid_torque_at_spline_knots(m16ib, N):
     path, _ = cartesian.to_joint_path(m16ib, q_seed=q_seed)
     result = plan(m16ib, path, num_points=N)
     assert result.verification.max_torque_ratio < 1.001
+
+
+def test_path_outside_position_limits_is_rejected(m16ib):
+    Q = np.array([[0.0, 0.1, -0.2, 0.3, -0.7, 0.2], [3.5, 0.1, -0.2, 0.3, -0.7, 0.2]])
+    with pytest.raises(ValueError, match="position limits of joint 'joint_1'"):
+        plan(m16ib, JointPath.from_waypoints(Q), num_points=50)
+
+
+def test_two_waypoints_honour_end_slopes_and_flags_are_checked(m16ib, m16ib_path):
+    Q = np.array([[0.0] * 6, [0.5] * 6])
+    path = JointPath.from_waypoints(Q, end_slopes="zero")
+    assert np.abs(path.evaluate([0.0, 1.0]).dh).max() < 1e-12
+    with pytest.raises(ValueError, match="end_slopes"):
+        JointPath.from_waypoints(Q, end_slopes="bogus")
+    with pytest.raises(ValueError, match="verify_tolerance"):
+        plan(m16ib, m16ib_path, num_points=50, verify_tolerance=float("nan"))
+    with pytest.raises(ValueError, match="friction"):
+        plan(m16ib, m16ib_path, num_points=50, friction="no")

@@ -136,12 +136,10 @@ def test_motor_torque_limits(robot, path):
     assert 0.99 < check.max_ratio <= 1 + TOL, check
     motor = np.abs(r.tau / robot.gear_ratio).max(axis=0)
     assert np.all(motor <= u_max * (1 + TOL))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "model" = the link limits / r: the pure plan's own band
-        model = plan(robot, path, num_points=N, motor_torque_limits="model")
-    assert model.options["motor_torque_limits"] == pytest.approx(robot.motor_torque_upper.tolist())
-    assert model.verification.checks["motor_torque"].max_ratio == pytest.approx(
-        model.verification.max_torque_ratio, rel=1e-9)
+    # The URDF's motor-side image of its (link-side) effort limits is the torque band itself:
+    # a "model" motor limit would add nothing, so only explicit limits are accepted.
+    with pytest.raises(ValueError, match="motor_torque_limits"):
+        plan(robot, path, num_points=N, motor_torque_limits="model")
 
 
 def test_boundary_speed_and_speed_limits(robot, path):
