@@ -28,6 +28,8 @@ def plot_simulation(sim, out_dir, *, num_torque_joints: int = 3) -> list[Path]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    from drake_topt.plotting import _save
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = sim.t
@@ -49,10 +51,7 @@ def plot_simulation(sim, out_dir, *, num_torque_joints: int = 3) -> list[Path]:
     for ax in (ax1, ax2):
         mark_end(ax)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    written.append(out / "tracking_error.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
+    written.append(_save(fig, out / "tracking_error.png"))
 
     k = min(num_torque_joints, len(names))
     fig, axes = plt.subplots(k, 1, figsize=(8, 2.2 * k + 0.6), sharex=True, squeeze=False)
@@ -69,10 +68,7 @@ def plot_simulation(sim, out_dir, *, num_torque_joints: int = 3) -> list[Path]:
     axes[0, 0].legend(fontsize=7)
     axes[0, 0].set_title("Motor torques (motor side), limits in red")
     axes[-1, 0].set_xlabel("t [s]")
-    fig.tight_layout()
-    written.append(out / "motor_torque.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
+    written.append(_save(fig, out / "motor_torque.png"))
 
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for i, axis in enumerate("xyz"):
@@ -85,8 +81,5 @@ def plot_simulation(sim, out_dir, *, num_torque_joints: int = 3) -> list[Path]:
     ax.legend(fontsize=7, ncol=3)
     mark_end(ax)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    written.append(out / "accelerometer.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
+    written.append(_save(fig, out / "accelerometer.png"))
     return written
