@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     from drake_topt import Robot, plan
     from drake_topt.cartesian_path import CartesianPath
     from drake_topt.planner import PAPER_SMOOTH
-    from drake_topt.transcription import acceleration_profile
+    from drake_topt.constraints import acceleration_profile
 
     robot = Robot.bundled("m16ib")
     cp, q_seed = CartesianPath.default_for("m16ib")

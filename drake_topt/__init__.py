@@ -11,6 +11,10 @@ from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDiv
 from drake_topt.cartesian_path import CartesianPath, IkOptions, IkReport
 from drake_topt.drive import DriveParameters, load_drive_parameters
 from drake_topt.path import JointPath
+from drake_topt.options import PlanOptions
+from drake_topt.constraints import (AccelerationLimits, CartesianSpeedLimit, ConstraintFamily,
+                                    JerkPenalty, LinearRamp, MotorTorqueLimits, PowerRamp,
+                                    TorqueLimits, TorqueRateLimits, VelocityLimits)
 from drake_topt.planner import plan
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
@@ -32,7 +36,18 @@ __all__ = [
     "DeflectionCompensation",
     "plot_simulation",
     "plan",
+    "PlanOptions",
     "PlanResult",
+    "ConstraintFamily",
+    "TorqueLimits",
+    "MotorTorqueLimits",
+    "VelocityLimits",
+    "CartesianSpeedLimit",
+    "AccelerationLimits",
+    "LinearRamp",
+    "PowerRamp",
+    "JerkPenalty",
+    "TorqueRateLimits",
     "PlanningError",
     "InfeasiblePathError",
     "SolverFailedError",

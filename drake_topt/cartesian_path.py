@@ -504,6 +504,10 @@ class CartesianPath:
     def default_for(cls, robot_name: str) -> tuple["CartesianPath", np.ndarray]:
         """A bundled test path for a bundled robot, and the IK seed that selects its branch.
 
+        The waypoints live in ``models/<name>/planning.yaml``: the FK of hand-picked joint
+        configurations on one IK branch (then rounded), so they are reachable, away from
+        singularities and joint limits.
+
         ``"m16ib"``: a Fig. 1-like sweep of the FANUC M-16iB/20's flange, about 1.5 m long, with
         0.28 m of height change, J1 spanning about 70 deg and the tool orientation turning by up
         to about 77 deg; elbow up, wrist not flipped, clear of singularities and joint limits.
@@ -517,11 +521,16 @@ class CartesianPath:
         Raises:
             ValueError: an unknown robot name.
         """
-        if robot_name not in _DEFAULT_PATHS:
+        from drake_topt.robot_data import bundled_robot_data
+
+        try:
+            data = bundled_robot_data(robot_name).cartesian_path
+        except ValueError:
+            from drake_topt.robot import BUNDLED_MODELS
+
             raise ValueError(f"no default path for robot {robot_name!r}; choose one of "
-                             f"{sorted(_DEFAULT_PATHS)}")
-        data = _DEFAULT_PATHS[robot_name]
-        return (cls(data["positions"], data["rpy"]), np.radians(data["q_seed_deg"]))
+                             f"{sorted(BUNDLED_MODELS)}") from None
+        return cls(data.positions, data.rpy), data.q_seed
 
 
 def _newton(kin, q0, R_target, p_target, options):
@@ -576,32 +585,3 @@ def _drake_ik(robot, frame, q0, R_target, p_target, options):
         return np.asarray(q0, dtype=float), False
     return np.asarray(result.GetSolution(q_var), dtype=float), True
 
-
-# Bundled default paths: waypoints chosen as the FK of hand-picked joint configurations on one IK
-# branch (then rounded), so they are reachable, away from singularities and joint limits.
-# Orientation spread, J1 span and length are stated in ``CartesianPath.default_for``.
-_DEFAULT_PATHS: dict[str, dict] = {
-    # FANUC M-16iB/20, flange tool0 (its x axis is the approach direction): the flange sweeps at
-    # 0.92-1.12 m from the J1 axis over J1 = -36..35 deg, dipping from z = 1.30 m to 1.02 m and
-    # rising again, the tool pointing 40-63 deg down and turning with the sweep. Elbow up, wrist
-    # not flipped (J5 about -35..-44 deg), well inside the joint limits.
-    "m16ib": {
-        "positions": [[0.778, -0.545, 1.30], [0.987, -0.359, 1.12], [1.116, -0.098, 1.02],
-                      [1.064, 0.188, 1.10], [0.906, 0.423, 1.30], [0.754, 0.528, 1.20]],
-        "rpy": [[0.0, 0.7, -0.45], [0.3, 0.95, -0.2], [0.1, 1.1, 0.05], [-0.3, 0.9, 0.3],
-                [-0.4, 0.7, 0.5], [-0.1, 0.8, 0.65]],
-        "q_seed_deg": [-36.0, -1.0, -4.0, -12.0, -39.0, 16.0],
-    },
-    # PUMA 560 (standard DH, tool0 = DH frame 6, its z axis is the approach direction): a sweep
-    # in front of the arm over J1 = -40..40 deg at z = 0.51-0.68 m, the tool pointing forward and
-    # down (roll near -pi, yaw following J1). Waypoints are the FK of the joint configurations
-    # (-40, 25, -165, -20, -50, -20), (-20, 40, -180, 0, -60, 0), (0, 30, -160, 15, -45, 20),
-    # (20, 45, -175, 25, -55, 10), (40, 25, -160, 0, -40, -10) deg, rounded.
-    "puma560": {
-        "positions": [[0.40, -0.53, 0.51], [0.51, -0.34, 0.61], [0.69, -0.15, 0.60],
-                      [0.64, 0.07, 0.68], [0.62, 0.32, 0.54]],
-        "rpy": [[-3.0, -0.27, 3.02], [-3.14, -0.35, 2.79], [-3.35, 0.0, 2.62],
-                [-3.45, -0.18, 3.08], [-3.13, 0.09, 4.02]],
-        "q_seed_deg": [-40.0, 25.0, -165.0, -20.0, -50.0, -20.0],
-    },
-}

@@ -7,11 +7,10 @@ import json
 import logging
 import sys
 import time
+import warnings
 from pathlib import Path
 
 __all__ = ["main"]
-
-log = logging.getLogger("drake_topt")
 
 
 class Progress:
@@ -29,88 +28,85 @@ class Progress:
               flush=True)
 
 
-def _scenario(args):
-    from drake_topt.config import load_scenario
+def _out_dir(args) -> Path:
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is an existing file, not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
-    scenario = load_scenario(args.problem)
-    for name in ("robot", "num_points", "solver"):
-        if getattr(args, name, None) is not None:
-            setattr(scenario, name, getattr(args, name))
+
+def _problem(args):
+    """The problem file (or the bundled default) with the command-line overrides applied."""
+    from drake_topt.config import load_problem
+
+    problem = load_problem(args.problem)
+    if getattr(args, "robot", None) is not None:
+        problem.robot = args.robot
+    changes = {"num_points": getattr(args, "num_points", None),
+               "solver": getattr(args, "solver", None)}
+    problem.options = problem.options.replace(**changes)
     if getattr(args, "smooth", False):
-        from drake_topt.planner import PAPER_SMOOTH
+        from drake_topt.robot_data import bundled_robot_data
 
-        scenario.acceleration_limits = list(PAPER_SMOOTH["acceleration_limits"])
-        scenario.acceleration_ramp = list(PAPER_SMOOTH["acceleration_ramp"])
-        scenario.jerk_weight = float(PAPER_SMOOTH["jerk_weight"])
-    return scenario
+        try:
+            smooth = bundled_robot_data(problem.robot).smooth
+        except ValueError:
+            raise ValueError(f"--smooth uses the bundled robots' Section V data; robot "
+                             f"{problem.robot!r} has none (set acceleration_limits, "
+                             "acceleration_ramp and jerk_weight in the problem file)") from None
+        problem.acceleration_limits = list(smooth.acceleration_limits)
+        problem.acceleration_ramp = smooth.acceleration_ramp
+        problem.jerk_weight = smooth.jerk_weight
+    return problem
+
+
+def _label(problem) -> str:
+    """Which plan a figure shows."""
+    smooth = problem.acceleration_ramp is not None or problem.jerk_weight > 0
+    return (f"{problem.robot}, {'smooth' if smooth else 'time-optimal'} plan, "
+            f"N = {problem.options.num_points}")
 
 
 def cmd_plan(args) -> int:
     from drake_topt import PlanningError, plan
-    from drake_topt.config import load_robot_and_path
+    from drake_topt.config import EXAMPLE, load_robot_and_path
     from drake_topt.plotting import plot_plan
+    from drake_topt.toppra_check import compare_with_toppra
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    progress = Progress(5 if not args.no_toppra else 4)
-    scenario = _scenario(args)
-    progress(f"loading robot {scenario.robot!r} and the path")
-    robot, path, ik = load_robot_and_path(scenario)
-    progress(f"planning with N = {scenario.num_points} ({scenario.solver})")
-    result = plan(robot, path, **scenario.plan_kwargs())
+    if args.print_example:
+        print(EXAMPLE, end="")
+        return 0
+    problem = _problem(args)
+    out = _out_dir(args)
+    check = not args.no_toppra and problem.toppra_check
+    progress = Progress(5 if check else 4)
+    progress(f"loading robot {problem.robot!r} and the path")
+    robot, path, ik = load_robot_and_path(problem)
+    progress(f"planning with N = {problem.options.num_points} ({problem.options.solver})")
+    result = plan(robot, path, **problem.plan_keywords())
     print(result, file=sys.stderr)
-    extra = {"scenario": scenario.__dict__}
+    extra = {"problem": problem.as_dict()}
     if ik is not None:
         extra["ik"] = {"max_position_error_m": ik.max_position_error,
                        "max_orientation_error_rad": ik.max_orientation_error}
     progress(f"writing {out}/result.json, trajectory.csv and plots")
     result.write_json(out / "result.json", **extra)
-    if not args.no_toppra and scenario.toppra_check:
+    if check:
         progress("cross-checking with Drake's Toppra (friction off, same grid and limits)")
         try:
-            extra["toppra"] = toppra_comparison(robot, path, scenario)
+            comparison = compare_with_toppra(robot, path, result)
+            extra["toppra"] = comparison.as_dict()
+            print(comparison.line(), file=sys.stderr)
         except PlanningError as e:  # the plan itself stands; the cross-check could not be made
             extra["toppra"] = {"error": str(e)}
+            print(f"Drake Toppra cross-check failed: {e}", file=sys.stderr)
         result.write_json(out / "result.json", **extra)
     result.write_csv(out / "trajectory.csv")
-    plot_plan(result, robot, out)
+    plot_plan(result, robot, out, title=_label(problem))
     progress(f"done: t_f = {result.traversal_time:.4f} s, verification "
              f"{'passed' if result.verification.passed else 'FAILED'}")
     return 0 if result.verification.passed else 3
-
-
-def toppra_comparison(robot, path, scenario) -> dict:
-    """Our rigid-body plan against Drake's Toppra on the same grid, and Toppra replayed in (1)."""
-    import warnings
-
-    import numpy as np
-
-    from drake_topt import plan
-    from drake_topt.toppra_check import solve_with_drake_toppra
-    from drake_topt.verification import PlanVerificationWarning
-
-    kw = scenario.plan_kwargs()
-    kw["friction"] = False
-    # Toppra has no acceleration ramp and no jerk penalty: compare on the problem it can state,
-    # with the same (possibly asymmetric) velocity band.
-    kw.pop("acceleration_ramp", None)
-    kw.pop("jerk_weight", None)
-    kw["velocity_limits"] = np.minimum(-robot.velocity_lower, robot.velocity_upper)
-    with warnings.catch_warnings():  # the rigid plan exceeds the limits of (1): that is the point
-        warnings.simplefilter("ignore", PlanVerificationWarning)
-        ours = plan(robot, path, **kw)
-    theirs = solve_with_drake_toppra(robot, path, num_points=scenario.num_points,
-                                     s_dot_start=scenario.s_dot_start, s_dot_end=scenario.s_dot_end,
-                                     velocity_limits=kw["velocity_limits"],
-                                     acceleration_limits=kw.get("acceleration_limits"))
-    return {
-        "drake_toppra": theirs.as_dict(),
-        "ours_rigid_traversal_time": ours.traversal_time,
-        "ours_rigid_plan_time": ours.timings["plan"],
-        "ours_rigid_max_torque_ratio_full_model": ours.verification.max_torque_ratio,
-        "relative_time_difference": (ours.traversal_time - theirs.traversal_time)
-        / theirs.traversal_time,
-    }
 
 
 def cmd_simulate(args) -> int:
@@ -119,14 +115,13 @@ def cmd_simulate(args) -> int:
     from drake_topt.plotting_sim import plot_simulation
     from drake_topt.simulation import simulate
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    problem = _problem(args)
+    out = _out_dir(args)
     progress = Progress(4)
-    scenario = _scenario(args)
-    progress(f"loading robot {scenario.robot!r} and the path")
-    robot, path, _ = load_robot_and_path(scenario)
-    progress(f"planning with N = {scenario.num_points}")
-    result = plan(robot, path, **scenario.plan_kwargs())
+    progress(f"loading robot {problem.robot!r} and the path")
+    robot, path, _ = load_robot_and_path(problem)
+    progress(f"planning with N = {problem.options.num_points}")
+    result = plan(robot, path, **problem.plan_keywords())
     progress("simulating the flexible-joint robot with PID + feedforward")
     sim = simulate(robot, result, meshcat_html=out / "simulation.html")
     progress(f"writing {out}/metrics.json and plots")
@@ -139,7 +134,13 @@ def cmd_simulate(args) -> int:
 def cmd_paper(args) -> int:
     from drake_topt.study import run_study
 
-    run_study(robot=args.robot or "m16ib", out_dir=Path(args.out), num_points=args.num_points,
+    from drake_topt.robot import BUNDLED_MODELS
+
+    robot = args.robot or "m16ib"
+    if robot not in BUNDLED_MODELS:
+        raise ValueError(f"unknown robot {robot!r}: the study runs on a bundled model "
+                         f"({', '.join(sorted(BUNDLED_MODELS))})")
+    run_study(robot=robot, out_dir=_out_dir(args), num_points=args.num_points,
               progress=Progress(), meshcat=not args.no_meshcat)
     return 0
 
@@ -153,7 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("problem", nargs="?", default=None,
                            help="problem YAML file (default: the bundled m16ib scenario)")
         p.add_argument("--out", default="out", help="output directory (default: out)")
-        p.add_argument("--robot", default=None, help="bundled robot: m16ib or puma560")
+        p.add_argument("--robot", default=None,
+                       help="bundled robot (m16ib, puma560) or a model file")
         p.add_argument("--num-points", type=int, default=None, help="grid size N")
 
     p = sub.add_parser("plan", help="plan a time-optimal trajectory and verify it")
@@ -162,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth", action="store_true",
                    help="the paper's Section V: acceleration ramps and total-jerk penalty")
     p.add_argument("--no-toppra", action="store_true", help="skip the Drake Toppra cross-check")
+    p.add_argument("--print-example", action="store_true",
+                   help="print a problem file that sets every field, and exit")
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("simulate", help="plan, then simulate on the flexible-joint robot")
@@ -177,16 +181,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line each, without the source line that Python would echo."""
+    print(f"drake-topt: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     args = build_parser().parse_args(argv)
     if getattr(args, "num_points", None) is None and args.command == "paper":
         args.num_points = 1200
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         return args.func(args)
-    except ValueError as e:
-        print(f"drake-topt: error: {e}", file=sys.stderr)
+    except (ValueError, OSError) as e:  # every user error of the library is a ValueError
+        text = " ".join(str(e).split())
+        print(f"drake-topt: error: {text}", file=sys.stderr)
         return 2
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":

@@ -1,108 +1,211 @@
-"""Problem files: Drake YAML (``pydrake.common.yaml``) loaded into dataclasses.
+"""Problem files: Drake YAML (``pydrake.common.yaml``) loaded into :class:`PlanProblem`.
 
-Example ``problem.yaml``::
-
-    robot: m16ib                 # bundled model name, or a URDF path
-    waypoints:                   # joint waypoints, rad (K x n); omit for the bundled Cartesian path
-      - [0.0, 0.2, -0.1, 0.0, -0.6, 0.0]
-      - [0.8, 0.4, 0.1, 0.3, -0.8, 0.5]
-      - [1.2, 0.1, -0.2, 0.6, -0.5, 1.0]
-    num_points: 1200
-    solver: clarabel
-
+A problem file says everything a Python ``plan()`` call can: the robot, the path, the boundary
+speeds, every limit (each builds its constraint family), and the :class:`~drake_topt.options.
+PlanOptions`. ``drake-topt plan --print-example`` prints :data:`EXAMPLE`, which sets every field.
 Relative paths in a problem file are taken relative to the file.
+
+No ``from __future__ import annotations`` here: ``yaml_load_typed`` reads the field types.
 """
 
-# No ``from __future__ import annotations`` here: yaml_load_typed reads the field types.
 import dataclasses
+import typing
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlanScenario", "load_scenario", "load_robot_and_path"]
+from drake_topt.constraints.ramps import LinearRamp, PowerRamp
+from drake_topt.options import PlanOptions
+
+__all__ = ["PlanProblem", "load_problem", "load_robot_and_path", "EXAMPLE"]
 
 
 @dataclasses.dataclass
-class PlanScenario:
-    """One planning problem. Units: rad, s, N m, link side unless a field says otherwise."""
+class PlanProblem:
+    """One planning problem. Units: rad, s, N m, link side unless a field says otherwise.
 
-    robot: str = "m16ib"  # bundled model ("m16ib", "puma560") or a URDF file path
+    The limit fields are ``plan()``'s keywords of the same names (see :func:`drake_topt.plan`);
+    ``options`` is a :class:`~drake_topt.options.PlanOptions`.
+    """
+
+    robot: str = "m16ib"  # bundled model ("m16ib", "puma560") or a model file path
+    # --- the path (joint waypoints, or the bundled Cartesian path when none are given)
     waypoints: list[list[float]] = dataclasses.field(default_factory=list)  # rad, K x n
     path_file: str = ""  # CSV of joint waypoints, rad, one row per waypoint (instead of waypoints)
     end_slopes: str = ""  # "" for a not-a-knot spline, "zero" for stationary ends (h' = 0)
     ik_samples: int = 300  # IK samples of the bundled Cartesian path (when no waypoints are given)
-    num_points: int = 1200  # grid size N
+    # --- boundary speeds
     s_dot_start: float = 0.0  # 1/s, path speed at s = 0
     s_dot_end: float = 0.0  # 1/s, path speed at s = 1
-    solver: str = "clarabel"  # "clarabel" or "scs"
-    objective: str = "segment"  # "segment" (default) or "paper" (eq. (9) with alpha)
-    alpha: float = 0.01  # the paper's interior end-point offset (objective "paper")
-    friction: bool = True  # plan with viscous and Coulomb friction
-    acceleration_limits: list[float] = dataclasses.field(default_factory=list)  # rad/s^2, (n,)
-    acceleration_ramp: list[float] = dataclasses.field(default_factory=list)  # [s_lo, s_hi]
-    jerk_weight: float = 0.0  # lambda of the total-jerk penalty (15)
-    toppra_check: bool = True  # cross-check with Drake's Toppra
+    # --- limits (each builds its constraint family; null: off, or the robot's where noted)
+    torque_lower: typing.Optional[list[float]] = None  # N m, link side, (n,); null: the robot's
+    torque_upper: typing.Optional[list[float]] = None  # N m, link side, (n,); null: the robot's
+    velocity_limits: typing.Union[list[float], str, None] = "model"  # rad/s (n,), "model" or null
+    acceleration_limits: typing.Optional[list[float]] = None  # rad/s^2, (n,)
+    acceleration_ramp: typing.Union[LinearRamp, PowerRamp, None] = None  # !LinearRamp/!PowerRamp
+    jerk_weight: float = 0.0  # lambda of the total-jerk penalty (15), s
+    cartesian_speed_limit: typing.Optional[float] = None  # m/s of cartesian_frame's origin
+    cartesian_frame: typing.Optional[str] = None  # frame name; null: the robot's tool frame
+    motor_torque_limits: typing.Optional[list[float]] = None  # N m, motor side, (n,)
+    torque_rate_limits: typing.Optional[list[float]] = None  # N m/s, link side, (n,)
+    # --- how to plan
+    options: PlanOptions = dataclasses.field(default_factory=PlanOptions)
+    toppra_check: bool = True  # cross-check with Drake's Toppra (the CLI's plan command)
 
-    def plan_kwargs(self) -> dict:
-        """Keyword arguments for :func:`drake_topt.plan`."""
-        kw = dict(num_points=self.num_points, s_dot_start=self.s_dot_start,
-                  s_dot_end=self.s_dot_end, solver=self.solver, objective=self.objective,
-                  alpha=self.alpha, friction=self.friction)
-        if self.acceleration_limits:
-            kw["acceleration_limits"] = np.asarray(self.acceleration_limits, float)
-            kw["acceleration_ramp"] = (tuple(self.acceleration_ramp)
-                                       if self.acceleration_ramp else None)
-        if self.jerk_weight:
-            kw["jerk_weight"] = self.jerk_weight
-        return kw
+    def validate(self) -> None:
+        """Check what the YAML loader cannot (values, not types); names the field."""
+        self.options.validate()
+        if self.acceleration_ramp is not None:
+            self.acceleration_ramp.validate()
+        if self.end_slopes not in ("", "zero"):
+            raise ValueError(f"end_slopes must be '' or 'zero', got {self.end_slopes!r}")
+        if self.ik_samples < 2:
+            raise ValueError(f"ik_samples must be >= 2, got {self.ik_samples}")
+        if self.waypoints and self.path_file:
+            raise ValueError("give either waypoints or path_file, not both")
+
+    def plan_keywords(self) -> dict:
+        """Keyword arguments for :func:`drake_topt.plan` (limits, boundary speeds, options)."""
+        kw = {name: getattr(self, name) for name in _LIMIT_FIELDS}
+        for name in ("torque_lower", "torque_upper", "acceleration_limits", "motor_torque_limits",
+                     "torque_rate_limits", "velocity_limits"):
+            if isinstance(kw[name], list):
+                kw[name] = np.asarray(kw[name], float)
+        return {**kw, "s_dot_start": self.s_dot_start, "s_dot_end": self.s_dot_end,
+                "options": dataclasses.replace(self.options)}
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
 
-def load_scenario(path=None) -> PlanScenario:
-    """Load a problem file; ``None`` gives the bundled default."""
+_LIMIT_FIELDS = ("torque_lower", "torque_upper", "velocity_limits", "acceleration_limits",
+                 "acceleration_ramp", "jerk_weight", "cartesian_speed_limit", "cartesian_frame",
+                 "motor_torque_limits", "torque_rate_limits")
+
+#: A problem file that sets every field (``drake-topt plan --print-example``); it loads as is.
+EXAMPLE = """\
+# drake-topt problem file (Drake YAML). Units: rad, s, N m, link side unless noted.
+robot: m16ib                  # bundled model (m16ib, puma560) or a model file path
+waypoints:                    # joint waypoints, rad (K x n); omit for the bundled Cartesian path
+  - [-0.6, 0.1, -0.2, 0.3, -0.7, 0.2]
+  - [0.2, 0.4, 0.0, 0.5, -0.9, 0.8]
+  - [0.9, 0.25, -0.1, -0.5, -0.5, 0.7]
+path_file: ""                 # or: a CSV of joint waypoints (rad), one row per waypoint
+end_slopes: ""                # "" (not-a-knot spline) or "zero" (the path rests at its ends)
+ik_samples: 300               # IK samples of the bundled Cartesian path (without waypoints)
+s_dot_start: 0.0              # path speed at s = 0, 1/s (0: start at rest)
+s_dot_end: 0.0                # path speed at s = 1, 1/s
+torque_lower: null            # N m per joint, link side; null: the robot's effort limits
+torque_upper: null            # N m per joint, link side; null: the robot's effort limits
+velocity_limits: model        # rad/s per joint, "model" (the URDF's) or null (off)
+acceleration_limits: [60.0, 60.0, 60.0, 30.0, 30.0, 30.0]   # rad/s^2 per joint, or null
+acceleration_ramp: !LinearRamp {s_lo: 0.02, s_hi: 0.98}     # or !PowerRamp {..., exponent: 0.333}, or null
+jerk_weight: 0.02             # lambda of the total-jerk penalty, s (needs acceleration_limits)
+cartesian_speed_limit: 2.0    # m/s of cartesian_frame's origin, or null
+cartesian_frame: tool0        # frame name, or null (the robot's tool frame)
+motor_torque_limits: null     # N m per joint, motor side, or null
+torque_rate_limits: null      # N m/s per joint, link side, or null
+options:
+  num_points: 1200            # grid size N
+  midpoint_rows: true         # limits also at segment midpoints (and near rest)
+  friction: true              # viscous and Coulomb friction in the plan (false: rigid body)
+  objective: segment          # segment or paper (the paper's (9))
+  alpha: 0.01                 # the paper's end-point offset (objective paper only)
+  s_ddot_regularization: 0.0001   # s^5, smooths s'' (0: the pure objective)
+  solver: clarabel            # clarabel or scs
+  fallback: true              # after a failed Clarabel solve, try SCS
+  max_rounds: 8               # most solves for families that linearize (torque rate)
+  verify_samples: 4           # dense verification samples per segment
+  verify_tolerance: 0.001     # relative excess over a limit that still passes
+toppra_check: true            # cross-check with Drake's Toppra
+"""
+
+
+def _yaml_error_text(e) -> str:
+    mark = getattr(e, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    what = getattr(e, "problem", None) or str(e).splitlines()[0]
+    context = getattr(e, "context_mark", None)
+    if context is not None and getattr(e, "context", None):
+        what += f", {e.context} at line {context.line + 1}"
+    return f"{where}malformed YAML ({what})"
+
+
+def load_problem(path=None) -> PlanProblem:
+    """Load a problem file; ``None`` gives the bundled default.
+
+    Raises:
+        ValueError: a missing file, malformed YAML (with its line), an unknown field, a field of
+            the wrong type or value (naming the field), each with the file's name.
+    """
     if path is None:
-        return PlanScenario()
+        return PlanProblem()
+    import yaml
     from pydrake.common.yaml import yaml_load_typed
 
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"problem file not found: {path}")
     try:
-        scenario = yaml_load_typed(schema=PlanScenario, filename=str(path))
-    except RuntimeError as e:
+        problem = yaml_load_typed(schema=PlanProblem, filename=str(path))
+    except yaml.YAMLError as e:
+        raise ValueError(f"problem file {path}: {_yaml_error_text(e)}") from None
+    except (RuntimeError, ValueError, TypeError) as e:
+        text = str(e).splitlines()[0]
+        hint = ""
+        for name in PlanOptions.field_names():
+            if f"'{name}'" in text and "options" not in text:
+                hint = f" (plan options such as {name!r} go under 'options:')"
+                break
+        raise ValueError(f"problem file {path}: {text}{hint}") from None
+    try:
+        problem.validate()
+    except ValueError as e:
         raise ValueError(f"problem file {path}: {e}") from None
     from drake_topt.robot import BUNDLED_MODELS
 
-    if scenario.path_file and not Path(scenario.path_file).is_absolute():
-        scenario.path_file = str(path.parent / scenario.path_file)
-    if scenario.robot not in BUNDLED_MODELS and not Path(scenario.robot).is_absolute():
-        scenario.robot = str(path.parent / scenario.robot)
-    return scenario
+    if problem.path_file and not Path(problem.path_file).is_absolute():
+        problem.path_file = str(path.parent / problem.path_file)
+    if problem.robot not in BUNDLED_MODELS and not Path(problem.robot).is_absolute():
+        problem.robot = str(path.parent / problem.robot)
+    return problem
 
 
-def load_robot_and_path(scenario: PlanScenario):
-    """The robot and the joint path of a scenario.
+def load_robot(name: str):
+    """A bundled robot by name, or a model file; an unknown name lists the bundled ones."""
+    from drake_topt.robot import BUNDLED_MODELS, Robot
+
+    if name in BUNDLED_MODELS:
+        return Robot.bundled(name)
+    if not Path(name).is_file():
+        raise ValueError(f"unknown robot {name!r}: neither a bundled model "
+                         f"({', '.join(sorted(BUNDLED_MODELS))}) nor a model file")
+    return Robot.from_urdf(Path(name))
+
+
+def load_robot_and_path(problem: PlanProblem):
+    """The robot and the joint path of a problem.
 
     Returns:
         (robot, path, ik_report): ``ik_report`` is None unless the bundled Cartesian path was used.
     """
     from drake_topt.cartesian_path import CartesianPath
     from drake_topt.path import JointPath
-    from drake_topt.robot import BUNDLED_MODELS, Robot
+    from drake_topt.robot import BUNDLED_MODELS
 
-    robot = Robot.bundled(scenario.robot) if scenario.robot in BUNDLED_MODELS \
-        else Robot.from_urdf(Path(scenario.robot))
-    end_slopes = scenario.end_slopes or None
-    if scenario.waypoints and scenario.path_file:
+    robot = load_robot(problem.robot)
+    end_slopes = problem.end_slopes or None
+    if problem.waypoints and problem.path_file:
         raise ValueError("give either waypoints or path_file, not both")
-    if scenario.path_file:
-        Q = np.loadtxt(scenario.path_file, delimiter=",", ndmin=2)
+    if problem.path_file:
+        Q = np.loadtxt(problem.path_file, delimiter=",", ndmin=2)
         return robot, JointPath.from_waypoints(Q, end_slopes=end_slopes), None
-    if scenario.waypoints:
-        return robot, JointPath.from_waypoints(np.asarray(scenario.waypoints, float),
+    if problem.waypoints:
+        return robot, JointPath.from_waypoints(np.asarray(problem.waypoints, float),
                                                end_slopes=end_slopes), None
-    if scenario.robot not in BUNDLED_MODELS:
-        raise ValueError("a URDF robot needs waypoints or a path_file (the default Cartesian "
-                         "path exists only for the bundled models)")
-    cartesian, q_seed = CartesianPath.default_for(scenario.robot)
-    path, report = cartesian.to_joint_path(robot, q_seed=q_seed, num_samples=scenario.ik_samples)
+    if problem.robot not in BUNDLED_MODELS:
+        raise ValueError("a robot from a model file needs waypoints or a path_file (the default "
+                         "Cartesian path exists only for the bundled models)")
+    cartesian, q_seed = CartesianPath.default_for(problem.robot)
+    path, report = cartesian.to_joint_path(robot, q_seed=q_seed, num_samples=problem.ik_samples)
     return robot, path, report

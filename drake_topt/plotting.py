@@ -78,12 +78,15 @@ def plot_joint_motion(result, path, *, title: str = ""):
     return _save(fig, path)
 
 
-def plot_plan(result, robot, out_dir, *, prefix: str = "") -> list:
-    """All plan figures into ``out_dir``; returns the paths written."""
+def plot_plan(result, robot, out_dir, *, prefix: str = "", title: str = "") -> list:
+    """All plan figures into ``out_dir``; ``title`` says which plan they show (e.g. "m16ib,
+    smooth plan, N = 1200"). Returns the paths written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    label = f" ({title})" if title else ""
     return [
-        plot_torques(result, robot, out / f"{prefix}torques.png"),
-        plot_speed(result, out / f"{prefix}speed.png"),
-        plot_joint_motion(result, out / f"{prefix}joint_motion.png"),
+        plot_torques(result, robot, out / f"{prefix}torques.png", title=f"torques{label}"),
+        plot_speed(result, out / f"{prefix}speed.png", title=f"path speed{label}"),
+        plot_joint_motion(result, out / f"{prefix}joint_motion.png",
+                          title=f"joint motion{label}"),
     ]

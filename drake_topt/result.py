@@ -19,7 +19,9 @@ class PlanResult:
         s (N,): path positions.   a (N,): s'' [1/s^2].   b (N,): s'^2 [1/s^2].   c (N,): s' [1/s].
         t (N,): time of each grid point, s (exact durations of the planned motion).
         tau (N, n): planned torque tau_d of (2), N m, link side.
-        qd, qdd (N, n): planned joint velocity h' c (rad/s) and acceleration h'' b + h' a (rad/s^2).
+        qd, qdd (N, n): planned joint velocity h' sqrt(b) (rad/s; the returned motion moves at
+            s' = sqrt(b), which equals c up to the relaxation gap) and acceleration h'' b + h' a
+            (rad/s^2).
 
     Trajectories (pydrake ``Trajectory``, time in s from 0 to ``traversal_time``):
         trajectory: q_d(t) = h(s(t)), rad; its first and second derivatives are the planned q', q''.
@@ -34,9 +36,12 @@ class PlanResult:
         paper_time: the time grid recovered by the paper's (11) (``objective="paper"`` only).
         verification: :class:`~drake_topt.verification.Verification` against the full model.
         solver: :class:`~drake_topt.solve.SolverStats`.
-        timings: wall times in s: ``coefficients``, ``build``, ``solve``, ``result``,
-            ``verification``, ``plan`` (the first three) and ``total``.
-        options: the planning options used.
+        timings: wall times in s: ``coefficients``, ``build``, ``solve`` (summed over rounds),
+            ``result``, ``verification``, ``plan`` (the first three) and ``total``.
+        options: the options, boundary speeds and constraint families used (JSON-ready).
+        constraints: the constraint family objects of the plan, in order.
+        attempts: :class:`~drake_topt.solve.SolverStats` of every solve attempt, all rounds.
+        rounds: transcription-and-solve rounds (1 unless a family asked for more).
     """
 
     robot_name: str
@@ -60,6 +65,9 @@ class PlanResult:
     timings: dict
     options: dict
     paper_time: np.ndarray | None = None
+    constraints: tuple = ()
+    attempts: tuple = ()
+    rounds: int = 1
 
     @property
     def num_points(self) -> int:
@@ -75,14 +83,16 @@ class PlanResult:
         """JSON-ready summary: traversal time, verification, solver statistics, timings."""
         return {
             "robot": self.robot_name,
-            "traversal_time": self.traversal_time,
-            "objective_time": self.objective_time,
-            "paper_time_11": None if self.paper_time is None else float(self.paper_time[-1]),
+            "traversal_time_s": self.traversal_time,
+            "objective_time_s": self.objective_time,
+            "paper_time_11_s": None if self.paper_time is None else float(self.paper_time[-1]),
             "num_points": self.num_points,
+            "rounds": self.rounds,
             "options": self.options,
             "verification": self.verification.as_dict(),
-            "solver": dataclasses.asdict(self.solver),
-            "timings": self.timings,
+            "solver": self.solver.as_dict(),
+            "attempts": [a.as_dict() for a in self.attempts],
+            "timings_s": self.timings,
         }
 
     def write_json(self, path, **extra) -> Path:
@@ -113,8 +123,8 @@ class PlanResult:
         path = Path(path)
         data = self.sample(dt=dt)
         names = self.joint_names
-        header = ["t"] + [f"q_{j}" for j in names] + [f"qd_{j}" for j in names] + \
-                 [f"qdd_{j}" for j in names] + [f"tau_{j}" for j in names]
+        header = (["t [s]"] + [f"q_{j} [rad]" for j in names] + [f"qd_{j} [rad/s]" for j in names]
+                  + [f"qdd_{j} [rad/s^2]" for j in names] + [f"tau_{j} [N m]" for j in names])
         table = np.column_stack([data["t"], data["q"], data["qd"], data["qdd"], data["tau"]])
         np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.9g")
         return path

@@ -9,9 +9,33 @@ reached reduced accuracy is accepted when the dense verification passes, and say
 from __future__ import annotations
 
 import dataclasses
+import enum
 import time
 
-__all__ = ["SolverStats", "SOLVERS", "solve_program"]
+__all__ = ["SolveStatus", "SolverStats", "SolveAttempt", "SOLVERS", "solve_program",
+           "attempts_for", "solve_with_attempts"]
+
+
+class SolveStatus(enum.Enum):
+    """What a solver's own status text means for the plan."""
+
+    SOLVED = "solved"  # converged to the requested accuracy
+    INACCURATE = "inaccurate"  # stopped at reduced accuracy: usable if the verification passes
+    INFEASIBLE = "infeasible"  # the solver proved (or nearly proved) primal infeasibility
+    FAILED = "failed"  # anything else: no usable solution
+
+    @property
+    def usable(self) -> bool:
+        return self in (SolveStatus.SOLVED, SolveStatus.INACCURATE)
+
+
+_STATUS = {
+    "clarabel": {"Solved": SolveStatus.SOLVED, "AlmostSolved": SolveStatus.INACCURATE,
+                 "PrimalInfeasible": SolveStatus.INFEASIBLE,
+                 "AlmostPrimalInfeasible": SolveStatus.INFEASIBLE},
+    "scs": {"SOLVED": SolveStatus.SOLVED, "SOLVED_INACCURATE": SolveStatus.INACCURATE,
+            "INFEASIBLE": SolveStatus.INFEASIBLE, "INFEASIBLE_INACCURATE": SolveStatus.INFEASIBLE},
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,23 +44,53 @@ class SolverStats:
 
     Attributes:
         solver: solver name (``"clarabel"``, ``"scs"``).
-        status: the solver's own status text.
+        status: the solver's own status text (e.g. Clarabel's ``"AlmostSolved"``).
+        outcome: :class:`SolveStatus`, what that status means for the plan.
         iterations: solver iterations.
         solve_time: the solver's own reported solve time, s.
         wall_time: wall time of ``Solve`` (conversion from MathematicalProgram included), s.
-        num_variables, num_constraints_rows, num_cones: size of the program.
+        num_variables, num_constraint_rows, num_cones: size of the program.
+        settings: ``"fast"`` or ``"careful"`` (see :data:`CLARABEL_FAST`).
         fallback_from: the solver that failed first when a fallback was used, else ``None``.
     """
 
     solver: str
     status: str
+    outcome: SolveStatus
     iterations: int
     solve_time: float
     wall_time: float
     num_variables: int
     num_constraint_rows: int
     num_cones: int
+    settings: str = "fast"
     fallback_from: str | None = None
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["outcome"] = self.outcome.value
+        d["solve_time_s"], d["wall_time_s"] = d.pop("solve_time"), d.pop("wall_time")
+        return d
+
+
+@dataclasses.dataclass(frozen=True)
+class SolveAttempt:
+    """One try in the chain of :func:`attempts_for`: a solver with fast or careful settings."""
+
+    solver: str
+    careful: bool = False
+    fallback_from: str | None = None
+
+
+def attempts_for(solver: str, *, fallback: bool) -> list:
+    """The attempts for ``solver``: its fast settings, then (Clarabel) its careful defaults, then
+    SCS when ``fallback`` and the first solver was not SCS."""
+    chain = [SolveAttempt(solver)]
+    if solver in CAREFUL:
+        chain.append(SolveAttempt(solver, careful=True))
+    if fallback and solver != "scs":
+        chain.append(SolveAttempt("scs", fallback_from=solver))
+    return chain
 
 
 #: Clarabel settings for the fast first attempt. Iterative refinement of the KKT solves costs
@@ -76,8 +130,6 @@ SOLVERS = {"clarabel": _clarabel, "scs": _scs}
 #: A second, more careful attempt with the same solver.
 CAREFUL = {"clarabel": _clarabel_careful}
 
-_INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible", "INFEASIBLE", "INFEASIBLE_INACCURATE")
-
 
 def _details(name, result):
     d = result.get_solver_details()
@@ -89,23 +141,41 @@ def _details(name, result):
     return status, int(d.iter), float(d.scs_solve_time) * 1e-3
 
 
-def solve_program(prog, solver: str, *, num_cones: int = 0, careful: bool = False):
-    """Solve ``prog`` with the named solver (``careful``: its default, slower settings).
+def solve_program(prog, attempt: SolveAttempt, *, num_cones: int = 0):
+    """Solve ``prog`` with one attempt's solver and settings.
 
     Returns:
-        (result, stats, infeasible): the Drake ``MathematicalProgramResult``, a
-        :class:`SolverStats`, and whether the solver declared the problem infeasible.
+        (result, stats): the Drake ``MathematicalProgramResult`` and a :class:`SolverStats`.
     """
-    factory = CAREFUL.get(solver, SOLVERS[solver]) if careful else SOLVERS[solver]
+    name = attempt.solver
+    factory = CAREFUL.get(name, SOLVERS[name]) if attempt.careful else SOLVERS[name]
     s, options = factory()
     if not s.available() or not s.enabled():
-        raise ValueError(f"solver {solver!r} is not available in this Drake build")
+        raise ValueError(f"solver {name!r} is not available in this Drake build")
     t0 = time.perf_counter()
     result = s.Solve(prog, None, options)
     wall = time.perf_counter() - t0
-    status, iterations, solve_time = _details(solver, result)
+    status, iterations, solve_time = _details(name, result)
+    outcome = _STATUS[name].get(status, SolveStatus.FAILED)
+    if outcome.usable and not result.is_success():
+        outcome = SolveStatus.FAILED
     rows = sum(b.evaluator().num_constraints()
                for b in [*prog.linear_constraints(), *prog.linear_equality_constraints()])
-    stats = SolverStats(solver, status, iterations, solve_time, wall, prog.num_vars(), rows, num_cones)
-    infeasible = status in _INFEASIBLE
-    return result, stats, infeasible
+    stats = SolverStats(name, status, outcome, iterations, solve_time, wall, prog.num_vars(), rows,
+                        num_cones, "careful" if attempt.careful else "fast", attempt.fallback_from)
+    return result, stats
+
+
+def solve_with_attempts(prog, attempts, *, num_cones: int = 0):
+    """Run ``attempts`` in order until one is usable or proves infeasibility.
+
+    Returns:
+        (result, stats, tried): the last result and its stats, and the stats of every attempt.
+    """
+    tried = []
+    for attempt in attempts:
+        result, stats = solve_program(prog, attempt, num_cones=num_cones)
+        tried.append(stats)
+        if stats.outcome is not SolveStatus.FAILED:
+            break
+    return result, stats, tried

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -52,9 +51,10 @@ def _plot_acceleration_profile(result, robot, limits, ramp, out):
     from drake_topt.plotting import _save, new_figure
 
     fig, axes = new_figure(2, 1, figsize=(8, 6))
+    from drake_topt.constraints.ramps import ramp_from
+
     s = result.s
-    lo, hi = ramp
-    shape = np.clip(np.minimum(s / lo, (1.0 - s) / (1.0 - hi)), 0.0, 1.0)
+    shape = ramp_from(ramp).fraction(s)
     for i in range(robot.num_joints):
         axes[0, 0].plot(s, limits[i] * shape, lw=1.0, label=robot.joint_names[i])
     axes[0, 0].set_ylabel("qdd_max(s) [rad/s^2]"), axes[0, 0].set_xlabel("s")
@@ -120,13 +120,13 @@ def _plot_comparison(sims, out):
 
 
 def _metrics_table(summary):
-    rows = [("traversal time [s]", "traversal_time"),
+    rows = [("traversal time [s]", "traversal_time_s"),
             ("max torque ratio (dense, model (1))", "max_torque_ratio"),
             ("relaxation gap", "relaxation_gap"),
             ("max acceleration ratio", "max_acceleration_ratio"),
-            ("total jerk [rad/s^2]", "total_jerk"),
-            ("peak jerk [rad/s^3]", "peak_jerk"),
-            ("plan time [s]", "plan_time")]
+            ("total jerk [rad/s^2]", "total_jerk_rad_per_s2"),
+            ("peak jerk [rad/s^3]", "peak_jerk_rad_per_s3"),
+            ("plan time [s]", "plan_time_s")]
     lines = ["| quantity | time-optimal | smooth |", "|---|---|---|"]
     for label, key in rows:
         vals = [summary[k].get(key) for k in ("time_optimal", "smooth")]
@@ -146,10 +146,9 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
               meshcat: bool = True, simulate_plans: bool = True) -> dict:
     """Run the study and write its figures, ``summary.json`` and ``report.md`` into ``out_dir``."""
     from drake_topt import CartesianPath, Robot, plan
-    from drake_topt.planner import PAPER_SMOOTH
     from drake_topt.plotting import plot_joint_motion, plot_speed, plot_torques
-    from drake_topt.toppra_check import solve_with_drake_toppra
-    from drake_topt.verification import PlanVerificationWarning
+    from drake_topt.robot_data import bundled_robot_data
+    from drake_topt.toppra_check import compare_with_toppra
 
     say = progress or (lambda msg: None)
     out = Path(out_dir)
@@ -160,19 +159,15 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     cartesian, q_seed = CartesianPath.default_for(robot)
     path, ik = cartesian.to_joint_path(bot, q_seed=q_seed)
     _plot_path(cartesian, path, out / "fig1_path.png")
-    smooth_kw = dict(PAPER_SMOOTH)
-    if robot != "m16ib":  # the paper's qdd_max belongs to the M-16iB; scale for other arms
-        smooth_kw["acceleration_limits"] = tuple(0.5 * np.asarray(smooth_kw["acceleration_limits"]))
+    data = bundled_robot_data(robot)
+    smooth_kw = data.smooth.plan_keywords()
     plans = {}
     for name, kw in (("time_optimal", {}), ("smooth", smooth_kw)):
         say(f"planning {name} (N = {num_points})")
         plans[name] = plan(bot, path, num_points=num_points, **kw)
     say("cross-checking with Drake's Toppra (rigid model, same grid and limits)")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PlanVerificationWarning)
-        rigid = plan(bot, path, num_points=num_points, friction=False)
-    toppra = solve_with_drake_toppra(bot, path, num_points=num_points,
-                                     velocity_limits=bot.velocity_upper)
+    comparison = compare_with_toppra(bot, path, plans["time_optimal"])
+    toppra = comparison.toppra
     say("figures of the plans")
     plot_torques(plans["time_optimal"], bot, out / "fig2a_torques_time_optimal.png")
     plot_speed(plans["time_optimal"], out / "fig2b_speed_time_optimal.png")
@@ -187,16 +182,18 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     summary = {"robot": robot, "num_points": num_points,
                "ik": {"max_position_error_m": ik.max_position_error,
                       "max_orientation_error_rad": ik.max_orientation_error},
-               "toppra": {**toppra.as_dict(), "ours_rigid_traversal_time": rigid.traversal_time}}
+               "model_data": data.description,
+               "toppra": comparison.as_dict()}
     for name, res in plans.items():
         v = res.verification
-        summary[name] = {"traversal_time": res.traversal_time, "plan_time": res.timings["plan"],
+        summary[name] = {"traversal_time_s": res.traversal_time, "plan_time_s": res.timings["plan"],
                          "max_torque_ratio": v.max_torque_ratio, "relaxation_gap": v.relaxation_gap,
                          "verification_passed": v.passed, "verification": v.as_dict(),
-                         "max_acceleration_ratio": v.extra.get("max_acceleration_ratio"),
-                         "total_jerk": v.extra.get("total_jerk"),
-                         "peak_jerk": v.extra.get("peak_jerk")}
-    summary["time_difference"] = plans["smooth"].traversal_time - plans["time_optimal"].traversal_time
+                         "max_acceleration_ratio": v.max_acceleration_ratio,
+                         "total_jerk_rad_per_s2": v.total_jerk,
+                         "peak_jerk_rad_per_s3": v.peak_jerk}
+    summary["time_difference_s"] = (plans["smooth"].traversal_time
+                                    - plans["time_optimal"].traversal_time)
     if simulate_plans:
         from drake_topt.plotting_sim import plot_simulation
         from drake_topt.simulation import simulate
@@ -216,19 +213,18 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
                                 "(applied torques and accelerometer)",
                                 out / "fig7_simulation_smooth.png")
         _plot_comparison(sims, out / "fig8_simulation_comparison.png")
-    summary["wall_time"] = time.perf_counter() - t0
+    summary["wall_time_s"] = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     report = [f"# drake_topt study: {robot}, N = {num_points}", "",
               f"Paper (FANUC M-16iB, its own path): 3.447 s time-optimal, 4.238 s smooth "
               f"(+0.791 s). Here: {plans['time_optimal'].traversal_time:.3f} s and "
-              f"{plans['smooth'].traversal_time:.3f} s (+{summary['time_difference']:.3f} s) on "
-              "the bundled model and path (estimated masses and friction; see models/).", "",
+              f"{plans['smooth'].traversal_time:.3f} s (+{summary['time_difference_s']:.3f} s) on "
+              f"the bundled model and its path.", "",
+              f"Model data: {data.description}", "",
               _metrics_table(summary), "",
-              f"Drake Toppra (no friction): t_f = {toppra.traversal_time:.4f} s (ours, rigid: "
-              f"{rigid.traversal_time:.4f} s); its plan replayed through (1) reaches "
-              f"{toppra.max_torque_ratio_full:.4f} of the torque limits "
-              f"({toppra.max_torque_ratio_rigid:.4f} through the rigid model).", "",
-              f"Total run time {summary['wall_time']:.1f} s."]
+              f"{comparison.line()} ({toppra.max_torque_ratio_rigid:.4f} through the rigid "
+              "model).", "",
+              f"Total run time {summary['wall_time_s']:.1f} s."]
     (out / "report.md").write_text("\n".join(report) + "\n")
     say(f"wrote {out}/summary.json and report.md")
     return summary

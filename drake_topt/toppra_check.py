@@ -1,7 +1,8 @@
 """Cross-check against Drake's own time-optimal planner, ``multibody.optimization.Toppra``.
 
 Drake's Toppra uses the rigid-body model (M with reflected rotor inertia, C, g) and no friction
-(findings, item 4). On the same path, grid and limits, with friction off, both planners solve the
+(its torque constraint is M, C and gravity with the reflected rotor inertia; joint damping
+and Coulomb friction are left out). On the same path, grid and limits, with friction off, both planners solve the
 same problem and their traversal times should agree closely; with friction on, Toppra's plan
 replayed through the complete model (1) shows how far friction pushes it past the torque limits.
 """
@@ -15,7 +16,8 @@ import numpy as np
 
 from drake_topt.path_dynamics import inverse_dynamics
 
-__all__ = ["ToppraPlan", "solve_with_drake_toppra", "replay_torque_ratio"]
+__all__ = ["ToppraPlan", "ToppraComparison", "solve_with_drake_toppra", "compare_with_toppra",
+           "replay_torque_ratio"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -39,7 +41,7 @@ class ToppraPlan:
     max_torque_ratio_rigid: float
 
     def as_dict(self) -> dict:
-        return {"traversal_time": self.traversal_time, "wall_time": self.wall_time,
+        return {"traversal_time_s": self.traversal_time, "wall_time_s": self.wall_time,
                 "max_torque_ratio_full_model": self.max_torque_ratio_full,
                 "max_torque_ratio_rigid_model": self.max_torque_ratio_rigid}
 
@@ -63,13 +65,16 @@ def replay_torque_ratio(robot, trajectory, path, *, friction: bool, num: int = 4
 
 
 def solve_with_drake_toppra(robot, path, *, num_points: int, s_dot_start: float = 0.0,
-                            s_dot_end: float = 0.0, torque_lower=None, torque_upper=None,
-                            velocity_limits=None, acceleration_limits=None,
+                            s_dot_end: float = 0.0, constraints=None, torque_lower=None,
+                            torque_upper=None, velocity_limits=None, acceleration_limits=None,
                             discretization: str = "interpolation", replay: bool = True) -> ToppraPlan:
     """Plan with Drake's Toppra on a uniform grid of ``num_points`` in s.
 
     Args:
         robot, path: as for :func:`drake_topt.plan`.
+        constraints: constraint families that have a Toppra form
+            (:meth:`~drake_topt.constraints.base.ConstraintFamily.add_to_toppra`); when given, the
+            limit keywords below are not used.
         torque_lower, torque_upper: link-side torque limits (n,), N m; default the robot's.
         velocity_limits: (n,) rad/s or None.   acceleration_limits: (n,) rad/s^2 or None.
         discretization: ``"interpolation"`` or ``"collocation"`` (Toppra's own options).
@@ -94,13 +99,19 @@ def solve_with_drake_toppra(robot, path, *, num_points: int, s_dot_start: float 
     L = u1 - u0
     t0 = time.perf_counter()
     toppra = Toppra(path.trajectory, robot.plant, grid)
-    toppra.AddJointTorqueLimit(lower, upper, disc[discretization])
-    if velocity_limits is not None:
-        v = np.asarray(velocity_limits, float)
-        toppra.AddJointVelocityLimit(-v, v)
-    if acceleration_limits is not None:
-        acc = np.asarray(acceleration_limits, float)
-        toppra.AddJointAccelerationLimit(-acc, acc, disc[discretization])
+    if constraints is not None:
+        for fam in constraints:
+            fam.add_to_toppra(toppra, disc[discretization])
+            if fam.name == "torque":
+                lower, upper = fam.lower, fam.upper
+    else:
+        toppra.AddJointTorqueLimit(lower, upper, disc[discretization])
+        if velocity_limits is not None:
+            v = np.asarray(velocity_limits, float)
+            toppra.AddJointVelocityLimit(-v, v)
+        if acceleration_limits is not None:
+            acc = np.asarray(acceleration_limits, float)
+            toppra.AddJointAccelerationLimit(-acc, acc, disc[discretization])
     s_traj = toppra.SolvePathParameterization(s_dot_start * L, s_dot_end * L)
     wall = time.perf_counter() - t0
     if s_traj is None:
@@ -112,3 +123,82 @@ def solve_with_drake_toppra(robot, path, *, num_points: int, s_dot_start: float 
         rigid = replay_torque_ratio(robot, trajectory, path, friction=False, lower=lower, upper=upper)
     return ToppraPlan(float(s_traj.end_time() - s_traj.start_time()), wall, trajectory, s_traj,
                       full, rigid)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ToppraComparison:
+    """Our plan's problem, stated as Drake's Toppra can state it, solved by both planners.
+
+    Attributes:
+        toppra: Drake Toppra's :class:`ToppraPlan`.
+        ours_rigid: our :class:`~drake_topt.result.PlanResult` of the same problem without friction
+            (Toppra's model), on the same grid.
+        compared: names of the constraint families both planners were given.
+        left_out: names of the families Toppra cannot state (left out on both sides), e.g. the
+            jerk penalty; an acceleration ramp is flattened on both sides.
+    """
+
+    toppra: ToppraPlan
+    ours_rigid: object
+    compared: tuple
+    left_out: tuple
+
+    @property
+    def relative_time_difference(self) -> float:
+        """(t_f ours, rigid - t_f Toppra) / t_f Toppra."""
+        return (self.ours_rigid.traversal_time - self.toppra.traversal_time) \
+            / self.toppra.traversal_time
+
+    def as_dict(self) -> dict:
+        return {
+            "drake_toppra": self.toppra.as_dict(),
+            "ours_rigid_traversal_time_s": self.ours_rigid.traversal_time,
+            "ours_rigid_plan_time_s": self.ours_rigid.timings["plan"],
+            "ours_rigid_max_torque_ratio_full_model": self.ours_rigid.verification.max_torque_ratio,
+            "relative_time_difference": self.relative_time_difference,
+            "compared_families": list(self.compared),
+            "left_out_families": list(self.left_out),
+        }
+
+    def line(self) -> str:
+        """One line for the command line."""
+        t = self.toppra
+        left = f"; left out: {', '.join(self.left_out)}" if self.left_out else ""
+        return (f"Drake Toppra (rigid model, same grid, {', '.join(self.compared)}{left}): "
+                f"t_f = {t.traversal_time:.4f} s against ours (rigid) "
+                f"{self.ours_rigid.traversal_time:.4f} s ({self.relative_time_difference:+.2%}); "
+                f"Toppra replayed through model (1) reaches {t.max_torque_ratio_full:.4f} of the "
+                "torque limits")
+
+
+def compare_with_toppra(robot, path, result) -> ToppraComparison:
+    """Cross-check a plan with Drake's Toppra, like with like.
+
+    Both planners get the plan's grid, boundary speeds and the constraint families that Toppra can
+    state (:meth:`~drake_topt.constraints.base.ConstraintFamily.toppra_form`), and the rigid-body
+    model (Toppra has no friction); ours is re-planned under those terms. Toppra's plan is then
+    replayed through model (1) with friction.
+
+    Raises:
+        PlanningError: Toppra found no solution (or ours failed on the reduced problem).
+    """
+    import warnings
+
+    from drake_topt.options import PlanOptions
+    from drake_topt.planner import plan
+    from drake_topt.verification import PlanVerificationWarning
+
+    forms = [(fam, fam.toppra_form()) for fam in result.constraints]
+    comparable = [form for _, form in forms if form is not None]
+    left_out = tuple(fam.name for fam, form in forms if form is None)
+    opts = result.options
+    options = PlanOptions(**{k: opts[k] for k in PlanOptions.field_names()}).replace(
+        friction=False)
+    with warnings.catch_warnings():  # the rigid plan exceeds the limits of (1): that is the point
+        warnings.simplefilter("ignore", PlanVerificationWarning)
+        ours = plan(robot, path, s_dot_start=opts["s_dot_start"], s_dot_end=opts["s_dot_end"],
+                    options=options, velocity_limits=None, constraints=comparable)
+    theirs = solve_with_drake_toppra(robot, path, num_points=options.num_points,
+                                     s_dot_start=opts["s_dot_start"], s_dot_end=opts["s_dot_end"],
+                                     constraints=comparable)
+    return ToppraComparison(theirs, ours, tuple(f.name for f in comparable), left_out)

@@ -16,7 +16,8 @@ import numpy as np
 
 from drake_topt.path_dynamics import inverse_dynamics
 
-__all__ = ["DenseMotion", "Verification", "sample_motion", "verify", "PlanVerificationWarning"]
+__all__ = ["DenseMotion", "Verification", "sample_motion", "verify", "PlanVerificationWarning",
+           "FIGURE_FIELDS"]
 
 
 class PlanVerificationWarning(UserWarning):
@@ -31,6 +32,7 @@ class DenseMotion:
         t: shape (K,), s.   s: shape (K,), path position.
         q, v, vdot: shape (K, n): rad, rad/s, rad/s^2 from the returned trajectory.
         tau: shape (K, n), full-model torque (1) of that motion, N m, link side.
+        coulomb_sign: shape (K, n), the sign of the Coulomb term in ``tau`` (sgn h'(s)).
         grid_index: indices into the samples of the N grid points.
     """
 
@@ -40,6 +42,7 @@ class DenseMotion:
     v: np.ndarray
     vdot: np.ndarray
     tau: np.ndarray
+    coulomb_sign: np.ndarray
     grid_index: np.ndarray
 
 
@@ -59,9 +62,18 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
     s = (_values(time_scaling, t)[:, 0] - u0) / (u1 - u0)
     # Direction of motion along the path, sgn(h'(s)): sgn(q') while moving, and its one-sided
     # limit at a start or end at rest, where Coulomb friction acts as the motion begins.
-    dh = path.evaluate(np.clip(s, 0.0, 1.0)).dh
-    tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=np.sign(dh))
-    return DenseMotion(t, s, q, v, vdot, tau, np.arange(t_grid.size) * per_segment)
+    sign = np.sign(path.evaluate(np.clip(s, 0.0, 1.0)).dh)
+    tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=sign)
+    return DenseMotion(t, s, q, v, vdot, tau, sign, np.arange(t_grid.size) * per_segment)
+
+
+#: Figures the families report that are explicit fields of :class:`Verification`.
+FIGURE_FIELDS = ("max_velocity_ratio", "max_acceleration_ratio", "max_cartesian_speed",
+                 "max_cartesian_speed_ratio", "max_torque_rate_ratio", "peak_jerk", "total_jerk",
+                 "jerk_penalty")
+#: JSON keys of the fields that carry a unit.
+_JSON_KEYS = {"max_cartesian_speed": "max_cartesian_speed_m_per_s",
+              "peak_jerk": "peak_jerk_rad_per_s3", "total_jerk": "total_jerk_rad_per_s2"}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -74,11 +86,18 @@ class Verification:
         feasibility_residual: max |tau_d - tau_feas| at the grid points, N m (Section IV: 0).
         feasibility_residual_dense: the same between grid points against the linear interpolation
             of tau_d (the interpolation error of the torque trajectory), N m.
-        checks: per constraint family, a :class:`~drake_topt.transcription.family.LimitCheck`.
+        checks: per constraint family name, a :class:`~drake_topt.constraints.base.LimitCheck`.
         num_samples: dense samples used.
         tolerance: allowed relative excess over a limit for ``passed``.
         passed: every family within ``1 + tolerance``.
-        extra: further figures added by other families (e.g. jerk), name -> value.
+        max_velocity_ratio, max_acceleration_ratio, max_cartesian_speed_ratio,
+        max_torque_rate_ratio: the dense ratio of that family (``None`` when it is not planned).
+        max_cartesian_speed: m/s (``None`` without a Cartesian speed limit).
+        peak_jerk: max |d^3 q / dt^3| over samples and joints, rad/s^3.
+        total_jerk: sum over joints of the total variation of q'', rad/s^2.
+        jerk_penalty: sum |Delta q''| / qdd_max over the grid (``None`` without the penalty).
+        figures: every other figure (per-joint jerks, end accelerations and jerks, and what
+            user-written families report), name -> value.
     """
 
     max_torque_ratio: float
@@ -89,14 +108,35 @@ class Verification:
     num_samples: int
     tolerance: float
     passed: bool
-    extra: dict = dataclasses.field(default_factory=dict)
+    max_velocity_ratio: float | None = None
+    max_acceleration_ratio: float | None = None
+    max_cartesian_speed: float | None = None
+    max_cartesian_speed_ratio: float | None = None
+    max_torque_rate_ratio: float | None = None
+    peak_jerk: float | None = None
+    total_jerk: float | None = None
+    jerk_penalty: float | None = None
+    figures: dict = dataclasses.field(default_factory=dict)
 
-    def __getattr__(self, name):
-        # Figures that families add (max_acceleration_ratio, peak_jerk, ...) read like fields.
-        extra = self.__dict__.get("extra", {})
-        if name in extra:
-            return extra[name]
-        raise AttributeError(name)
+    @property
+    def start_acceleration(self) -> list:
+        """q''(0) per joint, rad/s^2."""
+        return self.figures["start_acceleration"]
+
+    @property
+    def end_acceleration(self) -> list:
+        """q''(t_f) per joint, rad/s^2."""
+        return self.figures["end_acceleration"]
+
+    @property
+    def worst(self):
+        """The :class:`~drake_topt.constraints.base.LimitCheck` with the largest ratio."""
+        return max(self.checks.values(), key=lambda c: c.max_ratio)
+
+    def failures(self) -> list:
+        """The checks over ``1 + tolerance``, worst first."""
+        bad = [ch for ch in self.checks.values() if ch.max_ratio > 1.0 + self.tolerance]
+        return sorted(bad, key=lambda c: -c.max_ratio)
 
     def as_dict(self) -> dict:
         out = {
@@ -109,11 +149,15 @@ class Verification:
             "num_samples": self.num_samples,
             "checks": {k: dataclasses.asdict(v) for k, v in self.checks.items()},
         }
-        out.update(self.extra)
+        for name in FIGURE_FIELDS:
+            value = getattr(self, name)
+            if value is not None:
+                out[_JSON_KEYS.get(name, name)] = value
+        out.update(self.figures)
         return out
 
     def __repr__(self):
-        worst = max(self.checks.values(), key=lambda c: c.max_ratio)
+        worst = self.worst
         return (f"Verification({'passed' if self.passed else 'FAILED'}: max torque ratio "
                 f"{self.max_torque_ratio:.5f}, worst {worst.name} {worst.max_ratio:.5f}, "
                 f"relaxation gap {self.relaxation_gap:.2e})")
@@ -132,10 +176,9 @@ def relaxation_gap(b, c) -> float:
 def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
            tolerance: float = 1e-3, extra_figures=None, warn: bool = True) -> Verification:
     """Verify a dense motion against every family, and the relaxation and feasibility residuals."""
-    labels = robot.joint_names
     checks = {}
     for fam in families:
-        check = fam.measure(motion, labels)
+        check = fam.measure(motion)
         if check is not None:
             checks[check.name] = check
     tau_grid = motion.tau[motion.grid_index]
@@ -143,12 +186,10 @@ def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
     tau_interp = np.column_stack([np.interp(motion.t, t_grid, tau_plan[:, i])
                                   for i in range(tau_plan.shape[1])])
     residual_dense = float(np.max(np.abs(tau_interp - motion.tau)))
-    extra = dict(extra_figures or {})
+    figures = dict(extra_figures or {})
     for fam in families:
-        figures = getattr(fam, "figures", None)
-        if figures is not None:
-            extra.update(figures(motion))
-    passed = all(ch.max_ratio <= 1.0 + tolerance for ch in checks.values())
+        figures.update(fam.figures(motion))
+    named = {name: figures.pop(name) for name in FIGURE_FIELDS if name in figures}
     result = Verification(
         max_torque_ratio=checks["torque"].max_ratio if "torque" in checks else float("nan"),
         relaxation_gap=relaxation_gap(b, c),
@@ -157,12 +198,12 @@ def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
         checks=checks,
         num_samples=motion.t.size,
         tolerance=tolerance,
-        passed=passed,
-        extra=extra,
+        passed=all(ch.max_ratio <= 1.0 + tolerance for ch in checks.values()),
+        figures=figures,
+        **named,
     )
-    if warn and not passed:
-        bad = [ch for ch in checks.values() if ch.max_ratio > 1.0 + tolerance]
+    if warn and not result.passed:
         warnings.warn("the planned trajectory exceeds its limits by more than "
-                      f"{tolerance:.1e}: " + "; ".join(repr(ch) for ch in bad),
+                      f"{tolerance:.1e}: " + "; ".join(repr(ch) for ch in result.failures()),
                       PlanVerificationWarning, stacklevel=3)
     return result

@@ -11,7 +11,8 @@ waypoints:
   - [-0.6, 0.1, -0.2, 0.3, -0.7, 0.2]
   - [0.2, 0.4, 0.0, 0.5, -0.9, 0.8]
   - [0.9, 0.25, -0.1, -0.5, -0.5, 0.7]
-num_points: 150
+options:
+  num_points: 150
 """
 
 
@@ -21,11 +22,11 @@ def test_plan_from_a_problem_file(tmp_path):
     out = tmp_path / "out"
     code = main(["plan", str(problem), "--out", str(out)])
     data = json.loads((out / "result.json").read_text())
-    assert data["num_points"] == 150 and data["traversal_time"] > 0
+    assert data["num_points"] == 150 and data["traversal_time_s"] > 0
     assert code == (0 if data["verification"]["passed"] else 3)
     assert abs(data["toppra"]["relative_time_difference"]) < 0.02
     header = (out / "trajectory.csv").read_text().splitlines()[0]
-    assert header.startswith("t,q_joint_1")
+    assert header.startswith("t [s],q_joint_1 [rad]")
     for name in ("torques.png", "speed.png", "joint_motion.png"):
         assert (out / name).stat().st_size > 5000
 
@@ -39,3 +40,132 @@ def test_bad_problem_files_exit_with_a_message(tmp_path, capsys):
     assert main(["plan", str(problem), "--out", str(tmp_path), "--no-toppra"]) == 2
     assert "num_points" in capsys.readouterr().err
     assert main(["plan", str(tmp_path / "missing.yaml"), "--out", str(tmp_path)]) == 2
+
+
+# ---------------------------------------------------------------------------- problem files
+def test_print_example_sets_every_field_and_loads(tmp_path, capsys):
+    import dataclasses
+
+    from drake_topt.config import PlanProblem, load_problem
+    from drake_topt.options import PlanOptions
+
+    assert main(["plan", "--print-example"]) == 0
+    text = capsys.readouterr().out
+    for field in dataclasses.fields(PlanProblem):
+        assert f"\n{field.name}:" in "\n" + text, field.name
+    for field in dataclasses.fields(PlanOptions):
+        assert f"\n  {field.name}:" in text, field.name
+    problem_file = tmp_path / "example.yaml"
+    problem_file.write_text(text)
+    problem = load_problem(problem_file)
+    assert problem.jerk_weight == 0.02 and problem.cartesian_speed_limit == 2.0
+    assert problem.options.num_points == 1200
+
+
+def test_problem_file_round_trip_of_every_option(tmp_path):
+    """Every field set to a non-default value survives dump -> file -> load, and the loaded
+    problem plans exactly like the Python call with the same keywords."""
+    import dataclasses
+
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from drake_topt import Robot, plan
+    from drake_topt.config import PlanProblem, load_problem, load_robot_and_path
+    from drake_topt.constraints import PowerRamp
+    from drake_topt.options import PlanOptions
+
+    robot = Robot.bundled("m16ib")
+    problem = PlanProblem(
+        robot="puma560", waypoints=[[0.0, 0.3, -2.8, 0.1, -0.8, 0.0], [0.4, 0.5, -2.9, 0.3, -0.9, 0.4],
+                                    [0.8, 0.4, -2.7, 0.5, -0.7, 0.6]],
+        end_slopes="zero", ik_samples=120, s_dot_start=0.0, s_dot_end=0.0,
+        torque_lower=[-90.0, -150.0, -80.0, -20.0, -18.0, -20.0],
+        torque_upper=[95.0, 160.0, 85.0, 21.0, 19.0, 21.0],
+        velocity_limits=[3.0, 3.0, 3.0, 5.0, 5.0, 5.0],
+        acceleration_limits=[30.0, 30.0, 30.0, 15.0, 15.0, 15.0],
+        acceleration_ramp=PowerRamp(0.05, 0.95, 0.5), jerk_weight=0.01,
+        cartesian_speed_limit=1.5, cartesian_frame="tool0",
+        motor_torque_limits=[1.2, 1.2, 1.2, 0.6, 0.6, 0.6], torque_rate_limits=None,
+        options=PlanOptions(num_points=80, midpoint_rows=True, friction=True, objective="segment",
+                            alpha=0.02, s_ddot_regularization=2e-4, solver="clarabel",
+                            fallback=False, max_rounds=4, verify_samples=3,
+                            verify_tolerance=2e-3),
+        toppra_check=False)
+    path = tmp_path / "problem.yaml"
+    path.write_text(yaml_dump_typed(problem))
+    loaded = load_problem(path)
+    assert dataclasses.asdict(loaded) == dataclasses.asdict(problem)
+    robot, joint_path, _ = load_robot_and_path(loaded)
+    from_file = plan(robot, joint_path, **loaded.plan_keywords())
+    direct = plan(robot, joint_path, s_dot_start=0.0, s_dot_end=0.0, num_points=80, alpha=0.02,
+                  s_ddot_regularization=2e-4, fallback=False, max_rounds=4, verify_samples=3,
+                  verify_tolerance=2e-3, torque_lower=problem.torque_lower,
+                  torque_upper=problem.torque_upper, velocity_limits=problem.velocity_limits,
+                  acceleration_limits=problem.acceleration_limits,
+                  acceleration_ramp=PowerRamp(0.05, 0.95, 0.5), jerk_weight=0.01,
+                  cartesian_speed_limit=1.5, cartesian_frame="tool0",
+                  motor_torque_limits=problem.motor_torque_limits)
+    assert from_file.traversal_time == direct.traversal_time
+    assert set(from_file.verification.checks) == {"torque", "motor_torque", "velocity",
+                                                  "cartesian_speed", "acceleration"}
+    assert from_file.options == direct.options
+
+
+# ---------------------------------------------------------------------------- CLI errors
+def _one_error_line(capsys):
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert "Traceback" not in err
+    errors = [ln for ln in lines if ln.startswith("drake-topt: error: ")]
+    assert len(errors) == 1, err
+    return errors[0]
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    problem = tmp_path / "bad.yaml"
+    problem.write_text("robot: m16ib\nwaypoints: [[0, 1]\n")
+    assert main(["plan", str(problem), "--out", str(tmp_path / "o")]) == 2
+    line = _one_error_line(capsys)
+    assert "bad.yaml" in line and "line 2" in line and "malformed YAML" in line
+
+    problem.write_text("robot: m16ib\njerk_weight: [1, 2]\n")
+    assert main(["plan", str(problem), "--out", str(tmp_path / "o")]) == 2
+    line = _one_error_line(capsys)
+    assert "bad.yaml" in line and "jerk_weight" in line
+
+    problem.write_text("robot: m16ib\nnum_points: 100\n")
+    assert main(["plan", str(problem), "--out", str(tmp_path / "o")]) == 2
+    assert "go under 'options:'" in _one_error_line(capsys)
+
+    problem.write_text("robot: m16ib\noptions: {num_points: 2}\n")
+    assert main(["plan", str(problem), "--out", str(tmp_path / "o")]) == 2
+    assert "num_points" in _one_error_line(capsys)
+
+    a_file = tmp_path / "taken"
+    a_file.write_text("x")
+    assert main(["plan", "--out", str(a_file), "--no-toppra"]) == 2
+    assert "is an existing file" in _one_error_line(capsys)
+
+    for command in ("plan", "simulate", "paper"):
+        assert main([command, "--robot", "ur5", "--out", str(tmp_path / "o")]) == 2
+        line = _one_error_line(capsys)
+        assert "ur5" in line and "m16ib" in line and "puma560" in line
+
+
+def test_cli_warnings_are_one_line(tmp_path, capsys):
+    problem = tmp_path / "coarse.yaml"
+    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12"))
+    code = main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"])
+    err = capsys.readouterr().err
+    assert code == 3  # a coarse grid leaves the torque above its limits between grid points
+    warned = [ln for ln in err.splitlines() if "PlanVerificationWarning" in ln or "exceeds" in ln]
+    assert warned and all(ln.startswith("drake-topt: warning: ") for ln in warned), err
+    assert "verification = " not in err  # no source line echoed
+
+
+def test_plan_prints_the_toppra_line(tmp_path, capsys):
+    problem = tmp_path / "problem.yaml"
+    problem.write_text(PROBLEM)
+    main(["plan", str(problem), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert "Drake Toppra (rigid model, same grid, torque, velocity)" in err

@@ -11,7 +11,7 @@ from drake_topt import InfeasiblePathError, JointPath, Robot, SolverFailedError,
 from drake_topt.path_dynamics import compute_path_dynamics, inverse_dynamics
 from drake_topt.toppra_check import solve_with_drake_toppra
 from drake_topt.verification import PlanVerificationWarning, sample_motion, verify
-from drake_topt.transcription import TorqueLimits
+from drake_topt.constraints import TorqueLimits
 
 
 # ---------------------------------------------------------------------------- closed form
@@ -171,7 +171,7 @@ def test_verification_catches_an_injected_violation(m16ib, m16ib_path):
 
     traj = PathParameterizedTrajectory(m16ib_path.trajectory, faster)
     motion = sample_motion(m16ib, traj, faster, m16ib_path, result.t * 0.9)
-    fam = TorqueLimits(m16ib.torque_lower, m16ib.torque_upper)
+    fam = TorqueLimits(m16ib)
     with pytest.warns(PlanVerificationWarning):
         check = verify(m16ib, motion, families=[fam], b=result.b, c=result.c,
                        tau_plan=result.tau, t_grid=result.t * 0.9)

@@ -10,8 +10,9 @@ import pytest
 
 from drake_topt import InfeasiblePathError, Robot, plan
 from drake_topt.cartesian_path import CartesianPath
+from drake_topt.constraints import LinearRamp
 from drake_topt.planner import PAPER_SMOOTH
-from drake_topt.transcription.velocity import frame_speed
+from drake_topt.constraints.cartesian_speed import frame_speed
 
 N = 300
 TOL = 1e-3
@@ -46,8 +47,9 @@ def pure(robot, path):
 
 
 def test_paper_defaults():
+    # The paper's Section V values for its M-16iB (equations.md), read from models/m16ib.
     assert PAPER_SMOOTH == {"acceleration_limits": (60.0, 60.0, 60.0, 30.0, 30.0, 30.0),
-                            "acceleration_ramp": (0.02, 0.98), "jerk_weight": 0.02}
+                            "acceleration_ramp": LinearRamp(0.02, 0.98), "jerk_weight": 0.02}
 
 
 def test_acceleration_is_zero_at_both_ends(sweep):
@@ -70,7 +72,8 @@ def test_ramp_profile_holds_densely_and_is_active(sweep):
         assert v.relaxation_gap < 1e-5
     # The jerk and end figures reach result.json.
     d = sweep[0.02].summary()["verification"]
-    for key in ("max_acceleration_ratio", "peak_jerk", "total_jerk", "start_acceleration",
+    for key in ("max_acceleration_ratio", "peak_jerk_rad_per_s3", "total_jerk_rad_per_s2",
+                "start_acceleration",
                 "end_acceleration", "start_jerk", "end_jerk", "jerk_penalty"):
         assert key in d
 
@@ -100,7 +103,7 @@ def test_velocity_limits_hold_between_grid_points_and_are_active(robot, path, pu
     check = r.verification.checks["velocity"]
     assert 0.99 < check.max_ratio <= 1 + TOL, check
     assert r.verification.passed
-    assert r.options["velocity_limits"][1] == pytest.approx(v_max.tolist())
+    assert r.options["constraints"]["velocity"]["upper_rad_per_s"] == pytest.approx(v_max.tolist())
 
 
 def test_model_velocity_limits_are_the_default(robot, path, pure):
@@ -110,7 +113,7 @@ def test_model_velocity_limits_are_the_default(robot, path, pure):
         warnings.simplefilter("ignore")
         off = plan(robot, path, num_points=N, velocity_limits=None)
     assert set(off.verification.checks) == {"torque"}
-    assert off.options["velocity_limits"] is None
+    assert "velocity" not in off.options["constraints"]
     # The bundled model's speed limits bind on the default path: switching them off is faster.
     assert off.traversal_time < pure.traversal_time
 

@@ -13,7 +13,7 @@ segment, and stays finite when c_1 = 0 (rest to rest).
           + (1-alpha) ds_{N-1} (d_{N-1} + d(1_alpha)) ]
 
 with the cones of (5) at k = 2..N-1 and at 0_alpha, 1_alpha, and its time recovery (11). It is kept
-for faithfulness and comparison; near zero boundary speed it is badly conditioned (findings, 1).
+for faithfulness and comparison; near zero boundary speed it is badly conditioned (its d ~ 1/(alpha c_2) is huge and (11) integrates it across a 1/sqrt(s) singularity).
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ class SegmentObjective:
         tp.add_rotated_cones(A, bvec, [[e[j], tp.c[j], tp.c[j + 1]] for j in range(N - 1)])
         tp.prog.AddLinearCost(ds, 0.0, e)
         tp.objective_block = self.block
+        tp.segment_time_block = self.block  # e_j ds_j bounds the segment time from above
 
     @staticmethod
     def time_estimate(tp, x_of) -> float:

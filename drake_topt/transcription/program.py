@@ -78,7 +78,6 @@ class TranscriptionProgram:
         # torque rows use them to drop sides that the other rows already imply.
         self.b_upper = np.full(N, np.inf)
         self.b_upper_mid = np.full(N - 1, np.inf)
-        self._finalizers = []
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
@@ -178,27 +177,20 @@ class TranscriptionProgram:
         self.b_lower, self.c_lower, self.c_upper = lo_b, lo_c, hi_c
         self.b_upper = np.minimum(self.b_upper, hi_b)
 
-    def on_finalize(self, fn) -> None:
-        """Call ``fn()`` in :meth:`finalize`, once every family and the objective are added."""
-        self._finalizers.append(fn)
-
     def add_pointwise_rows(self, rows) -> None:
-        """Register a family's :class:`~drake_topt.transcription.family.PointwiseRows` for the
+        """Register a family's :class:`~drake_topt.transcription.rows.PointwiseRows` for the
         pooled reduction of :meth:`finalize`."""
         self._pointwise.append(rows)
 
     def finalize(self) -> None:
-        """Run the deferred steps: the pooled reduction of the pointwise rows (torque,
-        acceleration, ...; :func:`~drake_topt.transcription.family.reduce_pointwise`), which needs
-        the speed limits and the cones, then the other finalizers. The program is complete
-        without it, only larger."""
-        from drake_topt.transcription.family import reduce_pointwise
+        """The pooled reduction of the pointwise rows (torque, acceleration, ...;
+        :func:`~drake_topt.transcription.rows.reduce_pointwise`), which needs the speed limits and
+        the cones. The program is complete without it, only larger."""
+        from drake_topt.transcription.rows import reduce_pointwise
 
         members, self._pointwise = self._pointwise, []
         reduce_pointwise(self, members)
-        fns, self._finalizers = self._finalizers, []
-        for fn in fns:
-            fn()
+
 
     def limit_b(self, grid=None, mid=None) -> None:
         """Record that the constraints imply b_k <= grid[k] and b(midpoint_j) <= mid[j]."""
@@ -212,7 +204,8 @@ class TranscriptionProgram:
 
         (8) only constrains a_j + a_{j+1}; the mode a_k = (-1)^k X leaves b unchanged and is held
         only by the torque rows through a1(s_k) a_k = M h'(s_k) a_k. Where h' = 0 nothing holds it
-        and interior-point solvers return huge alternating s'' (findings, item 2). At such points
+        and interior-point solvers return huge alternating s'' (about 1e6-1e7 on a 6-joint arm, with torque between grid points
+        violated by orders of magnitude). At such points
         a is required to be linear across its neighbours, a_{k-1} - 2 a_k + a_{k+1} = 0 (one-sided
         at the path ends), which removes the mode and changes the optimum by O(ds).
         """

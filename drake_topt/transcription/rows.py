@@ -1,4 +1,5 @@
-"""What every constraint family shares: the pointwise row builder and its self-check record."""
+"""Row builders that the constraint families share: sparse entries of rows at grid points and inside
+segments, and the pooled reduction of the rows that other rows of the same point imply."""
 
 from __future__ import annotations
 
@@ -6,49 +7,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["LimitCheck", "pointwise_entries", "segment_entries", "lerp", "band_check",
-           "PointwiseRows", "reduce_pointwise"]
-
-
-@dataclasses.dataclass(frozen=True)
-class LimitCheck:
-    """How close a dense sample of the returned trajectory comes to one family's limits.
-
-    Attributes:
-        name: constraint family (``"torque"``, ``"velocity"``, ...).
-        max_ratio: max over samples and joints of |value - centre| / half-width of the band
-            (1 = on the limit; for symmetric limits this is max |value| / limit).
-        s, t: path position and time of the worst sample.
-        joint: joint (or coordinate) name of the worst sample.
-        value, limit: the worst value and the limit it is measured against (units of the family).
-    """
-
-    name: str
-    max_ratio: float
-    s: float
-    t: float
-    joint: str
-    value: float
-    limit: float
-
-    def __repr__(self):
-        return (f"LimitCheck({self.name}: {self.max_ratio:.5f} of limit at s={self.s:.4f}, "
-                f"t={self.t:.4f} s, {self.joint})")
-
-
-def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
-    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or (K, m)."""
-    lower = np.broadcast_to(np.asarray(lower, float), values.shape)
-    upper = np.broadcast_to(np.asarray(upper, float), values.shape)
-    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.abs(values - centre) / half
-    # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
-    ratio = np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
-    k, j = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
-    limit = upper[k, j] if values[k, j] >= centre[k, j] else lower[k, j]
-    return LimitCheck(name, float(ratio[k, j]), float(s[k]), float(t[k]), str(labels[j]),
-                      float(values[k, j]), float(limit))
+__all__ = ["pointwise_entries", "segment_entries", "lerp", "PointwiseRows", "reduce_pointwise",
+           "dominated_sides", "implied_a_bounds"]
 
 
 def pointwise_entries(tp, row0, coef_a, coef_b, coef_c):

@@ -24,26 +24,32 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_topt.constraints.base import ConstraintFamily, joint_vector, positive_number
+
 __all__ = ["JerkPenalty", "jerk_figures"]
 
 
-class JerkPenalty:
-    """lambda * sum e_ij with |Delta q''_ij| <= qdd_max_i e_ij.
+class JerkPenalty(ConstraintFamily):
+    """lambda * sum e_ij with |Delta q''_ij| <= qdd_max_i e_ij (a cost, no limit of its own).
 
     Args:
-        weight: lambda >= 0 (0 adds nothing).
-        qdd_max: shape (n,), rad/s^2, > 0: the normalization.
+        robot: the :class:`~drake_topt.robot.Robot`.
+        weight: lambda >= 0, s per unit of normalized acceleration change (0 adds nothing).
+        qdd_max: shape (n,), rad/s^2, > 0: the normalization (the acceleration limits).
     """
 
     name = "jerk"
 
-    def __init__(self, weight: float, qdd_max):
-        self.weight = float(weight)
-        self.qdd_max = np.asarray(qdd_max, float)
+    def __init__(self, robot, weight: float, qdd_max, *, name: str = "jerk"):
+        self.weight = positive_number(weight, "jerk_weight (lambda)", allow_zero=True)
+        self.qdd_max = joint_vector(robot, qdd_max, "acceleration_limits", positive=True)
+        self.name = name
+        self.block = None
 
-    def add_to(self, tp, dyn) -> None:
+    def add_to(self, tp, data) -> None:
         if self.weight <= 0.0:
             return
+        dyn = data.dyn
         N, n = dyn.dh.shape
         self.block = tp.new_block((N - 1) * n, "jerk_slack")
         e = tp.variables(self.block)
@@ -67,12 +73,12 @@ class JerkPenalty:
         # e >= 0 follows from the two rows; an explicit bound would only add rows to the KKT system.
         tp.prog.AddLinearCost(np.full(m, self.weight), 0.0, e)
 
-    def measure(self, motion, labels):
+    def measure(self, motion):
         return None
 
-    def penalty(self, qdd_grid) -> float:
-        """sum_ij |Delta q''_ij| / qdd_max_i of grid accelerations (N, n): the value of sum e."""
-        return float(np.sum(np.abs(np.diff(qdd_grid, axis=0)) / self.qdd_max))
+    def describe(self) -> dict:
+        return {"weight_s": self.weight, "qdd_max_rad_per_s2": self.qdd_max.tolist()}
+
 
 
 def jerk_figures(trajectory, motion) -> dict:

@@ -1,0 +1,204 @@
+"""The protocol every constraint family follows, the data it is handed, and its self-check record.
+
+A *constraint family* is one kind of limit on the motion along the path (joint torques, joint
+speeds, the acceleration ramp, ...), built from user-level data: limits in SI units, the robot,
+frame names. It is validated in its own constructor and then, inside :func:`drake_topt.plan`:
+
+1. checks the boundary path speeds against its limits (:meth:`ConstraintFamily.check_boundary_speeds`),
+2. adds its rows (and costs) to the SOCP (:meth:`ConstraintFamily.add_to`),
+3. says where the problem is infeasible, when the solver reports infeasibility and the family can
+   tell (:meth:`ConstraintFamily.locate_infeasibility`),
+4. measures itself on dense samples of the returned trajectory (:meth:`ConstraintFamily.measure`,
+   and :meth:`ConstraintFamily.figures` for further numbers), which is the plan's verification,
+5. says how Drake's Toppra states it, if it can (:meth:`ConstraintFamily.toppra_form`,
+   :meth:`ConstraintFamily.add_to_toppra`), so the Toppra cross-check compares like with like.
+
+A user-written family subclasses :class:`ConstraintFamily`, implements at least ``add_to`` and
+``measure``, and is passed with ``plan(robot, path, constraints=[MyFamily(...)])``. Rows are added
+through the :class:`~drake_topt.transcription.program.TranscriptionProgram` (sparse rows over the
+stacked decision vector x = (a, b, c, ...) with a = s'', b = s'^2, c = s' at the grid points; see
+:mod:`drake_topt.transcription.rows` for the row builders).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+__all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "joint_vector",
+           "positive_number", "joint_band"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PathData:
+    """What a family sees of the problem when it adds, checks or locates its rows.
+
+    Attributes:
+        robot: the :class:`~drake_topt.robot.Robot`.
+        grid: the :class:`~drake_topt.transcription.program.Grid` of path positions s in [0, 1].
+        dyn: :class:`~drake_topt.path_dynamics.PathDynamics` at the grid points (h, h', h'' in rad
+            per unit of s and its powers; a1..a4 of (2) in N m, link side).
+        mid: the same at the segment midpoints (exact where the path has a break inside a
+            segment, else interpolated; see ``planner``).
+        friction: whether the plan models viscous and Coulomb friction (the paper) or the rigid
+            body only.
+        s_dot_start, s_dot_end: boundary path speeds s'(0), s'(1), 1/s.
+        midpoint_rows: whether families also enforce their limits at segment midpoints
+            (``PlanOptions.midpoint_rows``).
+    """
+
+    robot: object
+    grid: object
+    dyn: object
+    mid: object
+    friction: bool
+    s_dot_start: float
+    s_dot_end: float
+    midpoint_rows: bool = True
+
+    def boundaries(self):
+        """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""
+        return [(k, v, name) for k, v, name in ((0, self.s_dot_start, "s_dot_start"),
+                                                (-1, self.s_dot_end, "s_dot_end")) if v > 0.0]
+
+
+@dataclasses.dataclass(frozen=True)
+class LimitCheck:
+    """How close a dense sample of the returned trajectory comes to one family's limits.
+
+    Attributes:
+        name: constraint family (``"torque"``, ``"velocity"``, ...).
+        max_ratio: max over samples and joints of |value - centre| / half-width of the band
+            (1 = on the limit; for symmetric limits this is max |value| / limit).
+        s, t: path position and time (s) of the worst sample.
+        joint: joint (or coordinate) name of the worst sample.
+        value, limit: the worst value and the limit it is measured against (units of the family).
+    """
+
+    name: str
+    max_ratio: float
+    s: float
+    t: float
+    joint: str
+    value: float
+    limit: float
+
+    def __repr__(self):
+        return (f"LimitCheck({self.name}: {self.max_ratio:.5f} of limit at s={self.s:.4f}, "
+                f"t={self.t:.4f} s, {self.joint})")
+
+
+def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
+    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or (K, m)."""
+    lower = np.broadcast_to(np.asarray(lower, float), values.shape)
+    upper = np.broadcast_to(np.asarray(upper, float), values.shape)
+    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.abs(values - centre) / half
+    # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
+    ratio = np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
+    k, j = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
+    limit = upper[k, j] if values[k, j] >= centre[k, j] else lower[k, j]
+    return LimitCheck(name, float(ratio[k, j]), float(s[k]), float(t[k]), str(labels[j]),
+                      float(values[k, j]), float(limit))
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation helpers for family constructors
+# ---------------------------------------------------------------------------------------------
+def joint_vector(robot, value, what: str, *, positive: bool = False) -> np.ndarray:
+    """A per-joint vector argument as a read-only float array (n,); a string is refused."""
+    if isinstance(value, str):
+        raise ValueError(f"{what} must be an array of one number per joint, got {value!r}")
+    arr = np.array(robot.check_joint_vector(value, what, positive=positive), float)
+    arr.setflags(write=False)
+    return arr
+
+
+def joint_band(robot, lower, upper, what: str):
+    """Validated (lower, upper), each (n,), with lower < upper for every joint."""
+    lower = joint_vector(robot, lower, f"{what}_lower")
+    upper = joint_vector(robot, upper, f"{what}_upper")
+    bad = np.flatnonzero(~(lower < upper))
+    if bad.size:
+        i = bad[0]
+        raise ValueError(f"{what}_lower must be below {what}_upper; joint {robot.joint_names[i]!r} "
+                         f"has [{lower[i]}, {upper[i]}]")
+    return lower, upper
+
+
+def positive_number(value, what: str, *, allow_zero: bool = False) -> float:
+    """A finite real number > 0 (>= 0 with ``allow_zero``), else ``ValueError`` naming ``what``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
+            or value < 0 or (value == 0 and not allow_zero):
+        raise ValueError(f"{what} must be a finite number {'>=' if allow_zero else '>'} 0, "
+                         f"got {value!r}")
+    return float(value)
+
+
+# ---------------------------------------------------------------------------------------------
+# The protocol
+# ---------------------------------------------------------------------------------------------
+class ConstraintFamily:
+    """Base class of the constraint families (see the module docstring for the protocol).
+
+    Subclasses set :attr:`name` (the key of the family in ``result.verification.checks``; unique
+    within one plan) and implement :meth:`add_to` and :meth:`measure`; the other methods have
+    neutral defaults.
+    """
+
+    #: Family name in reports and in ``verification.checks``.
+    name: str = "family"
+
+    def add_to(self, tp, data: PathData) -> None:
+        """Add this family's rows (and costs) to the transcription ``tp``."""
+        raise NotImplementedError(f"{type(self).__name__}.add_to")
+
+    def reset(self) -> None:
+        """Forget the state of a previous plan (called once at the start of every ``plan()``)."""
+
+    def wants_another_round(self, data: PathData, solution, tolerance: float) -> bool:
+        """After a solve: whether the family needs the problem transcribed and solved again (a
+        family whose rows linearize a non-convex limit at the previous solution, e.g.
+        :class:`~drake_topt.constraints.torque_rate.TorqueRateLimits`). ``solution`` has grid
+        arrays ``s, a, b, c`` and ``traversal_time`` (s)."""
+        return False
+
+    def check_boundary_speeds(self, data: PathData) -> None:
+        """Raise :class:`~drake_topt.errors.InfeasiblePathError` when a nonzero boundary speed
+        breaks this family's limits at the path end (before any solve)."""
+
+    def locate_infeasibility(self, data: PathData):
+        """After the solver reported infeasibility: an
+        :class:`~drake_topt.errors.InfeasiblePathError` naming s, joint and this family where the
+        family can show that its own limits admit no motion, else ``None``."""
+        return None
+
+    def measure(self, motion):
+        """A :class:`LimitCheck` of the dense samples ``motion``
+        (:class:`~drake_topt.verification.DenseMotion`), or ``None`` for a family that only adds
+        a cost."""
+        raise NotImplementedError(f"{type(self).__name__}.measure")
+
+    def figures(self, motion) -> dict:
+        """Further numbers of the dense samples for the verification record (name -> value)."""
+        return {}
+
+    def describe(self) -> dict:
+        """JSON-ready description of the family's data (units in the keys), for ``result.options``."""
+        return {}
+
+    def toppra_form(self):
+        """The family as Drake's Toppra can state it (itself, or a simplified copy), or ``None``
+        when Toppra cannot state it; the cross-check gives both planners the same families."""
+        return None
+
+    def add_to_toppra(self, toppra, discretization) -> None:
+        """Add the family to a ``pydrake.multibody.optimization.Toppra`` instance."""
+        raise NotImplementedError(f"{type(self).__name__} has no Drake Toppra form")
+
+    def __repr__(self):
+        return f"{type(self).__name__}({self.name!r})"

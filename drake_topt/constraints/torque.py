@@ -1,0 +1,209 @@
+"""Torque limits: tau_lo <= a1 a + a2 b + a3 c + a4 <= tau_hi (N m, link side), eq. (2)/(10).
+
+Enforced at every grid point (the paper), plus refinements that keep the *returned* trajectory
+within the limits between grid points (with ``PlanOptions.midpoint_rows``, the default):
+
+* at every Coulomb reversal, where a joint's h' changes sign inside a segment, the torque jumps by
+  2 Fc; the limit is enforced on both sides of the jump, at the crossing itself;
+* at segment midpoints, with the collocation's own interpolants (the torque of a bang-bang
+  switch bends between grid points);
+* in a first or last segment that starts or ends at rest, at theta = 1/64, 1/16, 1/4, 1/2 from the
+  resting end with s' = c_other sqrt(theta) (exact for constant s''): there s' grows like the
+  square root of the distance, which the linear c of the other rows misses, and viscous friction
+  would exceed the limit between the grid points (by O(sqrt(ds))).
+
+Rows are scaled by the half-width of each joint's band so that every row is O(1).
+
+Sides of the grid and midpoint rows that other rows of the same point imply are left out
+(:func:`~drake_topt.transcription.rows.dominated_sides`): all rows of one point bound the same
+(s'', s'^2, s'), so each side is a bound on s'' affine in (s'^2, s'), and on the box of (s'^2, s')
+that the speed limits and c^2 <= b imply most of them lie above another one everywhere (about three
+quarters on a 6-joint arm). The feasible set, and so the optimum, is unchanged; the interior-point
+solver has a quarter of the rows to factor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_topt.constraints.base import ConstraintFamily, band_check, joint_band
+from drake_topt.errors import InfeasiblePathError
+from drake_topt.transcription.rows import (PointwiseRows, lerp, pointwise_entries,
+                                           segment_entries)
+
+__all__ = ["TorqueLimits", "coulomb_crossings"]
+
+
+def coulomb_crossings(dh):
+    """Segments where a joint's path speed h'_i changes sign.
+
+    Returns:
+        (seg, joint, theta): shape (R,) each; the crossing is at s_j + theta ds_j (linear
+        interpolation of h').
+    """
+    sg = np.sign(dh)
+    seg, joint = np.nonzero(sg[:-1] * sg[1:] < 0)
+    d0, d1 = dh[seg, joint], dh[seg + 1, joint]
+    return seg, joint, d0 / (d0 - d1)
+
+
+class TorqueLimits(ConstraintFamily):
+    """Link-side joint torque limits of model (1), N m.
+
+    Args:
+        robot: the :class:`~drake_topt.robot.Robot` (joint count, names, Coulomb friction).
+        lower, upper: torque band per joint, shape (n,), N m, link side, ``lower < upper``;
+            default the robot's effort limits.
+        name: family name in reports.
+    """
+
+    name = "torque"
+
+    def __init__(self, robot, lower=None, upper=None, *, name: str = "torque"):
+        self.joint_names = robot.joint_names
+        self.coulomb = np.asarray(robot.coulomb, float)
+        self.lower, self.upper = joint_band(
+            robot, robot.torque_lower if lower is None else lower,
+            robot.torque_upper if upper is None else upper, "torque")
+        self.name = name
+        self.num_rows = 0
+        self.num_crossings = 0
+
+    # ------------------------------------------------------------------ rows
+    def _coefficients(self, dyn):
+        """Rows scaled by the band half-width: (ca, cb, cc, offset) with offset the scaled a4."""
+        centre = 0.5 * (self.upper + self.lower)
+        half = 0.5 * (self.upper - self.lower)
+        return dyn.a1 / half, dyn.a2 / half, dyn.a3 / half, (dyn.a4 - centre) / half
+
+    def add_to(self, tp, data) -> None:
+        dyn = data.dyn
+        ca, cb, cc, offset = self._coefficients(dyn)
+        N, n = ca.shape
+        entries = pointwise_entries(tp, 0, ca, cb, cc)
+        lo, hi = [(-1.0 - offset).ravel()], [(1.0 - offset).ravel()]
+        rows = N * n
+        mid = None
+        if data.midpoint_rows:
+            seg = np.arange(N - 1)[:, None]
+            r = rows + np.arange((N - 1) * n).reshape(N - 1, n)
+            ma, mb, mc, moff = self._coefficients(data.mid)
+            entries += segment_entries(tp, r, seg, 0.5, ma, mb, mc)
+            lo.append((-1.0 - moff).ravel())
+            hi.append((1.0 - moff).ravel())
+            rows += (N - 1) * n
+            mid = (ma, mb, mc)
+            for j, resting_end in ((0, tp.rest_start), (N - 2, tp.rest_end)):
+                if not resting_end:
+                    continue
+                for dist in (1.0 / 64, 1.0 / 16, 0.25, 0.5):
+                    theta = dist if j == 0 else 1.0 - dist
+                    coef = lambda x: lerp(x, j, theta)  # noqa: E731
+                    r = rows + np.arange(n)
+                    entries += segment_entries(tp, r, j, theta, coef(ca), coef(cb), None)
+                    # c at theta from the moving end's c: sqrt(dist) c_{other}
+                    other = j + 1 if j == 0 else j
+                    entries.append((r, np.full(n, tp.col(tp.C, other)), np.sqrt(dist) * coef(cc)))
+                    lo.append(-1.0 - coef(offset))
+                    hi.append(1.0 - coef(offset))
+                    rows += n
+        coulomb = self.coulomb if data.friction else np.zeros_like(self.coulomb)
+        seg, joint, theta = coulomb_crossings(dyn.dh)
+        keep = coulomb[joint] > 0
+        seg, joint, theta = seg[keep], joint[keep], theta[keep]
+        if seg.size:
+            centre = 0.5 * (self.upper + self.lower)
+            half = 0.5 * (self.upper - self.lower)
+            # Both sides of the jump: gravity interpolated, Coulomb term with either sign.
+            gravity = (lerp(dyn.gravity, seg, theta[:, None])[np.arange(seg.size), joint]
+                       - centre[joint]) / half[joint]
+            fc = coulomb[joint] / half[joint]
+            pick = lambda x: lerp(x, seg, theta[:, None])[np.arange(seg.size), joint]  # noqa: E731
+            for sign in (1.0, -1.0):
+                r = rows + np.arange(seg.size)
+                entries += segment_entries(tp, r, seg, theta, pick(ca), pick(cb), pick(cc))
+                lo.append(-1.0 - gravity - sign * fc)
+                hi.append(1.0 - gravity - sign * fc)
+                rows += seg.size
+        self.num_crossings = int(seg.size)
+        A = tp.sparse_rows(rows, entries)
+        lo, hi = np.concatenate(lo), np.concatenate(hi)
+        self.num_rows = int(lo.size)
+        binding = tp.add_linear(A, lo, hi)
+        tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, cc), mid,
+                                            done=lambda k: setattr(self, "num_rows", k)))
+
+    # ------------------------------------------------------------------ checks
+    def _band(self, motion):
+        return motion.tau, self.lower, self.upper
+
+    def measure(self, motion):
+        """Dense check on the full-model torque of the returned trajectory."""
+        values, lower, upper = self._band(motion)
+        return band_check(self.name, values, lower, upper, motion.s, motion.t, self.joint_names)
+
+    def describe(self) -> dict:
+        return {"lower_Nm": self.lower.tolist(), "upper_Nm": self.upper.tolist()}
+
+    def toppra_form(self):
+        return self
+
+    def add_to_toppra(self, toppra, discretization) -> None:
+        toppra.AddJointTorqueLimit(self.lower, self.upper, discretization)
+
+    def locate_infeasibility(self, data):
+        """Where the torque band cannot be met with the path at rest (gravity and Coulomb friction
+        alone), or at a boundary with its fixed speed, or where a rest end cannot be left or
+        reached; ``None`` if every point admits some motion at rest."""
+        dyn = data.dyn
+        lower, upper = self.lower, self.upper
+        names = self.joint_names
+        N = dyn.s.size
+        b = np.zeros(N)
+        c = np.zeros(N)
+        b[[0, -1]] = [data.s_dot_start**2, data.s_dot_end**2]
+        c[[0, -1]] = [data.s_dot_start, data.s_dot_end]
+        rest = dyn.a2 * b[:, None] + dyn.a3 * c[:, None] + dyn.a4  # torque without the s'' term
+        a1 = dyn.a1
+        scale = np.maximum(np.abs(upper), np.abs(lower))
+        tiny = np.abs(a1) <= 1e-12 * scale
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo_a = np.where(a1 > 0, (lower - rest) / a1, (upper - rest) / a1)
+            hi_a = np.where(a1 > 0, (upper - rest) / a1, (lower - rest) / a1)
+        out_of_band = tiny & ((rest < lower) | (rest > upper))
+        lo_a = np.where(tiny, -np.inf, lo_a)
+        hi_a = np.where(tiny, np.inf, hi_a)
+        L, U = lo_a.max(axis=1), hi_a.min(axis=1)
+        bad_point = out_of_band.any(axis=1) | (L > U)
+        # At a rest end the path cannot move backwards: starting needs some s'' >= 0, stopping some
+        # s'' <= 0 (e.g. gravity pulling on beyond what the brake torque can hold).
+        for k, speed, bad in ((0, data.s_dot_start, U[0] < 0), (N - 1, data.s_dot_end, L[-1] > 0)):
+            if speed == 0.0 and bad and not bad_point[:k].any():
+                i = int(np.argmin(hi_a[k])) if k == 0 else int(np.argmax(lo_a[k]))
+                verb = "start" if k == 0 else "stop"
+                return InfeasiblePathError(
+                    f"infeasible at s = {dyn.s[k]:.6g}, joint {names[i]!r}: the robot cannot "
+                    f"{verb} at rest there; its {self.name} limits [{lower[i]:.4g}, "
+                    f"{upper[i]:.4g}] N m do not hold the static torque {rest[k, i]:.4g} N m "
+                    f"(gravity and friction) while "
+                    f"{'accelerating' if k == 0 else 'braking'} along the path",
+                    s=float(dyn.s[k]), joint=names[i], constraint=self.name)
+        if not np.any(bad_point):
+            return None
+        k = int(np.flatnonzero(bad_point)[0])
+        where = "start" if k == 0 else "end" if k == N - 1 else "rest"
+        if out_of_band[k].any():
+            i = int(np.flatnonzero(out_of_band[k])[0])
+            msg = (f"infeasible at s = {dyn.s[k]:.6g}, joint {names[i]!r}: the torque needed "
+                   f"without path acceleration is {rest[k, i]:.4g} N m, outside its {self.name} "
+                   f"limits [{lower[i]:.4g}, {upper[i]:.4g}] N m")
+        else:
+            i = int(np.argmax(lo_a[k]))
+            i2 = int(np.argmin(hi_a[k]))
+            msg = (f"infeasible at s = {dyn.s[k]:.6g}: no path acceleration satisfies the "
+                   f"{self.name} limits of joints {names[i]!r} (needs s'' >= {L[k]:.4g}) and "
+                   f"{names[i2]!r} (needs s'' <= {U[k]:.4g})")
+        detail = {"start": " with the start speed s_dot_start", "end": " with the end speed s_dot_end",
+                  "rest": " (gravity and Coulomb friction alone exceed the limit there)"}[where]
+        return InfeasiblePathError(msg + detail, s=float(dyn.s[k]), joint=names[i],
+                                   constraint=self.name)

@@ -1,0 +1,124 @@
+"""Joint velocity limits, as rows linear in b = s'^2.
+
+Joint i moves at q'_i = h'_i(s) s', so |q'_i| <= v_i is
+
+    h'_i(s)^2 b <= v_i^2                                                            (linear in b)
+
+with v_i the upper limit where h'_i >= 0 and |lower limit| where h'_i < 0 (the motion runs forward
+along the path, s' >= 0). The rows are written in b rather than c = s' on purpose: the objective only
+sees c, so where a velocity limit binds, a row h' c <= v leaves b free to sit above c^2 (the relaxation
+c^2 <= b is then not tight) and the *returned* trajectory, whose speed is sqrt(b), would exceed the
+limit. The b-rows bound the trajectory itself, and c^2 <= b bounds c with it.
+
+Rows at one point all bound the same b, so the family adds one row per grid point and midpoint (the
+largest weight over the joints), at the grid points and the segment midpoints (b from the
+collocation's quadratic interpolant, h' exact at the midpoint), and checks densely on the returned
+trajectory.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_topt.constraints.base import ConstraintFamily, band_check, joint_band, joint_vector
+from drake_topt.errors import InfeasiblePathError
+from drake_topt.transcription.rows import pointwise_entries, segment_entries
+
+__all__ = ["VelocityLimits", "add_b_rows"]
+
+
+def add_b_rows(tp, w_grid, w_mid):
+    """Rows w b <= 1 with w (N, m) at the grid and (N-1, m) at the midpoints (or None).
+
+    All m rows at one point bound the same b (or the same interpolant of a, b at a midpoint), so
+    only the largest weight matters: one row per point, whatever m.
+    """
+    w_grid = np.max(w_grid, axis=1, keepdims=True)
+    N = w_grid.shape[0]
+    entries = pointwise_entries(tp, 0, None, w_grid, None)
+    rows = N
+    if w_mid is not None:
+        w_mid = np.max(w_mid, axis=1, keepdims=True)
+        seg = np.arange(N - 1)[:, None]
+        entries += segment_entries(tp, rows + seg, seg, 0.5, None, w_mid, None)
+        rows += N - 1
+    tp.add_linear(tp.sparse_rows(rows, entries), np.full(rows, -np.inf), np.ones(rows))
+    with np.errstate(divide="ignore"):
+        tp.limit_b(1.0 / w_grid[:, 0], None if w_mid is None else 1.0 / w_mid[:, 0])
+
+
+class VelocityLimits(ConstraintFamily):
+    """lower_i <= q'_i <= upper_i (rad/s), lower < 0 < upper.
+
+    Args:
+        robot: the :class:`~drake_topt.robot.Robot`.
+        limits: ``"model"`` (the URDF's ``<limit velocity>``), an (n,) array of positive rad/s
+            (symmetric), or a pair ``(lower, upper)`` of (n,) arrays, rad/s.
+    """
+
+    name = "velocity"
+
+    def __init__(self, robot, limits="model", *, name: str = "velocity"):
+        self.joint_names = robot.joint_names
+        self.name = name
+        if isinstance(limits, str):
+            if limits != "model":
+                raise ValueError(f"velocity_limits must be 'model', None or an array of one "
+                                 f"positive number per joint (rad/s), got {limits!r}")
+            lower, upper = np.asarray(robot.velocity_lower, float), np.asarray(robot.velocity_upper,
+                                                                                float)
+            bad = np.flatnonzero(~((lower < 0) & (upper > 0)))
+            if bad.size:
+                i = bad[0]
+                raise ValueError(f"the model's velocity limits of joint {robot.joint_names[i]!r} "
+                                 f"are [{lower[i]}, {upper[i]}] rad/s, which do not contain 0; "
+                                 "pass velocity_limits explicitly")
+            self.lower, self.upper = lower, upper
+        elif isinstance(limits, tuple) and len(limits) == 2:
+            self.lower, self.upper = joint_band(robot, *limits, "velocity")
+            if np.any(self.lower >= 0) or np.any(self.upper <= 0):
+                raise ValueError("velocity limits (lower, upper) must have lower < 0 < upper")
+        else:
+            v = joint_vector(robot, limits, "velocity_limits", positive=True)
+            self.lower, self.upper = -v, v
+
+    @property
+    def unlimited(self) -> bool:
+        """True when every limit is infinite (the family adds nothing)."""
+        return bool(np.all(np.isinf(self.lower) & np.isinf(self.upper)))
+
+    def _weights(self, dh):
+        limit = np.where(dh >= 0.0, self.upper[None, :], -self.lower[None, :])
+        return (dh / limit) ** 2
+
+    def add_to(self, tp, data) -> None:
+        add_b_rows(tp, self._weights(data.dyn.dh),
+                   self._weights(data.mid.dh) if data.midpoint_rows else None)
+
+    def check_boundary_speeds(self, data) -> None:
+        for k, speed, what in data.boundaries():
+            qd = data.dyn.dh[k] * speed
+            over = np.flatnonzero((qd > self.upper) | (qd < self.lower))
+            if over.size:
+                i = over[0]
+                raise InfeasiblePathError(
+                    f"{what} = {speed:.6g} 1/s moves joint {self.joint_names[i]!r} at "
+                    f"{qd[i]:.4g} rad/s at s = {data.dyn.s[k]:.6g}, outside its velocity limits "
+                    f"[{self.lower[i]:.4g}, {self.upper[i]:.4g}] rad/s", s=float(data.dyn.s[k]),
+                    joint=self.joint_names[i], constraint=self.name)
+
+    def measure(self, motion):
+        return band_check(self.name, motion.v, self.lower, self.upper, motion.s, motion.t,
+                          self.joint_names)
+
+    def figures(self, motion) -> dict:
+        return {"max_velocity_ratio": self.measure(motion).max_ratio}
+
+    def describe(self) -> dict:
+        return {"lower_rad_per_s": self.lower.tolist(), "upper_rad_per_s": self.upper.tolist()}
+
+    def toppra_form(self):
+        return self
+
+    def add_to_toppra(self, toppra, discretization) -> None:
+        toppra.AddJointVelocityLimit(self.lower, self.upper)

@@ -1,0 +1,97 @@
+"""``PlanOptions``: how a plan is computed (grid, solver, objective, regularization, verification).
+
+One dataclass used by :func:`drake_topt.plan` (``options=`` or the same names as keywords), by the
+problem files (``options:`` in :class:`~drake_topt.config.PlanProblem`) and by the command line.
+What the robot must respect (limits, boundary speeds) is not here: those are the constraint
+families and ``plan()``'s limit keywords.
+
+No ``from __future__ import annotations``: ``pydrake.common.yaml`` reads the field types.
+"""
+
+import dataclasses
+import math
+import numbers
+
+__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES"]
+
+#: Conic solvers ``PlanOptions.solver`` accepts.
+SOLVER_NAMES = ("clarabel", "scs")
+#: Traversal-time discretizations ``PlanOptions.objective`` accepts.
+OBJECTIVE_NAMES = ("segment", "paper")
+
+
+def _check_int(value, what, low):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{what} must be an integer >= {low}, got {value!r}")
+
+
+def _check_real(value, what, *, positive=False):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
+            or value < 0 or (positive and value == 0):
+        raise ValueError(f"{what} must be a finite number {'>' if positive else '>='} 0, got "
+                         f"{value!r}")
+
+
+@dataclasses.dataclass
+class PlanOptions:
+    """Options of one plan. Every field is validated on construction (and by :meth:`validate`,
+    for options the YAML loader filled in), naming the field."""
+
+    # --- grid
+    num_points: int = 1200  # N, grid points uniform in s in [0, 1], >= 4
+    midpoint_rows: bool = True  # also enforce the limits at segment midpoints (and near rest)
+    # --- model
+    friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
+    # --- objective
+    objective: str = "segment"  # "segment" (exact at zero speed) or "paper" (eq. (9) with alpha)
+    alpha: float = 0.01  # the paper's interior end-point offset in (0, 1) (objective "paper" only)
+    s_ddot_regularization: float = 1e-4  # s^5, weight of sum ds (a_{j+1} - a_j)^2; 0: paper's pure
+    # --- solver
+    solver: str = "clarabel"  # "clarabel" or "scs"
+    fallback: bool = True  # after a failed Clarabel solve (not infeasible), try SCS
+    max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
+    # --- verification
+    verify_samples: int = 4  # dense verification samples per grid segment, >= 1
+    verify_tolerance: float = 1e-3  # relative excess over a limit that still passes
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self) -> None:
+        _check_int(self.num_points, "num_points", 4)
+        _check_int(self.verify_samples, "verify_samples", 1)
+        _check_int(self.max_rounds, "max_rounds", 1)
+        for name in ("midpoint_rows", "friction", "fallback"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.solver not in SOLVER_NAMES:
+            raise ValueError(f"unknown solver {self.solver!r}; choose one of {list(SOLVER_NAMES)}")
+        if self.objective not in OBJECTIVE_NAMES:
+            raise ValueError(f"unknown objective {self.objective!r}; choose one of "
+                             f"{list(OBJECTIVE_NAMES)}")
+        _check_real(self.alpha, "alpha")
+        if not (0.0 < self.alpha < 1.0):
+            raise ValueError(f"alpha must be in (0, 1), got {self.alpha!r}")
+        _check_real(self.s_ddot_regularization, "s_ddot_regularization")
+        _check_real(self.verify_tolerance, "verify_tolerance")
+
+    @classmethod
+    def field_names(cls) -> tuple:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def replace(self, **changes) -> "PlanOptions":
+        """A copy with ``changes`` (``None`` values are ignored: "not given")."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if "torque_midpoints" in changes:  # the keyword's historical name
+            changes["midpoint_rows"] = changes.pop("torque_midpoints")
+        unknown = sorted(set(changes) - set(self.field_names()))
+        if unknown:
+            raise ValueError(f"unknown plan options {unknown}; PlanOptions has "
+                             f"{list(self.field_names())}")
+        for name in ("midpoint_rows", "friction", "fallback"):  # numpy bools read as bools
+            if name in changes and type(changes[name]).__name__ == "bool_":
+                changes[name] = bool(changes[name])
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
