@@ -15,7 +15,7 @@ HAS_PUMA = bundled_model_path("puma560").is_file()
 
 
 def _m16ib_urdf(j1_limits=(-2.9671, 2.9671)) -> str:
-    """The M-16iB kinematic table (shared/models/m16ib.md) as a minimal URDF; masses arbitrary."""
+    """The M-16iB published kinematic table as a minimal URDF; masses arbitrary."""
     table = [  # name, parent, child, xyz, axis, lower, upper
         ("joint_1", "base_link", "link_1", "0 0 0.245", "0 0 1", *j1_limits),
         ("joint_2", "link_1", "link_2", "0.15 0.18759 0.28", "0 1 0", -1.5708, 2.7925),

@@ -66,7 +66,7 @@ def _assert_valid_inertias(plant, model):
 # FANUC M-16iB/20
 # ---------------------------------------------------------------------------------------
 
-# Published table (/work/shared/models/m16ib.md): parent, child, origin, axis, lower,
+# Published kinematic table of the FANUC M-16iB/20 (manufacturer data sheet): parent, child, origin, axis, lower,
 # upper, max speed.
 M16IB_TABLE = {
     "joint_1": ("base_link", "link_1", (0, 0, 0.245), (0, 0, 1), -2.9671, 2.9671, 2.8798),

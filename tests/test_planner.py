@@ -80,7 +80,8 @@ def test_paper_objective_time_estimate_is_off_but_trajectory_is_true(one_joint):
     robot, path, exact = one_joint
     result = plan(robot, path, num_points=200, objective="paper", alpha=0.01)
     assert result.paper_time is not None
-    # (9)/(11) misjudge the time near zero speed (findings, item 1); the returned trajectory is
+    # (9)/(11) misjudge the time near zero speed (d ~ 1/(alpha c_2) is huge, and (11) integrates
+    # it across a 1/sqrt(s) singularity); the returned trajectory is
     # the planned motion and its duration is the true time.
     assert abs(result.paper_time[-1] - exact) / exact > 0.1
     assert result.traversal_time == pytest.approx(exact, rel=3e-3)
@@ -143,7 +144,8 @@ def test_stationary_ends_give_a_smooth_feasible_answer(m16ib):
     # The joints rest at both ends although s' is free there (q' = h' s' with h' = 0).
     for t in (0.0, result.traversal_time):
         assert np.abs(result.trajectory.EvalDerivative(t, 1)).max() < 1e-9
-    # No alternating s'' near the ends (findings, item 2).
+    # No alternating s'' near the ends (h' = 0 leaves s'' unconstrained there; the solver would
+    # put huge alternating values into it).
     for part in (result.a[:30], result.a[-30:]):
         flips = np.sum(np.diff(np.sign(np.diff(part))) != 0)
         assert flips <= 3

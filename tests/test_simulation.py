@@ -1,4 +1,4 @@
-"""Closed-loop simulation on a flexible-joint robot (issue 4): systems, drive parameters, simulate.
+"""Closed-loop simulation on a flexible-joint robot: systems, drive parameters, simulate.
 
 The plans come from the ``make_smooth_plan`` / ``make_bang_bang_plan`` helpers below (a quintic
 rest-to-rest motion and a trapezoidal-velocity motion whose torques jump, standing in for the

@@ -47,7 +47,8 @@ def pure(robot, path):
 
 
 def test_paper_defaults():
-    # The paper's Section V values for its M-16iB (equations.md), read from models/m16ib.
+    # The paper's Section V values for its M-16iB (its Table of acceleration limits, the ramp
+    # window and lambda), read from models/m16ib/planning.yaml.
     assert PAPER_SMOOTH == {"acceleration_limits": (60.0, 60.0, 60.0, 30.0, 30.0, 30.0),
                             "acceleration_ramp": LinearRamp(0.02, 0.98), "jerk_weight": 0.02}
 
