@@ -227,11 +227,11 @@ def test_non_c2_path_is_rejected():
 def test_bad_urdfs_raise():
     with pytest.raises(ValueError, match="malformed URDF"):
         Robot.from_urdf("<robot name='x'><link name='a'>")
+    # No <transmission>: the effort limit comes from <limit effort> directly.
     no_actuator = one_joint_urdf().split("<transmission")[0] + "</robot>"
-    with pytest.raises(ValueError, match="no actuators"):
-        Robot.from_urdf(no_actuator)
+    np.testing.assert_allclose(Robot.from_urdf(no_actuator).torque_upper, [20.0])
     no_effort = one_joint_urdf().replace('effort="20.0"', "")
-    with pytest.raises(ValueError, match="effort limit"):
+    with pytest.raises(ValueError, match="no torque limit.*torque_limits="):
         Robot.from_urdf(no_effort)
     with pytest.raises(ValueError, match="not found"):
         Robot.from_urdf("/nonexistent/robot.urdf")

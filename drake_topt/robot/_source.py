@@ -1,0 +1,180 @@
+"""Where a robot's model comes from, and how to add it to a plant again.
+
+A :class:`ModelSource` is a small picklable record (file path, format, packages, and the text for
+the formats that are parsed as text: URDF strings and expanded xacro). ``add_to(plant)`` parses it
+into an unfinalized plant; the planning plant and every plant built later for simulation or
+visualization come from the same record, so they are the same model.
+"""
+
+import dataclasses
+import logging
+from pathlib import Path
+
+from drake_topt.robot._file_data import JointFileData, read_file_data
+from drake_topt.robot._geometry import (absolutize_mesh_paths, drop_unusable_collisions,
+                                        has_unusable_collisions)
+from drake_topt.robot._packages import apply_packages
+
+__all__ = ["ModelSource", "model_format"]
+
+_log = logging.getLogger("drake_topt.robot")
+
+#: File endings and the format they are parsed as.
+_SUFFIXES = {".urdf": "urdf", ".sdf": "sdf", ".xml": "mjcf", ".xacro": "xacro",
+             ".dmd.yaml": "dmd"}
+
+#: Drake warnings about values this package reads itself (see _file_data): dropped while parsing.
+_HANDLED_WARNINGS = ("'friction' attribute", "'frictionloss' found in a 'joint' tag",
+                     "'actuatorfrcrange' found in a 'joint' tag")
+
+
+#: Parser.AddModelsFromString file types.
+_TEXT_TYPES = {"urdf": "urdf", "sdf": "sdf", "mjcf": "xml"}
+
+
+def model_format(path: Path) -> str:
+    """``urdf``, ``sdf``, ``mjcf``, ``xacro`` or ``dmd`` from a file name.
+
+    Raises:
+        ValueError: the ending is none of ``.urdf .sdf .xml .xacro .dmd.yaml``.
+    """
+    name = path.name.lower()
+    for suffix, fmt in sorted(_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
+        if name.endswith(suffix):
+            return fmt
+    raise ValueError(f"model file {path}: unknown format; use .urdf, .sdf, .xml (MJCF), .xacro or "
+                     ".dmd.yaml (Drake model directives)")
+
+
+def _drop_handled(record) -> bool:
+    message = record.getMessage()
+    return not any(text in message for text in _HANDLED_WARNINGS)
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelSource:
+    """A model to parse (see the module docstring).
+
+    Attributes:
+        fmt: ``urdf``, ``sdf``, ``mjcf``, ``dmd`` or ``function``.
+        path: the file (absolute), or ``""`` for text and functions.
+        text: the model text when it is parsed as text (URDF string, expanded xacro).
+        packages: ``{package name: folder}`` added to the parser's package map.
+        add_model: for ``function``: a callable ``add_model(plant)`` that adds the model to an
+            unfinalized plant and returns its model instances (or None: every instance added).
+        description: for messages and ``repr``.
+    """
+
+    fmt: str
+    path: str = ""
+    text: str = ""
+    packages: dict = dataclasses.field(default_factory=dict)
+    add_model: object = None
+    description: str = ""
+
+    @property
+    def folder(self) -> Path | None:
+        return Path(self.path).parent if self.path else None
+
+    # ------------------------------------------------------------------ file data
+    def file_data(self) -> dict:
+        """``{model instance name or "": JointFileData}`` ("" applies to every instance)."""
+        if self.fmt == "function":
+            return {"": JointFileData()}
+        if self.fmt == "dmd":
+            return self._directives_data(Path(self.path), namespace="")
+        text = self.text or Path(self.path).read_text()
+        return {"": read_file_data(text, self.fmt, self.description)}
+
+    def _resolve(self, url: str, relative_to: Path) -> Path:
+        from pydrake.multibody.parsing import PackageMap
+
+        if "://" not in url:
+            return (relative_to / url).resolve()
+        if url.startswith("file://"):
+            return Path(url[len("file://"):])
+        package_map = PackageMap()
+        for name, folder in self.packages.items():
+            if not package_map.Contains(name):
+                package_map.Add(name, folder)
+        try:
+            return Path(package_map.ResolveUrl(url))
+        except RuntimeError as e:
+            raise ValueError(f"{self.description}: cannot resolve {url!r}: {e}") from None
+
+    def _directives_data(self, path: Path, namespace: str) -> dict:
+        from pydrake.common.yaml import yaml_load
+
+        out = {}
+        document = yaml_load(filename=str(path)) or {}
+        for directive in document.get("directives", []) or []:
+            if "add_model" in directive:
+                spec = directive["add_model"]
+                model_file = self._resolve(spec["file"], path.parent)
+                fmt = model_format(model_file)
+                if fmt in ("urdf", "sdf", "mjcf"):
+                    name = f"{namespace}::{spec['name']}" if namespace else spec["name"]
+                    out[name] = read_file_data(model_file.read_text(), fmt, str(model_file))
+            elif "add_directives" in directive:
+                spec = directive["add_directives"]
+                inner = spec.get("model_namespace") or ""
+                inner = f"{namespace}::{inner}" if namespace and inner else (inner or namespace)
+                out.update(self._directives_data(self._resolve(spec["file"], path.parent), inner))
+        return out
+
+    # ------------------------------------------------------------------ parsing
+    def add_to(self, plant, *, scene_graph: bool = False) -> tuple[list, list[str]]:
+        """Parse the model into the unfinalized ``plant``.
+
+        Args:
+            scene_graph: the plant is registered with a SceneGraph, so geometry is registered
+                too and collision meshes Drake cannot use are dropped first.
+
+        Returns:
+            the model instances added, and notes on dropped collision geometry.
+
+        Raises:
+            ValueError: the parser failed (its message included).
+        """
+        from pydrake.multibody.parsing import Parser
+
+        if self.fmt == "function":
+            before = set(range(plant.num_model_instances()))
+            instances = self.add_model(plant)
+            if instances is None:
+                from pydrake.multibody.tree import ModelInstanceIndex
+
+                instances = [ModelInstanceIndex(i) for i in range(plant.num_model_instances())
+                             if i not in before]
+            return list(instances), []
+        parser = Parser(plant)
+        apply_packages(parser, self.packages)
+        drake_logger = logging.getLogger("drake")
+        drake_logger.addFilter(_drop_handled)
+        notes = []
+        try:
+            if self.text:
+                text = self.text
+                if self.folder is not None:
+                    text = absolutize_mesh_paths(self.fmt, text, self.folder)
+                if scene_graph:
+                    text, notes = drop_unusable_collisions(self.fmt, text)
+                instances = parser.AddModelsFromString(text, _TEXT_TYPES[self.fmt])
+            elif scene_graph and has_unusable_collisions(self.fmt, Path(self.path).read_text()):
+                text = absolutize_mesh_paths(self.fmt, Path(self.path).read_text(), self.folder)
+                text, notes = drop_unusable_collisions(self.fmt, text)
+                instances = parser.AddModelsFromString(text, _TEXT_TYPES[self.fmt])
+            else:
+                instances = parser.AddModels(self.path)
+        except RuntimeError as e:
+            hint = ""
+            if "MakeConvexHull" in str(e):
+                hint = (" (a collision mesh Drake cannot use inside a model-directives or MJCF "
+                        "file: convert it to .obj, or remove the <collision>)")
+            raise ValueError(f"Drake could not parse {self.description}: {e}{hint}") from None
+        finally:
+            drake_logger.removeFilter(_drop_handled)
+        for note in notes:
+            _log.warning("%s: dropped collision geometry Drake cannot use (only %s meshes): %s",
+                         self.description, "/".join(("obj", "vtk", "gltf")), note)
+        return list(instances), notes
