@@ -421,7 +421,7 @@ def _default_drive(robot):
 
     if robot.name in BUNDLED_MODELS and bundled_drive_path(robot.name).is_file():
         return DriveParameters.bundled(robot.name)
-    raise ValueError(f"robot {robot.name!r} has no bundled drive.yaml; pass drive=DriveParameters(...)")
+    return DriveParameters.for_robot(robot)
 
 
 #: Longest interval between two divergence checks, s (shorter if ``log_period`` is).

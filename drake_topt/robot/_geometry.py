@@ -34,23 +34,25 @@ def _mesh_files(fmt: str, block: str) -> list[str]:
     return [m.group(2) for m in _SDF_URI.finditer(block) if "<mesh" in block]
 
 
-def _is_relative(uri: str) -> bool:
-    return "://" not in uri and not Path(uri).is_absolute()
+def _file_uri(folder: Path, uri: str) -> str:
+    path = Path(uri) if Path(uri).is_absolute() else folder / uri
+    return "file://" + str(path.resolve())
 
 
 def absolutize_mesh_paths(fmt: str, text: str, folder: Path) -> str:
-    """Rewrite relative mesh file names to absolute paths below ``folder`` (``package://`` and
-    other URIs are left alone)."""
+    """Rewrite relative (and bare absolute) mesh file names as ``file://`` URIs, so the text
+    parses without its folder (Drake refuses plain paths in a string); ``package://`` and other
+    URIs are left alone."""
     folder = Path(folder).resolve()
     if fmt == "urdf":
         return _URDF_MESH.sub(lambda m: m.group(1) + m.group(2) + (
-            str(folder / m.group(3)) if _is_relative(m.group(3)) else m.group(3)) + m.group(2),
-            text)
+            _file_uri(folder, m.group(3)) if "://" not in m.group(3) else m.group(3))
+            + m.group(2), text)
     if fmt == "sdf":
         def fix(m):
             uri = m.group(2)
-            if _is_relative(uri) and Path(uri).suffix:
-                uri = str(folder / uri)
+            if "://" not in uri and Path(uri).suffix:
+                uri = _file_uri(folder, uri)
             return m.group(1) + uri + m.group(3)
         return _SDF_URI.sub(fix, text)
     return text

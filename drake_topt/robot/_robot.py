@@ -418,7 +418,7 @@ class Robot:
                   source, options, file_data, description) -> "Robot":
         names = tuple(j.name() for j in joints)
         couplings = list(info.couplings)
-        if plant.num_constraints() and not any("constraints" in c for c in couplings):
+        if plant.num_constraints() and not couplings:
             couplings.append(f"the plant has {plant.num_constraints()} constraints (e.g. coupler "
                              "constraints from <mimic>)")
         if couplings:

@@ -82,44 +82,39 @@ class ModelSource:
         if self.fmt == "function":
             return {"": JointFileData()}
         if self.fmt == "dmd":
-            return self._directives_data(Path(self.path), namespace="")
+            return self._directives_data()
         text = self.text or Path(self.path).read_text()
         return {"": read_file_data(text, self.fmt, self.description)}
 
-    def _resolve(self, url: str, relative_to: Path) -> Path:
+    def _package_map(self):
         from pydrake.multibody.parsing import PackageMap
 
-        if "://" not in url:
-            return (relative_to / url).resolve()
-        if url.startswith("file://"):
-            return Path(url[len("file://"):])
         package_map = PackageMap()
         for name, folder in self.packages.items():
             if not package_map.Contains(name):
                 package_map.Add(name, folder)
+        return package_map
+
+    def _flat_directives(self):
+        """The directives with every ``add_directives`` expanded, and each ``add_model`` file
+        resolved: ``(directives, [(add_model, Path)])``."""
+        from pydrake.multibody.parsing import FlattenModelDirectives, LoadModelDirectives
+
+        package_map = self._package_map()
         try:
-            return Path(package_map.ResolveUrl(url))
+            flat = FlattenModelDirectives(LoadModelDirectives(self.path), package_map)
+            models = [(d.add_model, Path(package_map.ResolveUrl(d.add_model.file)))
+                      for d in flat.directives if d.add_model is not None]
         except RuntimeError as e:
-            raise ValueError(f"{self.description}: cannot resolve {url!r}: {e}") from None
+            raise ValueError(f"malformed model directives {self.path}: {e}") from None
+        return flat, models
 
-    def _directives_data(self, path: Path, namespace: str) -> dict:
-        from pydrake.common.yaml import yaml_load
-
+    def _directives_data(self) -> dict:
         out = {}
-        document = yaml_load(filename=str(path)) or {}
-        for directive in document.get("directives", []) or []:
-            if "add_model" in directive:
-                spec = directive["add_model"]
-                model_file = self._resolve(spec["file"], path.parent)
-                fmt = model_format(model_file)
-                if fmt in ("urdf", "sdf", "mjcf"):
-                    name = f"{namespace}::{spec['name']}" if namespace else spec["name"]
-                    out[name] = read_file_data(model_file.read_text(), fmt, str(model_file))
-            elif "add_directives" in directive:
-                spec = directive["add_directives"]
-                inner = spec.get("model_namespace") or ""
-                inner = f"{namespace}::{inner}" if namespace and inner else (inner or namespace)
-                out.update(self._directives_data(self._resolve(spec["file"], path.parent), inner))
+        for add_model, path in self._flat_directives()[1]:
+            fmt = model_format(path)
+            if fmt in ("urdf", "sdf", "mjcf"):
+                out[add_model.name] = read_file_data(path.read_text(), fmt, str(path))
         return out
 
     # ------------------------------------------------------------------ parsing
@@ -160,6 +155,8 @@ class ModelSource:
                 if scene_graph:
                     text, notes = drop_unusable_collisions(self.fmt, text)
                 instances = parser.AddModelsFromString(text, _TEXT_TYPES[self.fmt])
+            elif scene_graph and self.fmt == "dmd":
+                instances, notes = self._add_directives(parser)
             elif scene_graph and has_unusable_collisions(self.fmt, Path(self.path).read_text()):
                 text = absolutize_mesh_paths(self.fmt, Path(self.path).read_text(), self.folder)
                 text, notes = drop_unusable_collisions(self.fmt, text)
@@ -169,12 +166,38 @@ class ModelSource:
         except RuntimeError as e:
             hint = ""
             if "MakeConvexHull" in str(e):
-                hint = (" (a collision mesh Drake cannot use inside a model-directives or MJCF "
-                        "file: convert it to .obj, or remove the <collision>)")
+                hint = (" (a collision mesh Drake cannot use, in an MJCF file: convert it to "
+                        ".obj, or remove the geom)")
             raise ValueError(f"Drake could not parse {self.description}: {e}{hint}") from None
         finally:
             drake_logger.removeFilter(_drop_handled)
-        for note in notes:
-            _log.warning("%s: dropped collision geometry Drake cannot use (only %s meshes): %s",
-                         self.description, "/".join(("obj", "vtk", "gltf")), note)
+        if notes:
+            _log.warning("%s: dropped %d collision geometries Drake cannot use (it takes convex "
+                         "hulls of .obj/.vtk/.gltf meshes only): %s", self.description,
+                         len(notes), "; ".join(notes))
         return list(instances), notes
+
+    def _add_directives(self, parser) -> tuple[list, list[str]]:
+        """Directives into a SceneGraph plant: models with collision meshes Drake cannot use are
+        rewritten (relative URIs made absolute, those collisions removed) into temporary files
+        that the directives then point to."""
+        import tempfile
+
+        from pydrake.multibody.parsing import ProcessModelDirectives
+
+        flat, models = self._flat_directives()
+        notes = []
+        with tempfile.TemporaryDirectory(prefix="drake_topt_") as scratch:
+            for k, (add_model, path) in enumerate(models):
+                fmt = model_format(path)
+                text = path.read_text() if fmt in ("urdf", "sdf") else ""
+                if not (text and has_unusable_collisions(fmt, text)):
+                    continue
+                text, dropped = drop_unusable_collisions(
+                    fmt, absolutize_mesh_paths(fmt, text, path.parent))
+                notes.extend(f"model {add_model.name!r}: {d}" for d in dropped)
+                rewritten = Path(scratch) / f"{k}_{path.name}"
+                rewritten.write_text(text)
+                add_model.file = "file://" + str(rewritten)
+            infos = ProcessModelDirectives(flat, parser)
+        return [info.model_instance for info in infos], notes
