@@ -13,8 +13,9 @@ SDFormat              ``<dynamics><damping>``, ``<limit>           ``<dynamics><
                       <effort>`` (an actuator per joint, with      silently ignored by Drake);
                       an infinite limit when none is given)        ``<limit><effort>``; ``<mimic>``
 MJCF                  joint ``damping``; ``<motor>`` as an         ``frictionloss`` (Coulomb, ignored
-                      actuator whose effort limit is the           with a warning); ``armature``
-                      ``ctrlrange`` and gear ratio the ``gear``    (silently ignored); the motor
+                      actuator with gear ratio ``gear``, rotor     with a warning); ``armature`` of
+                      inertia ``armature / gear^2`` and effort     joints without a motor (silently
+                      limit ``ctrlrange`` (motor side)             ignored by Drake); the link-side
                                                                    torque limit ``gear * ctrlrange``
                                                                    clipped to ``forcerange`` and the
                                                                    joint's ``actuatorfrcrange``;
@@ -23,9 +24,11 @@ MJCF                  joint ``damping``; ``<motor>`` as an         ``frictionlos
 ====================  ==========================================  ================================
 
 MJCF semantics: the joint torque of a ``<motor>`` is ``gear * ctrl``, and ``armature`` is the
-reflected rotor inertia (link side). A robot loaded from MJCF therefore gets gear ratio 1, rotor
-inertia = ``armature`` and torque limits ``gear * ctrlrange``, not Drake's reading of ``gear`` as a
-gear ratio. Default classes (``<default class=...>``, ``childclass``) are followed.
+reflected rotor inertia (link side). Drake's reading of a motor (gear ratio ``gear``, ``J_m r^2 =
+armature``) agrees with that and is kept; the robot's link-side torque limit is ``gear * ctrl``
+(so its motor-side limit is the ``ctrlrange``). A joint with ``armature`` and no motor gets gear
+ratio 1 and rotor inertia ``armature``. Default classes (``<default class=...>``,
+``childclass``) are followed.
 """
 
 import dataclasses
@@ -197,8 +200,10 @@ def _mjcf(root: ET.Element, where: str) -> JointFileData:
             cls = motor.get("class", "main")
             tags = ("motor", "general")
             gear = _floats(defaults.get(motor, cls, tags, "gear") or "1", f"{where}: motor gear")[0]
-            data.gear_ratio[joint] = 1.0
-            data.rotor_inertia.setdefault(joint, 0.0)
+            # Drake reads a motor's gear as the gear ratio and the joint's armature as rotor
+            # inertia armature / gear^2 (so J_m r^2 = armature): keep Drake's reading there.
+            data.gear_ratio.pop(joint, None)
+            data.rotor_inertia.pop(joint, None)
             band = [-math.inf, math.inf]
             ctrl = defaults.get(motor, cls, tags, "ctrlrange")
             if ctrl is not None and defaults.get(motor, cls, tags, "ctrllimited") != "false":

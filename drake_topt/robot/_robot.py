@@ -453,7 +453,11 @@ class Robot:
                           else 0.0 for j in joints])
         frame = tool_frame
         if frame is None:
-            frame = ("tool0" if plant.HasFrameNamed("tool0")
+            # tool0, or one prefixed tool0 (xacro prefix "left_"), else the last link.
+            tools = sorted({plant.get_frame(i).name() for mi in info.instances
+                            for i in plant.GetFrameIndices(mi)
+                            if plant.get_frame(i).name().endswith("tool0")})
+            frame = ("tool0" if "tool0" in tools else tools[0] if len(tools) == 1
                      else joints[-1].child_body().body_frame().name())
         elif not plant.HasFrameNamed(frame):
             raise ValueError(f"robot {name!r} has no frame named {frame!r}")
