@@ -292,8 +292,8 @@ def test_simulate_rejects_bad_options(robot, smooth_plan):
         simulate(robot, smooth_plan, drive=drive, integration_scheme="euler_forward_magic")
     with pytest.raises(ValueError, match="deflection_compensation"):
         simulate(robot, smooth_plan, drive=drive, deflection_compensation="some")
-    with pytest.raises(ValueError, match="no bundled drive"):
-        simulate(robot, smooth_plan)
+    # Without drive= a robot with no bundled drive.yaml gets DriveParameters.for_robot (tested in
+    # test_robot_loading.py).
 
 
 def test_plot_simulation_writes_pngs(flexible_runs, tmp_path):
