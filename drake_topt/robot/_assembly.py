@@ -8,7 +8,8 @@ later (:meth:`Robot.make_plant`), so all of them are the same model.
 import dataclasses
 import math
 
-__all__ = ["BuildOptions", "BuildInfo", "build_plant", "FLOATING"]
+__all__ = ["BuildOptions", "BuildInfo", "build_plant", "actuators_by_joint", "moving_joints",
+           "ordered_joints", "FLOATING"]
 
 #: ``base=FLOATING`` asks for a floating base (refused: the method needs a fixed base).
 FLOATING = "floating"
@@ -110,7 +111,18 @@ def _weld_base(plant, instances, base, description) -> str | None:
     return body.name()
 
 
-def _moving_joints(plant, instances, description):
+def actuators_by_joint(plant) -> dict:
+    """``{JointIndex: JointActuator}`` of the plant (finalized or not)."""
+    actuators = (plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices())
+    return {actuator.joint().index(): actuator for actuator in actuators}
+
+
+def moving_joints(plant, instances, description):
+    """The joints of ``instances`` that move, in the order of ``GetJointIndices``.
+
+    Raises:
+        ValueError: a joint with more than one degree of freedom (named, with its type).
+    """
     joints = []
     for mi in instances:
         for index in plant.GetJointIndices(mi):
@@ -124,6 +136,34 @@ def _moving_joints(plant, instances, description):
                                  "prismatic) are supported. A floating joint to the root link "
                                  "is not needed: the root is welded to the world by default")
             joints.append(joint)
+    return joints
+
+
+def ordered_joints(plant, instances, description):
+    """The moving joints of ``instances`` of the finalized ``plant`` in velocity order; every
+    degree of freedom of the plant must belong to one of them.
+
+    Raises:
+        ValueError: multi-dof joints, degrees of freedom outside ``instances``, no moving joint,
+            or joint names used twice.
+    """
+    joints = sorted(moving_joints(plant, instances, description), key=lambda j: j.velocity_start())
+    n = plant.num_velocities()
+    if plant.num_positions() != n or [j.velocity_start() for j in joints] != list(range(n)):
+        mine = {j.index() for j in joints}
+        others = [f"{plant.get_joint(i).name()} ({plant.get_joint(i).type_name()})"
+                  for i in plant.GetJointIndices()
+                  if plant.get_joint(i).num_velocities() > 0 and i not in mine]
+        raise ValueError(f"{description}: the plant has degrees of freedom outside the robot: "
+                         f"{others}; the planner moves every degree of freedom of the plant, so "
+                         "weld or remove the other models")
+    if not joints:
+        raise ValueError(f"{description}: the model has no moving joints")
+    names = [j.name() for j in joints]
+    duplicates = sorted({x for x in names if names.count(x) > 1})
+    if duplicates:
+        raise ValueError(f"{description}: joint names {duplicates} occur in more than one model "
+                         "instance; joint names must be unique across the robot")
     return joints
 
 
@@ -148,11 +188,8 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
         _weld_base(plant, [], options.base, description)
     instances, dropped = source.add_to(plant, scene_graph=scene_graph)
     welded = _weld_base(plant, instances, options.base, description)
-    joints = _moving_joints(plant, instances, description)
-    actuators = {}
-    for index in plant.GetJointActuatorIndices():
-        actuator = plant.get_joint_actuator(index)
-        actuators[actuator.joint().index()] = actuator
+    joints = moving_joints(plant, instances, description)
+    actuators = actuators_by_joint(plant)
 
     effort, coulomb, couplings = {}, {}, []
     for data in file_data.values():

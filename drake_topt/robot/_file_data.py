@@ -110,25 +110,20 @@ def _sdf(root: ET.Element, where: str) -> JointFileData:
     data = JointFileData()
     for joint in root.iter("joint"):
         name = joint.get("name")
-        if name is None:
+        axis = joint.find("axis")
+        if name is None or axis is None:
             continue
-        for axis_tag in ("axis", "axis2"):
-            axis = joint.find(axis_tag)
-            if axis is None:
-                continue
-            friction = axis.findtext("dynamics/friction")
-            if friction is not None and axis_tag == "axis":
-                data.coulomb[name] = _number(friction, f"{where}: joint {name!r} <friction>")
-            effort = axis.findtext("limit/effort")
-            if effort is not None and axis_tag == "axis":
-                value = _number(effort, f"{where}: joint {name!r} <effort>")
-                # SDFormat: a negative effort means "unlimited".
-                if value >= 0:
-                    data.effort[name] = (-value, value)
-            mimic = axis.find("mimic")
-            if mimic is not None:
-                data.couplings.append(f"joint {name!r} mimics joint {mimic.get('joint')!r} "
-                                      "(<mimic>)")
+        friction = axis.findtext("dynamics/friction")
+        if friction is not None:
+            data.coulomb[name] = _number(friction, f"{where}: joint {name!r} <friction>")
+        effort = axis.findtext("limit/effort")
+        if effort is not None:
+            value = _number(effort, f"{where}: joint {name!r} <effort>")
+            if value >= 0:  # SDFormat: a negative effort means "unlimited"
+                data.effort[name] = (-value, value)
+        for mimic in joint.iter("mimic"):
+            data.couplings.append(f"joint {name!r} mimics joint {mimic.get('joint')!r} "
+                                  "(<mimic>)")
     return data
 
 

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_topt.robot._assembly import FLOATING, BuildInfo, BuildOptions, build_plant
+from drake_topt.robot._assembly import (FLOATING, BuildInfo, BuildOptions, actuators_by_joint,
+                                         build_plant, ordered_joints)
 from drake_topt.robot._bundled import bundled_model_path
 from drake_topt.robot._packages import collect_packages
 from drake_topt.robot._source import ModelSource, model_format
@@ -77,41 +78,6 @@ def _per_joint(value, what: str, names: tuple) -> dict:
                              f"{'> 0' if rule == 'positive' else '>= 0'} ({unit}), got {v}")
         out[name] = v
     return out
-
-
-def _ordered_joints(plant, instances, description):
-    """The single-dof moving joints of ``instances``, in velocity order; every DOF of the plant
-    must belong to one of them."""
-    joints = []
-    for mi in instances:
-        for index in plant.GetJointIndices(mi):
-            joint = plant.get_joint(index)
-            if joint.num_velocities() == 0:
-                continue
-            if joint.num_velocities() != 1 or joint.num_positions() != 1:
-                raise ValueError(f"{description}: joint {joint.name()!r} ({joint.type_name()}) "
-                                 f"has {joint.num_velocities()} degrees of freedom; only "
-                                 "single-dof joints (revolute, prismatic) are supported")
-            joints.append(joint)
-    joints.sort(key=lambda j: j.velocity_start())
-    n = plant.num_velocities()
-    if plant.num_positions() != n or [j.velocity_start() for j in joints] != list(range(n)):
-        mine = {j.index() for j in joints}
-        others = [f"{plant.get_joint(i).name()} ({plant.get_joint(i).type_name()})"
-                  for i in plant.GetJointIndices()
-                  if plant.get_joint(i).num_velocities() > 0 and plant.get_joint(i).index()
-                  not in mine]
-        raise ValueError(f"{description}: the plant has degrees of freedom outside the robot: "
-                         f"{others}; the planner moves every degree of freedom of the plant, so "
-                         "weld or remove the other models")
-    if not joints:
-        raise ValueError(f"{description}: the model has no moving joints")
-    names = [j.name() for j in joints]
-    duplicates = sorted({x for x in names if names.count(x) > 1})
-    if duplicates:
-        raise ValueError(f"{description}: joint names {duplicates} occur in more than one model "
-                         "instance; joint names must be unique across the robot")
-    return joints
 
 
 def _massless_links(plant, instances) -> tuple[list[str], bool]:
@@ -324,7 +290,7 @@ class Robot:
         label = name or (plant.GetModelInstanceName(model_instance) if model_instance is not None
                          else "plant")
         description = f"plant {label!r}"
-        joints = _ordered_joints(plant, instances, description)
+        joints = ordered_joints(plant, instances, description)
         if add_model is not None:
             if "base" in overrides and overrides["base"] is not None:
                 raise ValueError("base= cannot be used with add_model=: weld the base inside "
@@ -344,10 +310,7 @@ class Robot:
                              "Finalize), or pass add_model=")
         names = tuple(j.name() for j in joints)
         resolved = {key: _per_joint(overrides.get(key), key, names) for key in OVERRIDES}
-        actuators = {}
-        for index in plant.GetJointActuatorIndices():
-            actuator = plant.get_joint_actuator(index)
-            actuators[actuator.joint().index()] = actuator
+        actuators = actuators_by_joint(plant)
         current = {
             "viscous": {j.name(): float(j.default_damping_vector()[0]) for j in joints},
             "gear_ratio": {j.name(): (actuators[j.index()].default_gear_ratio()
@@ -398,7 +361,7 @@ class Robot:
         plant = MultibodyPlant(time_step=0.0)
         info = build_plant(source, options, plant, file_data=file_data)
         plant.Finalize()
-        joints = _ordered_joints(plant, info.instances, source.description)
+        joints = ordered_joints(plant, info.instances, source.description)
         names = tuple(j.name() for j in joints)
         resolved = {key: _per_joint(overrides.get(key), key, names) for key in OVERRIDES}
         if any(resolved.values()):
@@ -407,7 +370,7 @@ class Robot:
             plant = MultibodyPlant(time_step=0.0)
             info = build_plant(source, options, plant, file_data=file_data)
             plant.Finalize()
-            joints = _ordered_joints(plant, info.instances, source.description)
+            joints = ordered_joints(plant, info.instances, source.description)
         label = name or plant.GetModelInstanceName(info.instances[0])
         return cls._assemble(plant, joints, info, name=label, tool_frame=tool_frame,
                              allow_massless=allow_massless, source=source, options=options,
@@ -438,10 +401,7 @@ class Robot:
                              f"{missing} (effort missing or 0 in the file, e.g. URDF "
                              "<limit effort=\"0\">); pass torque_limits= (N m, link side: one "
                              f"per joint {list(names)}, or a dict by joint name)")
-        actuators = {}
-        for index in plant.GetJointActuatorIndices():
-            actuator = plant.get_joint_actuator(index)
-            actuators[actuator.joint().index()] = actuator
+        actuators = actuators_by_joint(plant)
         lower = np.array([info.effort[n][0] for n in names], dtype=float)
         upper = np.array([info.effort[n][1] for n in names], dtype=float)
         if np.any(lower >= 0) or np.any(upper <= 0):
@@ -494,7 +454,8 @@ class Robot:
             gear_ratio=gear,
             rotor_inertia=rotor,
             tool_frame=frame,
-            urdf_text=source.text if source is not None and source.fmt == "urdf" else "",
+            urdf_text=(source.text or Path(source.path).read_text()) if source is not None
+            and source.fmt == "urdf" else "",
             source=description,
             massless=bool(all_massless and massless),
             massless_links=tuple(massless),
@@ -600,7 +561,7 @@ class Robot:
                     if joint.num_velocities() == 1:
                         joint.set_default_damping_vector([0.0])
         plant.Finalize()
-        names = tuple(j.name() for j in _ordered_joints(plant, info.instances, self.source))
+        names = tuple(j.name() for j in ordered_joints(plant, info.instances, self.source))
         if names != self.joint_names:
             raise ValueError(f"robot {self.name!r}: the rebuilt plant has joints {list(names)}, "
                              f"the robot {list(self.joint_names)}")
