@@ -52,6 +52,8 @@ class BuildInfo:
         couplings: descriptions of coupled joints the file declares.
         dropped: notes on collision geometry dropped (SceneGraph plants only).
         welded: name of the body welded to the world, or None.
+        added_actuators: joints that had no actuator in the model and got one.
+        notes: other remarks on the model (e.g. parts whose file data is not read).
     """
 
     instances: list
@@ -60,6 +62,8 @@ class BuildInfo:
     couplings: list
     dropped: list
     welded: str | None
+    added_actuators: list = dataclasses.field(default_factory=list)
+    notes: list = dataclasses.field(default_factory=list)
 
 
 def _free_root_bodies(plant, instances):
@@ -191,9 +195,10 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
     joints = moving_joints(plant, instances, description)
     actuators = actuators_by_joint(plant)
 
-    effort, coulomb, couplings = {}, {}, []
+    effort, coulomb, couplings, added, notes = {}, {}, [], [], []
     for data in file_data.values():
         couplings.extend(data.couplings)
+        notes.extend(data.notes)
     for joint in joints:
         name = joint.name()
         data = (file_data.get(plant.GetModelInstanceName(joint.model_instance()))
@@ -214,6 +219,7 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
                 actuator_name += "_"
             limit = max(abs(band[0]), abs(band[1])) if band is not None else math.inf
             actuator = plant.AddJointActuator(actuator_name, joint, limit)
+            added.append(name)
         gear = options.gear_ratio.get(name, data.gear_ratio.get(name) if data else None)
         if gear is not None:
             actuator.set_default_gear_ratio(gear)
@@ -227,4 +233,4 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
             joint.set_velocity_limits([-v], [v])
         coulomb[name] = options.coulomb.get(name, data.coulomb.get(name, 0.0) if data else 0.0)
     return BuildInfo(instances=instances, effort=effort, coulomb=coulomb, couplings=couplings,
-                     dropped=dropped, welded=welded)
+                     dropped=dropped, welded=welded, added_actuators=added, notes=notes)

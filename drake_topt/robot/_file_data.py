@@ -50,6 +50,8 @@ class JointFileData:
         rotor_inertia: kg m^2, with ``gear_ratio`` (MJCF: armature and 1).
         gear_ratio: motor angle per joint angle.
         couplings: human-readable descriptions of joints the file couples (mimic, equality).
+        notes: what was not read (e.g. the files an SDFormat or MJCF ``<include>`` pulls in:
+            their Coulomb friction needs the ``coulomb=`` override).
     """
 
     coulomb: dict = dataclasses.field(default_factory=dict)
@@ -57,6 +59,7 @@ class JointFileData:
     rotor_inertia: dict = dataclasses.field(default_factory=dict)
     gear_ratio: dict = dataclasses.field(default_factory=dict)
     couplings: list = dataclasses.field(default_factory=list)
+    notes: list = dataclasses.field(default_factory=list)
 
 
 _DRAKE_NS = 'xmlns:drake="http://drake.mit.edu"'
@@ -238,4 +241,9 @@ def read_file_data(text: str, fmt: str, where: str) -> JointFileData:
     if root.tag != tag:
         raise ValueError(f"malformed {fmt.upper()} ({where}): root element is <{root.tag}>, "
                          f"not <{tag}>")
-    return reader(root, where)
+    data = reader(root, where)
+    included = [e.findtext("uri") or e.get("file") for e in root.iter("include")]
+    if included:
+        data.notes.append(f"{where}: the Coulomb friction in the included {included} is not "
+                          "read (Drake ignores it too): pass coulomb= for their joints")
+    return data

@@ -434,10 +434,9 @@ class Robot:
         notes = []
         if info.welded:
             notes.append(f"root link {info.welded!r} welded to the world")
-        added = [j.name() for j in joints if j.index() not in actuators or
-                 actuators[j.index()].name() == f"{j.name()}_actuator"]
-        if source is not None and added:
-            notes.append(f"actuators added for joints {added}")
+        if info.added_actuators:
+            notes.append(f"actuators added for joints {info.added_actuators}")
+        notes.extend(info.notes)
         notes.extend(f"collision geometry dropped: {d}" for d in info.dropped)
         robot = cls(
             name=name,
