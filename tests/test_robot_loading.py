@@ -216,6 +216,10 @@ def test_effort_zero_names_the_joints_and_the_override():
     robot = Robot.from_file(ZERO_EFFORT, torque_limits={"joint_2": 90.0, "joint_3": 35.0},
                             velocity_limits=FAST)
     np.testing.assert_array_equal(robot.torque_upper, [60.0, 90.0, 35.0])
+    limits = {robot.plant.get_joint_actuator(i).joint().name():
+              robot.plant.get_joint_actuator(i).effort_limit()
+              for i in robot.plant.GetJointActuatorIndices()}
+    assert limits == {"joint_1": 60.0, "joint_2": 90.0, "joint_3": 35.0}  # on the plant too
     reference = _plan(Robot.from_file(BARE, velocity_limits=FAST), Q3)
     assert _plan(robot, Q3).traversal_time == pytest.approx(reference.traversal_time, rel=1e-9)
 

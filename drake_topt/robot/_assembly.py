@@ -213,6 +213,9 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
                 band = (-limit, limit)
         if band is not None:
             effort[name] = band
+        if actuator is not None and band is not None:
+            # Keep the plant's limit equal to the robot's (Drake's Toppra, saturations read it).
+            actuator.set_effort_limit(max(abs(band[0]), abs(band[1])))
         if actuator is None:
             actuator_name = f"{name}_actuator"
             while plant.HasJointActuatorNamed(actuator_name, joint.model_instance()):
