@@ -384,7 +384,7 @@ def _user_plant():
 def test_from_plant_reads_the_plant_and_takes_overrides():
     plant = _user_plant()
     robot = Robot.from_plant(plant, coulomb=[2.0, 3.0, 1.0], velocity_limits=FAST)
-    assert robot.plant is plant
+    assert robot.plant is plant and robot.name == "bare_arm"
     np.testing.assert_array_equal(robot.torque_upper, [60.0, 90.0, 35.0])  # actuator limits
     np.testing.assert_array_equal(robot.viscous, [1.5, 2.0, 0.5])  # joint damping
     reference = _plan(Robot.from_file(BARE, velocity_limits=FAST), Q3)

@@ -287,10 +287,12 @@ class Robot:
         instances = ([model_instance] if model_instance is not None else
                      [mi for mi in map(_model_instance_index, range(plant.num_model_instances()))
                       if plant.GetBodyIndices(mi) and int(mi) != 0])
+        joints = ordered_joints(plant, instances, "the plant")
+        owners = sorted({int(j.model_instance()) for j in joints})
         label = name or (plant.GetModelInstanceName(model_instance) if model_instance is not None
-                         else "plant")
+                         else plant.GetModelInstanceName(joints[0].model_instance())
+                         if len(owners) == 1 else "plant")
         description = f"plant {label!r}"
-        joints = ordered_joints(plant, instances, description)
         if add_model is not None:
             if "base" in overrides and overrides["base"] is not None:
                 raise ValueError("base= cannot be used with add_model=: weld the base inside "
@@ -326,8 +328,7 @@ class Robot:
                                  "it is part of the plant's dynamics and cannot change after "
                                  "Finalize: set it before Finalize, or pass add_model= so the "
                                  "robot builds its own plants")
-        effort = dict(resolved["torque_limits"])
-        effort = {k: (-v, v) for k, v in effort.items()}
+        effort = {k: (-v, v) for k, v in resolved["torque_limits"].items()}
         for joint in joints:
             actuator = actuators.get(joint.index())
             if joint.name() not in effort and actuator is not None:
