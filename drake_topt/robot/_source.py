@@ -165,9 +165,9 @@ class ModelSource:
                 instances = parser.AddModels(self.path)
         except RuntimeError as e:
             hint = ""
-            if "MakeConvexHull" in str(e):
-                hint = (" (a collision mesh Drake cannot use, in an MJCF file: convert it to "
-                        ".obj, or remove the geom)")
+            if "MakeConvexHull" in str(e) or "only supports mesh files in .obj" in str(e):
+                hint = (" (Drake's MJCF parser takes .obj meshes only, for geometry and for the "
+                        "inertia it derives from geoms: convert the meshes to .obj)")
             raise ValueError(f"Drake could not parse {self.description}: {e}{hint}") from None
         finally:
             drake_logger.removeFilter(_drop_handled)
