@@ -38,7 +38,7 @@ def _out_dir(args) -> Path:
 
 def _problem(args):
     """The problem file (or the bundled default) with the command-line overrides applied."""
-    from drake_topt.config import load_problem
+    from drake_topt.config import load_problem, robot_label
 
     problem = load_problem(args.problem)
     if getattr(args, "robot", None) is not None:
@@ -50,10 +50,10 @@ def _problem(args):
         from drake_topt.robot_data import bundled_robot_data
 
         try:
-            smooth = bundled_robot_data(problem.robot).smooth
+            smooth = bundled_robot_data(robot_label(problem.robot)).smooth
         except ValueError:
             raise ValueError(f"--smooth uses the bundled robots' Section V data; robot "
-                             f"{problem.robot!r} has none (set acceleration_limits, "
+                             f"{robot_label(problem.robot)!r} has none (set acceleration_limits, "
                              "acceleration_ramp and jerk_weight in the problem file)") from None
         problem.acceleration_limits = list(smooth.acceleration_limits)
         problem.acceleration_ramp = smooth.acceleration_ramp
@@ -64,13 +64,15 @@ def _problem(args):
 def _label(problem) -> str:
     """Which plan a figure shows."""
     smooth = problem.acceleration_ramp is not None or problem.jerk_weight > 0
-    return (f"{problem.robot}, {'smooth' if smooth else 'time-optimal'} plan, "
+    from drake_topt.config import robot_label
+
+    return (f"{robot_label(problem.robot)}, {'smooth' if smooth else 'time-optimal'} plan, "
             f"N = {problem.options.num_points}")
 
 
 def cmd_plan(args) -> int:
     from drake_topt import PlanningError, plan
-    from drake_topt.config import EXAMPLE, load_robot_and_path
+    from drake_topt.config import EXAMPLE, load_robot_and_path, robot_label
     from drake_topt.plotting import plot_plan
     from drake_topt.toppra_check import compare_with_toppra
 
@@ -81,7 +83,7 @@ def cmd_plan(args) -> int:
     out = _out_dir(args)
     check = not args.no_toppra and problem.toppra_check
     progress = Progress(5 if check else 4)
-    progress(f"loading robot {problem.robot!r} and the path")
+    progress(f"loading robot {robot_label(problem.robot)!r} and the path")
     robot, path, ik = load_robot_and_path(problem)
     progress(f"planning with N = {problem.options.num_points} ({problem.options.solver})")
     result = plan(robot, path, **problem.plan_keywords())
@@ -111,14 +113,14 @@ def cmd_plan(args) -> int:
 
 def cmd_simulate(args) -> int:
     from drake_topt import plan
-    from drake_topt.config import load_robot_and_path
+    from drake_topt.config import load_robot_and_path, robot_label
     from drake_topt.plotting_sim import plot_simulation
     from drake_topt.simulation import simulate
 
     problem = _problem(args)
     out = _out_dir(args)
     progress = Progress(4)
-    progress(f"loading robot {problem.robot!r} and the path")
+    progress(f"loading robot {robot_label(problem.robot)!r} and the path")
     robot, path, _ = load_robot_and_path(problem)
     progress(f"planning with N = {problem.options.num_points}")
     result = plan(robot, path, **problem.plan_keywords())

@@ -16,8 +16,10 @@ import numpy as np
 
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 from drake_topt.options import PlanOptions
+from drake_topt.robot_spec import RobotSpec
 
-__all__ = ["PlanProblem", "load_problem", "load_robot_and_path", "EXAMPLE"]
+__all__ = ["PlanProblem", "load_problem", "load_robot", "load_robot_and_path", "robot_label",
+           "EXAMPLE"]
 
 
 @dataclasses.dataclass
@@ -28,7 +30,9 @@ class PlanProblem:
     ``options`` is a :class:`~drake_topt.options.PlanOptions`.
     """
 
-    robot: str = "m16ib"  # bundled model ("m16ib", "puma560") or a model file path
+    # bundled model ("m16ib", "puma560"), a model file path, or a RobotSpec mapping (model file,
+    # package_map, overrides: torque_limits, velocity_limits, viscous, coulomb, gear_ratio, ...)
+    robot: typing.Union[RobotSpec, str] = "m16ib"
     # --- the path (joint waypoints, or the bundled Cartesian path when none are given)
     waypoints: list[list[float]] = dataclasses.field(default_factory=list)  # rad, K x n
     path_file: str = ""  # CSV of joint waypoints, rad, one row per waypoint (instead of waypoints)
@@ -85,7 +89,8 @@ _LIMIT_FIELDS = ("torque_lower", "torque_upper", "velocity_limits", "acceleratio
 #: A problem file that sets every field (``drake-topt plan --print-example``); it loads as is.
 EXAMPLE = """\
 # drake-topt problem file (Drake YAML). Units: rad, s, N m, link side unless noted.
-robot: m16ib                  # bundled model (m16ib, puma560) or a model file path
+robot: m16ib                  # bundled model (m16ib, puma560), a model file path, or a mapping:
+                              # {model: arm.urdf, package_map: {pkg: dir}, torque_limits: [...], ...}
 waypoints:                    # joint waypoints, rad (K x n); omit for the bundled Cartesian path
   - [-0.6, 0.1, -0.2, 0.3, -0.7, 0.2]
   - [0.2, 0.4, 0.0, 0.5, -0.9, 0.8]
@@ -166,21 +171,32 @@ def load_problem(path=None) -> PlanProblem:
 
     if problem.path_file and not Path(problem.path_file).is_absolute():
         problem.path_file = str(path.parent / problem.path_file)
-    if problem.robot not in BUNDLED_MODELS and not Path(problem.robot).is_absolute():
+    if isinstance(problem.robot, RobotSpec):
+        if not problem.robot.base_dir:
+            problem.robot.base_dir = str(path.resolve().parent)
+    elif problem.robot not in BUNDLED_MODELS and not Path(problem.robot).is_absolute():
         problem.robot = str(path.parent / problem.robot)
     return problem
 
 
-def load_robot(name: str):
-    """A bundled robot by name, or a model file; an unknown name lists the bundled ones."""
+def robot_label(robot) -> str:
+    """The name a problem's robot goes by in messages (its model for a RobotSpec)."""
+    return robot.model if isinstance(robot, RobotSpec) else str(robot)
+
+
+def load_robot(robot):
+    """A bundled robot by name, a model file (URDF, SDFormat, MJCF, xacro, directives), or a
+    :class:`~drake_topt.robot_spec.RobotSpec`; an unknown name lists the bundled ones."""
     from drake_topt.robot import BUNDLED_MODELS, Robot
 
-    if name in BUNDLED_MODELS:
-        return Robot.bundled(name)
-    if not Path(name).is_file():
-        raise ValueError(f"unknown robot {name!r}: neither a bundled model "
+    if isinstance(robot, RobotSpec):
+        return robot.build()
+    if robot in BUNDLED_MODELS:
+        return Robot.bundled(robot)
+    if not Path(robot).is_file():
+        raise ValueError(f"unknown robot {robot!r}: neither a bundled model "
                          f"({', '.join(sorted(BUNDLED_MODELS))}) nor a model file")
-    return Robot.from_urdf(Path(name))
+    return Robot.from_file(Path(robot))
 
 
 def load_robot_and_path(problem: PlanProblem):
@@ -203,9 +219,10 @@ def load_robot_and_path(problem: PlanProblem):
     if problem.waypoints:
         return robot, JointPath.from_waypoints(np.asarray(problem.waypoints, float),
                                                end_slopes=end_slopes), None
-    if problem.robot not in BUNDLED_MODELS:
+    name = robot_label(problem.robot)
+    if name not in BUNDLED_MODELS:
         raise ValueError("a robot from a model file needs waypoints or a path_file (the default "
                          "Cartesian path exists only for the bundled models)")
-    cartesian, q_seed = CartesianPath.default_for(problem.robot)
+    cartesian, q_seed = CartesianPath.default_for(name)
     path, report = cartesian.to_joint_path(robot, q_seed=q_seed, num_samples=problem.ik_samples)
     return robot, path, report

@@ -423,6 +423,7 @@ def _options_record(problem: _Problem, data: PathData) -> dict:
     stationary, _, _ = _free_ends(problem, data)
     return {**problem.options.as_dict(), "s_dot_start": problem.s_dot_start,
             "s_dot_end": problem.s_dot_end, "stationary_points": int(stationary.sum()),
+            "massless_robot": bool(getattr(problem.robot, "massless", False)),
             "constraints": {f.name: {"family": type(f).__name__, **f.describe()}
                             for f in problem.families}}
 

@@ -29,11 +29,20 @@ def families_from_keywords(robot, *, torque_lower=None, torque_upper=None, veloc
                            torque_rate_limits=None) -> list:
     """The families that ``plan()``'s limit keywords describe (see :func:`drake_topt.plan`).
 
-    The torque family is always there (the robot's effort limits unless ``torque_lower`` /
-    ``torque_upper`` say otherwise); the joint velocity family is there unless
-    ``velocity_limits=None`` or the model has no finite velocity limit.
+    The torque family is there (the robot's effort limits unless ``torque_lower`` /
+    ``torque_upper`` say otherwise) unless the robot is massless (``Robot.massless``, a
+    kinematics-only model loaded with ``allow_massless=True``: torque-limited planning means
+    nothing there, so the plan is limited by speeds and accelerations only); the joint velocity
+    family is there unless ``velocity_limits=None`` or the model has no finite velocity limit.
     """
-    families = [TorqueLimits(robot, torque_lower, torque_upper)]
+    families = []
+    if getattr(robot, "massless", False):
+        if torque_lower is not None or torque_upper is not None:
+            raise ValueError(f"robot {robot.name!r} is massless (a kinematics-only model): torque "
+                             "limits mean nothing there; plan with velocity_limits and "
+                             "acceleration_limits")
+    else:
+        families.append(TorqueLimits(robot, torque_lower, torque_upper))
     if motor_torque_limits is not None:
         if isinstance(motor_torque_limits, str):
             raise ValueError("motor_torque_limits must be None or an array of one positive number "
