@@ -39,3 +39,12 @@ def m16ib_path(m16ib):
                   [0.7, 0.45, 0.1, -0.2, -0.8, 1.2],
                   [0.9, 0.25, -0.1, -0.5, -0.5, 0.7]])
     return JointPath.from_waypoints(Q)
+
+
+@pytest.fixture(scope="session")
+def m16ib_default_path(m16ib):
+    """The bundled m16ib's default Cartesian path (the paper's Fig. 1 kind) in joint space."""
+    from drake_topt import CartesianPath
+
+    cartesian, q_seed = CartesianPath.default_for("m16ib")
+    return cartesian.to_joint_path(m16ib, q_seed=q_seed)[0]

@@ -8,8 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from drake_topt import JointPath, Robot, plan
-from drake_topt.cartesian_path import CartesianPath
+from drake_topt import JointPath, plan
 from drake_topt.constraints import (ConstraintFamily, LinearRamp, PowerRamp, TorqueLimits,
                                     TorqueRateLimits, band_check)
 from drake_topt.constraints.velocity import add_b_rows
@@ -19,14 +18,13 @@ N = 300
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return Robot.bundled("m16ib")
+def robot(m16ib):
+    return m16ib
 
 
 @pytest.fixture(scope="module")
-def path(robot):
-    cp, q_seed = CartesianPath.default_for("m16ib")
-    return cp.to_joint_path(robot, q_seed=q_seed)[0]
+def path(m16ib_default_path):
+    return m16ib_default_path
 
 
 @pytest.fixture(scope="module")

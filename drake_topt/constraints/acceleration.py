@@ -43,7 +43,8 @@ import numpy as np
 from drake_topt.constraints.base import ConstraintFamily, band_check, joint_vector
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp, ramp_from
 from drake_topt.errors import InfeasiblePathError
-from drake_topt.transcription.rows import PointwiseRows, pointwise_entries, segment_entries
+from drake_topt.transcription.rows import (add_pointwise_family_rows, pointwise_entries,
+                                           segment_entries)
 
 __all__ = ["AccelerationLimits", "acceleration_profile", "ZERO_FLOOR", "LinearRamp", "PowerRamp"]
 
@@ -106,13 +107,8 @@ class AccelerationLimits(ConstraintFamily):
             lo.append(-bound_m.ravel())
             hi.append(bound_m.ravel())
             rows += (N - 1) * n
-        A = tp.sparse_rows(rows, entries)
-        lo, hi = np.concatenate(lo), np.concatenate(hi)
-        self.num_rows = int(lo.size)
-        binding = tp.add_linear(A, lo, hi)
         # Pooled with the torque rows of the same point: most sides are implied by others.
-        tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, None), mid,
-                                            done=lambda k: setattr(self, "num_rows", k)))
+        add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, None), mid)
 
     def check_boundary_speeds(self, data) -> None:
         """With a ramp, q'' = h'' b + h' a = 0 at an end with b = speed^2 > 0 fixes a only when

@@ -28,7 +28,7 @@ import numpy as np
 
 from drake_topt.constraints.base import ConstraintFamily, band_check, joint_band
 from drake_topt.errors import InfeasiblePathError
-from drake_topt.transcription.rows import (PointwiseRows, lerp, pointwise_entries,
+from drake_topt.transcription.rows import (add_pointwise_family_rows, lerp, pointwise_entries,
                                            segment_entries)
 
 __all__ = ["TorqueLimits", "coulomb_crossings"]
@@ -126,12 +126,7 @@ class TorqueLimits(ConstraintFamily):
                 hi.append(1.0 - gravity - sign * fc)
                 rows += seg.size
         self.num_crossings = int(seg.size)
-        A = tp.sparse_rows(rows, entries)
-        lo, hi = np.concatenate(lo), np.concatenate(hi)
-        self.num_rows = int(lo.size)
-        binding = tp.add_linear(A, lo, hi)
-        tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, cc), mid,
-                                            done=lambda k: setattr(self, "num_rows", k)))
+        add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, cc), mid)
 
     # ------------------------------------------------------------------ checks
     def _band(self, motion):

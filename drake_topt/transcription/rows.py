@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 
 __all__ = ["pointwise_entries", "segment_entries", "lerp", "PointwiseRows", "reduce_pointwise",
-           "dominated_sides", "implied_a_bounds"]
+           "dominated_sides", "implied_a_bounds", "add_pointwise_family_rows"]
 
 
 def pointwise_entries(tp, row0, coef_a, coef_b, coef_c):
@@ -263,3 +263,17 @@ def reduce_pointwise(tp, members) -> None:
         mem.binding.evaluator().UpdateCoefficients(A, mem.lo[keep], mem.hi[keep])
         if mem.done is not None:
             mem.done(int(keep.sum()))
+
+
+def add_pointwise_family_rows(tp, family, num_rows, entries, lo, hi, grid, mid) -> None:
+    """Add a family's rows ``lo <= A x <= hi`` (from ``entries``, blocks of ``lo`` / ``hi``) and
+    register them for the pooled reduction; ``family.num_rows`` counts the rows kept.
+
+    ``grid`` / ``mid``: the (ca, cb, cc) coefficients of the grid and midpoint rows (see
+    :class:`PointwiseRows`)."""
+    A = tp.sparse_rows(num_rows, entries)
+    lo, hi = np.concatenate(lo), np.concatenate(hi)
+    family.num_rows = int(lo.size)
+    binding = tp.add_linear(A, lo, hi)
+    tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, grid, mid,
+                                        done=lambda k: setattr(family, "num_rows", k)))
