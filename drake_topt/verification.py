@@ -147,7 +147,7 @@ class Verification:
             "feasibility_residual_Nm": self.feasibility_residual,
             "feasibility_residual_dense_Nm": self.feasibility_residual_dense,
             "num_samples": self.num_samples,
-            "checks": {k: dataclasses.asdict(v) for k, v in self.checks.items()},
+            "checks": {k: v.as_dict() for k, v in self.checks.items()},
         }
         for name in FIGURE_FIELDS:
             value = getattr(self, name)

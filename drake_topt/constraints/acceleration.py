@@ -138,7 +138,8 @@ class AccelerationLimits(ConstraintFamily):
     def measure(self, motion):
         """Dense check of the returned trajectory's q'' against the profile (with the floor)."""
         lim = self.dense_limit(motion.s)
-        return band_check(self.name, motion.vdot, -lim, lim, motion.s, motion.t, self.joint_names)
+        return band_check(self.name, motion.vdot, -lim, lim, motion.s, motion.t, self.joint_names,
+                          "rad/s^2")
 
     def figures(self, motion) -> dict:
         return {"max_acceleration_ratio": self.measure(motion).max_ratio}

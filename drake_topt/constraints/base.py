@@ -75,7 +75,8 @@ class LimitCheck:
             (1 = on the limit; for symmetric limits this is max |value| / limit).
         s, t: path position and time (s) of the worst sample.
         joint: joint (or coordinate) name of the worst sample.
-        value, limit: the worst value and the limit it is measured against (units of the family).
+        value, limit: the worst value and the limit it is measured against, in ``unit``.
+        unit: the family's unit (``"N m"``, ``"rad/s"``, ...).
     """
 
     name: str
@@ -85,14 +86,21 @@ class LimitCheck:
     joint: str
     value: float
     limit: float
+    unit: str = ""
+
+    def as_dict(self) -> dict:
+        """JSON-ready, units in the keys."""
+        return {"max_ratio": self.max_ratio, "s": self.s, "t_s": self.t, "joint": self.joint,
+                "value": self.value, "limit": self.limit, "unit": self.unit}
 
     def __repr__(self):
         return (f"LimitCheck({self.name}: {self.max_ratio:.5f} of limit at s={self.s:.4f}, "
                 f"t={self.t:.4f} s, {self.joint})")
 
 
-def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
-    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or (K, m)."""
+def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> LimitCheck:
+    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or
+    (K, m), in ``unit``."""
     lower = np.broadcast_to(np.asarray(lower, float), values.shape)
     upper = np.broadcast_to(np.asarray(upper, float), values.shape)
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
@@ -103,7 +111,7 @@ def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
     k, j = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
     limit = upper[k, j] if values[k, j] >= centre[k, j] else lower[k, j]
     return LimitCheck(name, float(ratio[k, j]), float(s[k]), float(t[k]), str(labels[j]),
-                      float(values[k, j]), float(limit))
+                      float(values[k, j]), float(limit), unit)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -85,7 +85,7 @@ class CartesianSpeedLimit(ConstraintFamily):
 
     def measure(self, motion):
         return band_check(self.name, self._speed(motion), -self.limit, self.limit, motion.s,
-                          motion.t, [self.frame])
+                          motion.t, [self.frame], "m/s")
 
     def figures(self, motion) -> dict:
         speed = self._speed(motion)

@@ -27,6 +27,7 @@ class MotorTorqueLimits(TorqueLimits):
     """
 
     name = "motor_torque"
+    unit = "N m, motor side"
 
     def __init__(self, robot, u_max, *, name: str = "motor_torque"):
         self.u_max = joint_vector(robot, u_max, "motor_torque_limits", positive=True)

@@ -58,6 +58,7 @@ class TorqueLimits(ConstraintFamily):
     """
 
     name = "torque"
+    unit = "N m"  # of the measured values (link side)
 
     def __init__(self, robot, lower=None, upper=None, *, name: str = "torque"):
         self.joint_names = robot.joint_names
@@ -135,7 +136,8 @@ class TorqueLimits(ConstraintFamily):
     def measure(self, motion):
         """Dense check on the full-model torque of the returned trajectory."""
         values, lower, upper = self._band(motion)
-        return band_check(self.name, values, lower, upper, motion.s, motion.t, self.joint_names)
+        return band_check(self.name, values, lower, upper, motion.s, motion.t, self.joint_names,
+                          self.unit)
 
     def describe(self) -> dict:
         return {"lower_Nm": self.lower.tolist(), "upper_Nm": self.upper.tolist()}

@@ -208,7 +208,7 @@ class TorqueRateLimits(ConstraintFamily):
         idx = np.flatnonzero(keep)[k]
         return LimitCheck(self.name, float(ratio[k, i]), float(motion.s[idx]), float(motion.t[idx]),
                           self.joint_names[i], float(rate[k, i]),
-                          float(np.copysign(self.rate[i], rate[k, i])))
+                          float(np.copysign(self.rate[i], rate[k, i])), "N m/s")
 
     def figures(self, motion) -> dict:
         return {"max_torque_rate_ratio": self.measure(motion).max_ratio,

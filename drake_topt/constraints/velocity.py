@@ -109,7 +109,7 @@ class VelocityLimits(ConstraintFamily):
 
     def measure(self, motion):
         return band_check(self.name, motion.v, self.lower, self.upper, motion.s, motion.t,
-                          self.joint_names)
+                          self.joint_names, "rad/s")
 
     def figures(self, motion) -> dict:
         return {"max_velocity_ratio": self.measure(motion).max_ratio}
