@@ -1,0 +1,360 @@
+"""``plan_many``: many plans on a Dask cluster (a laptop's ``LocalCluster`` or a real one).
+
+Each task is one :func:`drake_topt.plan` call on a worker. What travels: the robot as a
+:class:`~drake_topt.batch.description.RobotDescription` (built once per worker process and cached),
+the path as its polynomial data, the options as a dict; back comes a compact plan (grid arrays,
+timings, verification, solver statistics, options, the time law), rebuilt into a full
+:class:`~drake_topt.result.PlanResult` on the caller's side, or the error the task raised. A failed
+task never sinks the batch.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import os
+import socket
+import sys
+import time
+import uuid
+import warnings
+
+from drake_topt.batch.description import RobotDescription, as_description, cached_robot
+from drake_topt.batch.transport import (decode_error, decode_path, decode_result, encode_error,
+                                        encode_path, encode_result)
+
+__all__ = ["PlanTask", "PlanOutcome", "plan_many", "STATUSES", "require_distributed", "local_cluster"]
+
+#: Outcome statuses: ``ok`` (a plan that passed its dense verification), ``infeasible``
+#: (:class:`~drake_topt.errors.InfeasiblePathError`), ``failed`` (another
+#: :class:`~drake_topt.errors.PlanningError`, e.g. the solver failed, or a plan whose verification
+#: failed), ``error`` (anything else: bad input, a path that cannot travel, a bug).
+STATUSES = ("ok", "infeasible", "failed", "error")
+
+
+def require_distributed():
+    """Import ``distributed``, or say how to install it.
+
+    Raises:
+        ImportError: Dask's distributed scheduler is not installed (naming the extra to install).
+    """
+    try:
+        import distributed
+    except ImportError as e:
+        raise ImportError("batch planning runs on Dask: pip install drake_topt[batch] (installs "
+                          f"dask[distributed]); the import failed with: {e}") from e
+    return distributed
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanTask:
+    """One planning problem of a batch.
+
+    Attributes:
+        path: a :class:`~drake_topt.path.JointPath` (or a pydrake ``PiecewisePolynomial`` h(u)).
+        options: keyword arguments of :func:`drake_topt.plan` for this task; they override the
+            batch's common ``plan_options``.
+        robot: this task's robot (a description, model string or ``Robot``), e.g. for payload
+            sweeps; ``None``: the batch's robot.
+        name: a label for reports (default ``task_<index>``).
+    """
+
+    path: object
+    options: dict = dataclasses.field(default_factory=dict)
+    robot: object = None
+    name: str | None = None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlanOutcome:
+    """What became of one task, in the batch's input order.
+
+    Attributes:
+        index: position of the task in the input.
+        name: the task's label.
+        status: one of :data:`STATUSES`.
+        result: the :class:`~drake_topt.result.PlanResult` (also for a plan whose verification
+            failed, and for an error that carries one as ``.result``), else ``None``.
+        error: the exception the task raised (its class as on the worker, the worker's traceback
+            as ``error.remote_traceback``), else ``None``.
+        timings: wall times in s: ``queued`` (submitted until the worker started it),
+            ``worker`` (inside the worker: robot lookup, path decoding, ``plan``, encoding),
+            ``robot_build`` (0 when the worker had the robot cached), ``plan`` (the plan's own
+            ``total``), ``returned`` (worker finished until the caller had rebuilt the result),
+            ``round_trip`` (submitted until rebuilt), ``overhead`` (``round_trip - queued -
+            plan``: serialization, transfer, scheduling, robot lookup). Cross-process times use
+            wall clocks: exact on one machine, as good as the clock sync on a cluster.
+        worker: ``host:pid`` of the process that ran it.
+        warnings: warnings the task raised on the worker (also re-issued to the caller).
+    """
+
+    index: int
+    name: str
+    status: str
+    result: object = None
+    error: BaseException | None = None
+    timings: dict = dataclasses.field(default_factory=dict)
+    worker: str = ""
+    warnings: tuple = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def unwrap(self):
+        """The result, or raise the task's error (a plan that failed verification is returned)."""
+        if self.error is not None:
+            raise self.error
+        return self.result
+
+    def summary(self) -> dict:
+        """One row of a batch summary: status, traversal time, dense ratios per family, timings.
+        Keys carry their units."""
+        row = {"task": self.name, "index": self.index, "status": self.status}
+        r = self.result
+        row["traversal_time [s]"] = r.traversal_time if r is not None else None
+        row["verification_passed"] = r.verification.passed if r is not None else None
+        if r is not None:
+            for name, check in r.verification.checks.items():
+                row[f"{name}_ratio [-]"] = check.max_ratio
+            row["relaxation_gap [-]"] = r.verification.relaxation_gap
+            row["solver_iterations"] = r.solver.iterations
+            row["plan_time [s]"] = r.timings["plan"]
+        for key in ("worker", "robot_build", "queued", "returned", "round_trip", "overhead"):
+            if key in self.timings:
+                row[f"{key}_time [s]"] = self.timings[key]
+        row["worker"] = self.worker
+        row["error"] = "" if self.error is None else f"{type(self.error).__name__}: {self.error}"
+        return row
+
+    def __repr__(self):
+        what = repr(self.result) if self.result is not None and self.error is None else \
+            f"{type(self.error).__name__}: {self.error}" if self.error is not None else ""
+        return f"PlanOutcome({self.index} {self.name!r}: {self.status}; {what})"
+
+
+def _status_of(error) -> str:
+    from drake_topt.errors import InfeasiblePathError, PlanningError
+
+    if isinstance(error, InfeasiblePathError):
+        return "infeasible"
+    if isinstance(error, PlanningError):
+        return "failed"
+    return "error"
+
+
+def run_task(payload: dict) -> dict:
+    """The worker's side of one task (module level, so Dask ships it by reference).
+
+    Never raises (an exception comes back as data). ``payload``: ``description``
+    (:class:`RobotDescription`), ``path`` (:func:`encode_path` data), ``options`` (dict).
+    """
+    from drake_topt.planner import plan
+
+    start = time.time()
+    envelope = {"start": start, "worker": f"{socket.gethostname()}:{os.getpid()}",
+                "robot_build": 0.0, "warnings": []}
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            from drake_topt.batch import description as _d
+
+            before = _d.build_count(payload["description"])
+            t0 = time.perf_counter()
+            robot = cached_robot(payload["description"])
+            if _d.build_count(payload["description"]) != before:
+                envelope["robot_build"] = time.perf_counter() - t0
+            path = decode_path(payload["path"])
+            result = plan(robot, path, **payload["options"])
+        envelope["warnings"] = [(w.category.__module__, w.category.__qualname__, str(w.message))
+                                for w in caught]
+        envelope["status"] = "ok" if result.verification.passed else "failed"
+        envelope["result"] = encode_result(result)
+    except Exception as e:  # noqa: BLE001 - every task failure becomes an outcome
+        envelope["status"] = _status_of(e)
+        envelope["error"] = encode_error(e)
+    envelope["end"] = time.time()
+    return envelope
+
+
+def _reissue(records, label):
+    import importlib
+
+    for module, qualname, message in records:
+        try:
+            category = getattr(importlib.import_module(module), qualname)
+        except (ImportError, AttributeError):
+            category = UserWarning
+        warnings.warn(f"{label}: {message}", category, stacklevel=3)
+
+
+def _outcome(index, name, envelope, path, submitted) -> PlanOutcome:
+    result = decode_result(envelope["result"], path) if "result" in envelope else None
+    error = decode_error(envelope["error"], path) if "error" in envelope else None
+    if error is not None and result is None:
+        result = getattr(error, "result", None)
+    done = time.time()
+    plan_time = result.timings["total"] if result is not None else 0.0
+    queued = max(envelope["start"] - submitted, 0.0)
+    timings = {"queued": queued, "worker": envelope["end"] - envelope["start"],
+               "robot_build": envelope["robot_build"], "plan": plan_time,
+               "returned": done - envelope["end"], "round_trip": done - submitted}
+    timings["overhead"] = timings["round_trip"] - queued - plan_time
+    _reissue(envelope["warnings"], name)
+    return PlanOutcome(index=index, name=name, status=envelope["status"], result=result,
+                       error=error, timings=timings, worker=envelope["worker"],
+                       warnings=tuple(m for _, _, m in envelope["warnings"]))
+
+
+def _local_error(index, name, error) -> PlanOutcome:
+    return PlanOutcome(index=index, name=name, status=_status_of(error), error=error)
+
+
+def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
+              progress=None, **plan_options) -> list:
+    """Plan many paths (or a sweep of option sets) on a Dask cluster; one outcome per task.
+
+    Two forms::
+
+        outcomes = plan_many(robot, paths, num_points=800, jerk_weight=0.0)
+        outcomes = plan_many(robot, tasks=[PlanTask(path, {"torque_upper": 0.8 * tau}), ...],
+                             num_points=800)
+
+    Args:
+        robot: the robot: a :class:`~drake_topt.batch.description.RobotDescription`, a model
+            string (bundled name, URDF path or text), or a loaded ``Robot`` (described by its
+            URDF; checked). Workers build it once and cache it; the plant never travels.
+        paths: a sequence of :class:`~drake_topt.path.JointPath` (or ``PiecewisePolynomial``).
+        tasks: instead of ``paths``, a sequence of :class:`PlanTask`, each with its own options
+            (over ``plan_options``) and optionally its own robot.
+        client: a ``distributed.Client`` to run on; ``None`` starts a ``LocalCluster`` of
+            ``workers`` processes with one thread each (Drake and Clarabel are CPU-bound; default
+            ``os.cpu_count()``) and closes it afterwards.
+        workers: worker processes of the ``LocalCluster`` (only with ``client=None``).
+        progress: optional callable ``progress(done, total, outcome)``, called on the caller's
+            side as each task completes (in completion order).
+        **plan_options: keyword arguments of :func:`drake_topt.plan` common to all tasks.
+
+    Returns:
+        list of :class:`PlanOutcome` in input order: the ``PlanResult`` (identical to a serial
+        ``plan`` call) or the error each task raised.
+
+    Raises:
+        ValueError: both or neither of ``paths`` and ``tasks``, a task that is not a
+            ``PlanTask``, or a bad ``workers``/``client``/``robot``.
+        ImportError: Dask is not installed (``pip install drake_topt[batch]``).
+    """
+    distributed = require_distributed()
+    if (paths is None) == (tasks is None):
+        raise ValueError("give either paths or tasks (a list of PlanTask), not both or neither")
+    if paths is not None:
+        if isinstance(paths, (str, bytes)) or not hasattr(paths, "__iter__"):
+            raise ValueError(f"paths must be a sequence of JointPath, got {type(paths).__name__}")
+        tasks = [PlanTask(p) for p in paths]
+    else:
+        tasks = list(tasks)
+        for i, t in enumerate(tasks):
+            if not isinstance(t, PlanTask):
+                raise ValueError(f"tasks[{i}] must be a PlanTask, got {type(t).__name__}")
+    if workers is not None:
+        if client is not None:
+            raise ValueError("workers sizes the LocalCluster that plan_many starts; with a client "
+                             "the cluster is already sized")
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    if client is not None and not isinstance(client, distributed.Client):
+        raise ValueError(f"client must be a distributed.Client, got {type(client).__name__}")
+    default_robot = as_description(robot)
+    descriptions = {}
+
+    outcomes = [None] * len(tasks)
+    payloads = {}
+    for i, task in enumerate(tasks):
+        name = task.name or f"task_{i:03d}"
+        try:
+            if not isinstance(task.options, dict):
+                raise ValueError(f"the options of task {name!r} must be a dict, got "
+                                 f"{type(task.options).__name__}")
+            desc = default_robot if task.robot is None else as_description(task.robot)
+            desc = descriptions.setdefault(desc.key, desc)
+            path, data = encode_path(task.path)
+        except ValueError as e:
+            outcomes[i] = _local_error(i, name, e)
+            continue
+        payloads[i] = (name, path, {"description": desc, "path": data,
+                                    "options": {**plan_options, **task.options}})
+
+    if client is not None or not payloads:
+        _run(client, distributed, payloads, outcomes, progress, len(tasks))
+        return outcomes
+    with _quiet_dask(), local_cluster(workers) as client:
+        _run(client, distributed, payloads, outcomes, progress, len(tasks))
+    return outcomes
+
+
+@contextlib.contextmanager
+def _quiet_dask():
+    """Keep the scheduler's and nannies' INFO lines (start, stop) off the caller's log while
+    plan_many runs its own cluster (pydrake's logging setup gives the root logger a handler)."""
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(max(level, logging.WARNING))
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+@contextlib.contextmanager
+def local_cluster(workers: int | None = None):
+    """A ``distributed.Client`` on a fresh ``LocalCluster`` of ``workers`` processes (default
+    ``os.cpu_count()``) with one thread each and no dashboard; closed on exit."""
+    distributed = require_distributed()
+    with distributed.LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                  processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        yield client
+
+
+def _run(client, distributed, payloads, outcomes, progress, total):
+    done = sum(o is not None for o in outcomes)
+    if progress is not None:
+        for o in outcomes:
+            if o is not None:
+                progress(done, total, o)
+    if not payloads:
+        return
+    batch = uuid.uuid4().hex[:8]
+    futures, meta = [], {}
+    for i, (name, path, payload) in payloads.items():
+        fut = client.submit(run_task, payload, key=f"drake_topt-plan-{batch}-{i}", pure=False)
+        futures.append(fut)
+        meta[fut.key] = (i, name, path, time.time())
+    for fut in distributed.as_completed(futures):
+        i, name, path, submitted = meta[fut.key]
+        try:
+            outcome = _outcome(i, name, fut.result(), path, submitted)
+        except Exception as e:  # noqa: BLE001 - a worker lost, a result that cannot be rebuilt
+            outcome = _local_error(i, name, e)
+        outcomes[i] = outcome
+        done += 1
+        fut.release()
+        if progress is not None:
+            progress(done, total, outcome)
+
+
+def progress_line(stream=None):
+    """A ``progress`` callback for :func:`plan_many`: one line per finished task on stderr."""
+    stream = stream or sys.stderr
+    t0 = time.perf_counter()
+
+    def report(done, total, outcome):
+        r = outcome.result
+        what = f"t_f = {r.traversal_time:.4f} s" if r is not None and outcome.error is None \
+            else (f"{type(outcome.error).__name__}: {str(outcome.error).splitlines()[0][:100]}"
+                  if outcome.error is not None else "")
+        print(f"[{done}/{total}] {time.perf_counter() - t0:7.1f} s  {outcome.name}: "
+              f"{outcome.status}  {what}", file=stream, flush=True)
+
+    return report
