@@ -1,4 +1,4 @@
-"""The ``drake-topt`` command line: ``plan``, ``simulate`` and ``paper``."""
+"""The ``drake-topt`` command line: ``plan``, ``simulate``, ``paper`` and ``batch``."""
 
 from __future__ import annotations
 
@@ -174,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     common(p, problem=False)
     p.add_argument("--no-meshcat", action="store_true", help="skip the HTML recordings")
     p.set_defaults(func=cmd_paper)
+
+    from drake_topt.batch.cli import add_batch_parser
+
+    add_batch_parser(sub)
     return parser
 
 

@@ -1,0 +1,137 @@
+"""``drake-topt batch TASKS.yaml --out DIR [--scheduler ADDRESS] [--workers N]``.
+
+Writes, for each task, ``DIR/<task>/result.json`` and ``trajectory.csv`` (as ``drake-topt plan``
+does; ``error.json`` for a task that raised), and ``DIR/summary.csv`` and ``DIR/summary.json``:
+task, status, traversal time, dense ratios per constraint family, timings (units in the column
+names). Progress: one line per finished task on stderr. Exit status 0 when every task is ``ok``,
+3 when some are not (their rows say why), 2 for a bad tasks file or command line.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["add_batch_parser", "cmd_batch", "write_summary"]
+
+
+def add_batch_parser(subparsers) -> None:
+    """Register the ``batch`` command on ``drake-topt``'s subparsers."""
+    p = subparsers.add_parser("batch", help="plan many tasks on Dask (pip install "
+                              "drake_topt[batch])", description=__doc__.split("\n\n")[0])
+    p.add_argument("tasks", help="tasks YAML file (see drake_topt.batch.tasks_file)")
+    p.add_argument("--out", default="out", help="output directory (default: out)")
+    p.add_argument("--scheduler", default=None,
+                   help="address of a running Dask scheduler (tcp://host:8786); default: a "
+                        "LocalCluster on this machine")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the LocalCluster (default: one per CPU)")
+    p.set_defaults(func=cmd_batch)
+
+
+def cmd_batch(args) -> int:
+    from drake_topt.batch.runner import PlanTask, _local_error, plan_many, progress_line, \
+        require_distributed
+    from drake_topt.batch.tasks_file import load_tasks_file
+
+    if args.scheduler is not None and args.workers is not None:
+        raise ValueError("--workers sizes the local cluster; with --scheduler the cluster is "
+                         "already sized")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        distributed = require_distributed()
+    except ImportError as e:
+        raise ValueError(str(e)) from None
+    batch = load_tasks_file(args.tasks)
+    base = Path(args.tasks).resolve().parent
+    robot = batch.robot.description(base)
+    defaults = batch.defaults.plan_kwargs()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    # A task whose path or robot cannot be loaded is reported as such; the others run.
+    tasks, index, outcomes = [], [], [None] * len(batch.tasks)
+    for i, entry in enumerate(batch.tasks):
+        try:
+            task_robot = None if entry.robot is None else entry.robot.description(base)
+            tasks.append(PlanTask(entry.joint_path(base), entry.options.plan_kwargs(),
+                                  robot=task_robot, name=entry.name))
+            index.append(i)
+        except ValueError as e:
+            outcomes[i] = _local_error(i, entry.name, e)
+    report = progress_line()
+    for o in outcomes:
+        if o is not None:
+            report(sum(x is not None for x in outcomes), len(outcomes), o)
+    offset = len(batch.tasks) - len(tasks)
+
+    def progress(done, total, outcome):
+        report(done + offset, len(outcomes), outcome)
+
+    if tasks:
+        client = None
+        if args.scheduler is not None:
+            try:
+                client = distributed.Client(args.scheduler, timeout="10s")
+            except (OSError, TimeoutError) as e:
+                raise ValueError(f"cannot reach the Dask scheduler at {args.scheduler}: "
+                                 f"{e}") from None
+        try:
+            ran = plan_many(robot, tasks=tasks, client=client, workers=args.workers,
+                            progress=progress, **defaults)
+        finally:
+            if client is not None:
+                client.close()
+        for i, o in zip(index, ran):
+            outcomes[i] = _reindexed(o, i)
+    for entry, o in zip(batch.tasks, outcomes):
+        write_outcome(o, out / entry.name, task_file=str(args.tasks))
+    write_summary(outcomes, out)
+    bad = [o for o in outcomes if not o.ok]
+    print(f"{len(outcomes) - len(bad)}/{len(outcomes)} tasks ok; summary in {out}/summary.csv",
+          file=sys.stderr)
+    return 0 if not bad else 3
+
+
+def _reindexed(outcome, index):
+    import dataclasses
+
+    return dataclasses.replace(outcome, index=index)
+
+
+def write_outcome(outcome, folder: Path, **extra) -> None:
+    """``result.json`` and ``trajectory.csv`` of a plan; ``error.json`` for a task that raised."""
+    from drake_topt.result import _json_default
+
+    folder.mkdir(parents=True, exist_ok=True)
+    info = {"task": outcome.name, "status": outcome.status, "batch_timings": outcome.timings,
+            "worker": outcome.worker, **extra}
+    if outcome.result is not None:
+        outcome.result.write_json(folder / "result.json", **info)
+        outcome.result.write_csv(folder / "trajectory.csv")
+    if outcome.error is not None:
+        e = outcome.error
+        attributes = {k: v for k, v in vars(e).items() if k not in ("remote_traceback", "result")}
+        data = {**info, "error": type(e).__name__, "message": str(e), "attributes": attributes,
+                "traceback": getattr(e, "remote_traceback", "")}
+        (folder / "error.json").write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+
+
+def write_summary(outcomes, out: Path) -> tuple[Path, Path]:
+    """``summary.csv`` and ``summary.json`` of a batch: one row per task (:meth:`PlanOutcome.summary`)."""
+    from drake_topt.result import _json_default
+
+    rows = [o.summary() for o in outcomes]
+    columns = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    out = Path(out)
+    with open(out / "summary.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / "summary.json").write_text(json.dumps(rows, indent=2, default=_json_default) + "\n")
+    return out / "summary.csv", out / "summary.json"
