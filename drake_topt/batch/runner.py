@@ -309,10 +309,10 @@ def _quiet_dask():
 @contextlib.contextmanager
 def local_cluster(workers: int | None = None):
     """A ``distributed.Client`` on a fresh ``LocalCluster`` of ``workers`` processes (default
-    ``os.cpu_count()``) with one thread each and no dashboard; closed on exit."""
+    ``os.cpu_count()``) with one thread each and its dashboard on a free port; closed on exit."""
     distributed = require_distributed()
     with distributed.LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                  processes=True, dashboard_address=None) as cluster, \
+                                  processes=True, dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
         yield client
 

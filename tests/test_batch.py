@@ -1,0 +1,278 @@
+"""Batch planning on Dask: transport of paths, results and errors; plan_many on a two-worker
+LocalCluster against serial plan(); the `drake-topt batch` command."""
+
+import json
+import pickle
+import sys
+
+import numpy as np
+import pytest
+
+from drake_topt import InfeasiblePathError, JointPath, Robot, SolverFailedError, plan
+from drake_topt.batch import PlanTask, RobotDescription, plan_many
+from drake_topt.batch.description import as_description, build_count, cached_robot
+from drake_topt.batch.transport import (PolynomialData, decode_error, decode_path, decode_result,
+                                        encode_error, encode_path, encode_result)
+from drake_topt.robot import bundled_model_path
+
+distributed = pytest.importorskip("distributed")
+
+N = 150
+BASE = np.array([[-0.6, 0.1, -0.2, 0.3, -0.7, 0.2],
+                 [-0.2, 0.35, 0.0, 0.6, -0.9, 0.6],
+                 [0.3, 0.2, -0.3, 0.2, -0.6, 1.0],
+                 [0.7, 0.45, 0.1, -0.2, -0.8, 1.2]])
+
+
+def _paths():
+    return [JointPath.from_waypoints(BASE + 0.05 * k)
+            for k in range(3)]
+
+
+@pytest.fixture(scope="module")
+def client():
+    """Two worker processes, one thread each (as plan_many's own cluster)."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as cluster, \
+            distributed.Client(cluster) as c:
+        yield c
+
+
+# ---------------------------------------------------------------------------- transport
+def test_pydrake_does_not_pickle_trajectories():
+    """Why paths and results travel as polynomial data (drop the encoding when this fails)."""
+    path = _paths()[0]
+    with pytest.raises(TypeError):
+        pickle.dumps(path.trajectory)
+
+
+def test_polynomial_data_rebuilds_the_path_exactly():
+    path = _paths()[1]
+    data = pickle.loads(pickle.dumps(encode_path(path)[1]))
+    assert isinstance(data, PolynomialData) and data.coefficients.shape == (3, 6, 1, 4)
+    again = decode_path(data)
+    u = np.linspace(0.0, 1.0, 997)
+    for k in range(3):
+        a = path.trajectory.MakeDerivative(k) if k else path.trajectory
+        b = again.trajectory.MakeDerivative(k) if k else again.trajectory
+        np.testing.assert_array_equal(a.vector_values(u), b.vector_values(u))
+    np.testing.assert_array_equal(path.breaks(), again.breaks())
+
+
+def test_encode_path_rejects_what_cannot_travel():
+    with pytest.raises(ValueError, match="JointPath or a pydrake Trajectory"):
+        encode_path(BASE)
+
+
+def test_result_round_trip_equals_the_plan(m16ib):
+    path = _paths()[0]
+    result = plan(m16ib, path, num_points=N)
+    back = decode_result(pickle.loads(pickle.dumps(encode_result(result))), path)
+    assert back.traversal_time == result.traversal_time
+    for name in ("s", "a", "b", "c", "t", "tau", "qd", "qdd"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(result, name))
+    t = np.linspace(0.0, result.traversal_time, 301)
+    for traj in ("trajectory", "torque", "motor_torque", "time_scaling"):
+        np.testing.assert_array_equal(getattr(back, traj).vector_values(t),
+                                      getattr(result, traj).vector_values(t))
+    np.testing.assert_array_equal(back.trajectory.MakeDerivative(2).vector_values(t),
+                                  result.trajectory.MakeDerivative(2).vector_values(t))
+    assert back.summary() == result.summary()
+
+
+def test_errors_travel_with_their_class_and_attributes():
+    try:
+        raise InfeasiblePathError("no motion", s=0.25, joint="joint_2", constraint="torque")
+    except InfeasiblePathError as e:
+        data = pickle.loads(pickle.dumps(encode_error(e)))
+    back = decode_error(data)
+    assert type(back) is InfeasiblePathError and str(back) == "no motion"
+    assert (back.s, back.joint, back.constraint) == (0.25, "joint_2", "torque")
+    assert "raise InfeasiblePathError" in back.remote_traceback
+    back = decode_error(encode_error(SolverFailedError("stopped", solver="scs", status="MaxIter")))
+    assert (type(back), back.solver, back.status) == (SolverFailedError, "scs", "MaxIter")
+
+
+# ---------------------------------------------------------------------------- robots
+def test_robot_description_builds_with_overrides_once_per_process(m16ib):
+    tau = 0.8 * m16ib.torque_upper
+    desc = RobotDescription("m16ib", {"torque_upper": tau.tolist()})
+    assert desc == RobotDescription("m16ib", {"torque_upper": tau}) and hash(desc) == hash(
+        RobotDescription("m16ib", {"torque_upper": list(tau)}))
+    assert desc != RobotDescription("m16ib")
+    robot = cached_robot(desc)
+    np.testing.assert_array_equal(robot.torque_upper, tau)
+    np.testing.assert_array_equal(robot.torque_lower, m16ib.torque_lower)
+    assert cached_robot(desc) is robot and build_count(desc) == 1
+    assert len(pickle.dumps(RobotDescription("m16ib"))) < 200
+    with pytest.raises(ValueError, match="unknown robot override.*'viscous'"):
+        RobotDescription("m16ib", {"viscous": [0.0] * 6})
+    with pytest.raises(ValueError, match="torque_upper.*one entry per joint"):
+        RobotDescription("m16ib", {"torque_upper": [1.0, 2.0]}).build()
+
+
+def test_a_loaded_robot_is_described_by_its_urdf(m16ib):
+    import dataclasses
+
+    desc = as_description(m16ib)
+    assert desc.model == m16ib.urdf_text and cached_robot(desc).joint_names == m16ib.joint_names
+    changed = dataclasses.replace(m16ib, coulomb=np.zeros(6))
+    with pytest.raises(ValueError, match="differs from its own URDF in 'coulomb'"):
+        as_description(changed)
+    with pytest.raises(ValueError, match="robot must be"):
+        as_description(42)
+
+
+# ---------------------------------------------------------------------------- plan_many
+def test_plan_many_without_dask_names_the_extra(monkeypatch, m16ib):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # makes `import distributed` fail
+    with pytest.raises(ImportError, match=r"pip install drake_topt\[batch\]"):
+        plan_many("m16ib", _paths())
+
+
+def test_plan_many_checks_its_arguments(client):
+    with pytest.raises(ValueError, match="either paths or tasks"):
+        plan_many("m16ib", client=client)
+    with pytest.raises(ValueError, match="either paths or tasks"):
+        plan_many("m16ib", _paths(), tasks=[], client=client)
+    with pytest.raises(ValueError, match=r"tasks\[1\] must be a PlanTask"):
+        plan_many("m16ib", tasks=[PlanTask(_paths()[0]), _paths()[0]], client=client)
+    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+        plan_many("m16ib", _paths(), workers=0)
+    with pytest.raises(ValueError, match="with a client the cluster is already sized"):
+        plan_many("m16ib", _paths(), client=client, workers=2)
+
+
+def test_plan_many_equals_serial_plan_with_failures(client, m16ib):
+    """Three paths, one infeasible task (torque below gravity), one bad input, one that cannot
+    travel, a payload robot: in input order, identical to serial plan()."""
+    paths = _paths()
+    heavy = str(bundled_model_path("m16ib").with_name("m16ib_payload20.urdf"))
+    weak = np.full(6, 1.0)  # N m: far below the static torque of the arm
+    tasks = [PlanTask(p) for p in paths] + [
+        PlanTask(paths[0], {"torque_upper": weak}, name="weak"),
+        PlanTask(paths[0], {"num_points": 2}, name="bad_grid"),
+        PlanTask("not a path", name="not_a_path"),
+        PlanTask(paths[2], {"num_points": 120, "jerk_weight": 0.0}, robot=heavy, name="heavy"),
+    ]
+    seen = []
+    outcomes = plan_many(m16ib, tasks=tasks, client=client, num_points=N,
+                         progress=lambda done, total, o: seen.append((done, total, o.index)))
+    assert [o.index for o in outcomes] == list(range(len(tasks)))
+    assert [o.status for o in outcomes] == ["ok"] * 3 + ["infeasible", "error", "error", "ok"]
+    assert sorted(i for _, _, i in seen) == list(range(len(tasks)))
+    assert [d for d, _, _ in seen] == list(range(1, len(tasks) + 1))
+
+    for path, o in zip(paths, outcomes):
+        serial = plan(m16ib, path, num_points=N)
+        assert o.result.traversal_time == pytest.approx(serial.traversal_time, rel=1e-9, abs=0)
+        np.testing.assert_array_equal(o.result.b, serial.b)
+        t = np.linspace(0.0, serial.traversal_time, 200)
+        np.testing.assert_allclose(o.result.trajectory.vector_values(t),
+                                   serial.trajectory.vector_values(t), rtol=0, atol=1e-12)
+        assert o.error is None and o.unwrap() is o.result and o.timings["round_trip"] > 0
+    heavy_serial = plan(Robot.from_urdf(heavy), paths[2], num_points=120)
+    assert outcomes[6].result.robot_name == "m16ib_payload20"
+    assert outcomes[6].result.traversal_time == pytest.approx(heavy_serial.traversal_time,
+                                                              rel=1e-9, abs=0)
+    assert outcomes[6].result.traversal_time > outcomes[2].result.traversal_time
+
+    weak_o, bad_o, travel_o = outcomes[3:6]
+    assert isinstance(weak_o.error, InfeasiblePathError) and weak_o.error.constraint == "torque"
+    assert weak_o.error.joint in m16ib.joint_names and weak_o.result is None
+    with pytest.raises(InfeasiblePathError):
+        weak_o.unwrap()
+    assert type(bad_o.error) is ValueError and "num_points" in str(bad_o.error)
+    assert "planner.py" in bad_o.error.remote_traceback
+    assert "JointPath" in str(travel_o.error) and travel_o.worker == ""  # never left the caller
+
+    # Built once per worker process and cached: one cold lookup per (worker, robot).
+    ran = [o for o in outcomes if o.worker]
+    cold = {(o.worker, o.result.robot_name if o.result else "m16ib") for o in ran
+            if o.timings["robot_build"] > 0}
+    assert len(cold) == sum(o.timings["robot_build"] > 0 for o in ran) <= 2 * 2
+    row = outcomes[0].summary()
+    assert row["status"] == "ok" and row["torque_ratio [-]"] <= 1.0 + 1e-3
+    assert row["traversal_time [s]"] == outcomes[0].result.traversal_time
+
+
+def test_plan_many_starts_and_closes_its_own_cluster(m16ib):
+    outcomes = plan_many("m16ib", _paths()[:1], workers=1, num_points=N)
+    assert outcomes[0].ok
+    assert outcomes[0].result.traversal_time == pytest.approx(
+        plan(m16ib, _paths()[0], num_points=N).traversal_time, rel=1e-9, abs=0)
+
+
+def test_plan_many_reissues_worker_warnings(client, m16ib):
+    from drake_topt.verification import PlanVerificationWarning
+
+    # A loose grid and a strict tolerance: the plan exceeds its limits between grid points.
+    with pytest.warns(PlanVerificationWarning, match="strict"):
+        (o,) = plan_many(m16ib, tasks=[PlanTask(_paths()[0], name="strict")], client=client,
+                         num_points=8, verify_tolerance=1e-9)
+    assert o.status == "failed" and o.result is not None and o.error is None and o.warnings
+
+
+# ---------------------------------------------------------------------------- CLI
+def test_cli_batch(client, tmp_path, m16ib):
+    from drake_topt.cli import main
+
+    np.savetxt(tmp_path / "b.csv", BASE + 0.05, delimiter=",")
+    waypoints = json.dumps(BASE.tolist())
+    (tmp_path / "tasks.yaml").write_text(f"""
+robot: {{model: m16ib}}
+defaults: {{num_points: {N}}}
+tasks:
+  - name: a
+    waypoints: {waypoints}
+  - name: b
+    path_file: b.csv
+    options: {{num_points: 120}}
+  - name: weak
+    path_file: b.csv
+    options: {{torque_upper: [1, 1, 1, 1, 1, 1]}}
+  - name: missing
+    path_file: nowhere.csv
+""")
+    out = tmp_path / "out"
+    rc = main(["batch", str(tmp_path / "tasks.yaml"), "--out", str(out),
+               "--scheduler", client.scheduler.address])
+    assert rc == 3  # two tasks are not ok
+    rows = json.loads((out / "summary.json").read_text())
+    assert [(r["task"], r["status"]) for r in rows] == [("a", "ok"), ("b", "ok"),
+                                                         ("weak", "infeasible"), ("missing", "error")]
+    serial = plan(m16ib, JointPath.from_waypoints(BASE + 0.05), num_points=120)
+    assert rows[1]["traversal_time [s]"] == pytest.approx(serial.traversal_time, rel=1e-9, abs=0)
+    result = json.loads((out / "b" / "result.json").read_text())
+    assert result["num_points"] == 120 and result["status"] == "ok"
+    assert (out / "a" / "trajectory.csv").read_text().startswith("t,q_joint_1")
+    error = json.loads((out / "weak" / "error.json").read_text())
+    assert error["error"] == "InfeasiblePathError" and error["attributes"]["constraint"] == "torque"
+    assert "nowhere.csv" in rows[3]["error"]
+    header = (out / "summary.csv").read_text().splitlines()[0]
+    assert "traversal_time [s]" in header and "torque_ratio [-]" in header
+
+
+@pytest.mark.parametrize("text, message", [
+    ("tasks: []", "lists no tasks"),
+    ("tasks: [{name: a, waypoints: [[0, 1], [1, 2]]}, {name: a, path_file: x.csv}]", "used twice"),
+    ("tasks: [{name: ../up, path_file: x.csv}]", "plain folder name"),
+    ("tasks: [{nmae: a}]", "unknown to the schema"),
+    ("robot: {model: nowhere.urdf}\ntasks: [{path_file: x.csv}]", "neither a bundled model"),
+])
+def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):
+    from drake_topt.cli import main
+
+    (tmp_path / "tasks.yaml").write_text(text)
+    assert main(["batch", str(tmp_path / "tasks.yaml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("drake-topt: error: ") and message in err[-1]
+
+
+def test_cli_batch_bad_flags(tmp_path, capsys):
+    from drake_topt.cli import main
+
+    (tmp_path / "tasks.yaml").write_text("tasks: [{path_file: x.csv}]")
+    assert main(["batch", str(tmp_path / "tasks.yaml"), "--scheduler", "tcp://x:1",
+                 "--workers", "2"]) == 2
+    assert "--workers sizes the local cluster" in capsys.readouterr().err
