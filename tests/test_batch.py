@@ -59,6 +59,23 @@ def test_polynomial_data_rebuilds_the_path_exactly():
     np.testing.assert_array_equal(path.breaks(), again.breaks())
 
 
+def test_both_polynomial_routes_agree(m16ib):
+    """The Serialize attributes and the public per-segment accessors give the same data."""
+    from drake_topt.batch.transport import coefficients_of, from_coefficients
+
+    result = plan(m16ib, _paths()[0], num_points=N)
+    for pp in (result.time_scaling, result.torque, _paths()[2].trajectory):
+        fast = PolynomialData.encode(pp)
+        breaks, coefficients = coefficients_of(pp)
+        np.testing.assert_array_equal(fast.breaks, breaks)
+        np.testing.assert_array_equal(fast.coefficients, coefficients)
+        t = np.linspace(pp.start_time(), pp.end_time(), 301)
+        for again in (fast.decode(), from_coefficients(breaks, coefficients)):
+            np.testing.assert_array_equal(again.vector_values(t), pp.vector_values(t))
+            np.testing.assert_array_equal(again.MakeDerivative(1).vector_values(t),
+                                          pp.MakeDerivative(1).vector_values(t))
+
+
 def test_encode_path_rejects_what_cannot_travel():
     with pytest.raises(ValueError, match="JointPath or a pydrake Trajectory"):
         encode_path(BASE)

@@ -23,7 +23,7 @@ import traceback
 
 import numpy as np
 
-__all__ = ["PolynomialData", "encode_path", "decode_path", "ResultData", "encode_result",
+__all__ = ["PolynomialData", "coefficients_of", "from_coefficients", "encode_path", "decode_path", "ResultData", "encode_result",
            "decode_result", "ErrorData", "encode_error", "decode_error"]
 
 
@@ -42,31 +42,53 @@ class PolynomialData:
 
     @classmethod
     def encode(cls, pp) -> "PolynomialData":
-        num, rows, cols = pp.get_number_of_segments(), pp.rows(), pp.cols()
-        polys = [[[pp.getPolynomial(k, i, j).GetCoefficients() for j in range(cols)]
-                  for i in range(rows)] for k in range(num)]
-        degree = max(len(c) for seg in polys for row in seg for c in row) - 1
-        coefficients = np.zeros((num, rows, cols, degree + 1))
-        for k, seg in enumerate(polys):
-            for i, row in enumerate(seg):
-                for j, c in enumerate(row):
-                    coefficients[k, i, j, :len(c)] = c
-        return cls(np.asarray(pp.get_segment_times(), float), coefficients)
+        if hasattr(pp, "_polynomials"):
+            # pydrake binds PiecewisePolynomial::Serialize (what yaml_dump_typed writes) as the
+            # attributes _breaks and _polynomials: one vectorized copy.
+            return cls(np.array(pp._breaks, float), np.array(pp._polynomials, float))
+        return cls(*coefficients_of(pp))
 
     def decode(self):
         """The ``PiecewisePolynomial`` (evaluates identically to the encoded one)."""
-        from pydrake.polynomial import Polynomial
         from pydrake.trajectories import PiecewisePolynomial
 
-        num, rows, cols, _ = self.coefficients.shape
-        matrices = []
-        for k in range(num):
-            m = np.empty((rows, cols), dtype=object)
-            for i in range(rows):
-                for j in range(cols):
-                    m[i, j] = Polynomial(self.coefficients[k, i, j])
-            matrices.append(m)
-        return PiecewisePolynomial(matrices, list(self.breaks))
+        pp = PiecewisePolynomial()
+        if not hasattr(pp, "_polynomials"):
+            return from_coefficients(self.breaks, self.coefficients)
+        pp._breaks = self.breaks
+        pp._polynomials = self.coefficients
+        return pp
+
+
+def coefficients_of(pp):
+    """``(breaks, coefficients)`` of a ``PiecewisePolynomial`` through its public accessors (one
+    call per segment and entry; the slow route where pydrake lacks the Serialize attributes)."""
+    num, rows, cols = pp.get_number_of_segments(), pp.rows(), pp.cols()
+    polys = [[[pp.getPolynomial(k, i, j).GetCoefficients() for j in range(cols)]
+              for i in range(rows)] for k in range(num)]
+    degree = max(len(c) for seg in polys for row in seg for c in row) - 1
+    coefficients = np.zeros((num, rows, cols, degree + 1))
+    for k, seg in enumerate(polys):
+        for i, row in enumerate(seg):
+            for j, c in enumerate(row):
+                coefficients[k, i, j, :len(c)] = c
+    return np.asarray(pp.get_segment_times(), float), coefficients
+
+
+def from_coefficients(breaks, coefficients):
+    """The ``PiecewisePolynomial`` of :func:`coefficients_of`'s data, from ``Polynomial`` objects."""
+    from pydrake.polynomial import Polynomial
+    from pydrake.trajectories import PiecewisePolynomial
+
+    num, rows, cols, _ = coefficients.shape
+    matrices = []
+    for k in range(num):
+        m = np.empty((rows, cols), dtype=object)
+        for i in range(rows):
+            for j in range(cols):
+                m[i, j] = Polynomial(coefficients[k, i, j])
+        matrices.append(m)
+    return PiecewisePolynomial(matrices, list(breaks))
 
 
 def encode_path(path):

@@ -1,0 +1,144 @@
+"""Throughput of batch planning: serial plan() against plan_many on a LocalCluster.
+
+On the bundled M-16iB and ``--tasks`` smooth random joint paths (five waypoints each, seeded),
+grid ``--num-points``:
+
+* serial: ``plan()`` in a loop in this process (plans/s);
+* ``plan_many`` on a ``LocalCluster`` of ``--workers`` processes (1 thread each), started once
+  (start-up time reported separately), warmed up by one batch, then timed (plans/s);
+* per-task overhead: ``(wall x workers - sum of plan times) / tasks`` (what the cluster spends
+  beyond planning, per task), the outcomes' own ``overhead`` timing (serialization, transfer,
+  scheduling, robot lookup), the round trip of an empty task, and the payload sizes each way.
+
+Other engineers' jobs may share the machine's cores: the numbers say how loaded it was
+(``os.getloadavg``) before and after. Writes ``--out/bench_batch.json``.
+
+Usage: python analysis/bench_batch.py [--tasks 16] [--num-points 400] [--workers 2] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def random_paths(robot, count, *, seed=0, waypoints=5):
+    """Smooth joint paths inside the middle half of the joint ranges (not-a-knot splines)."""
+    from drake_topt import JointPath
+
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.position_lower, robot.position_upper
+    mid, half = 0.5 * (lo + hi), 0.25 * np.minimum(hi - lo, 2.0)
+    paths = []
+    for _ in range(count):
+        start = mid + half * rng.uniform(-1, 1, robot.num_joints)
+        steps = rng.normal(0.0, 0.25, (waypoints - 1, robot.num_joints))
+        Q = np.clip(start + np.vstack([np.zeros(robot.num_joints), np.cumsum(steps, axis=0)]),
+                    mid - 2 * half, mid + 2 * half)
+        paths.append(JointPath.from_waypoints(Q))
+    return paths
+
+
+def _noop(x):
+    return x
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", type=int, default=16)
+    parser.add_argument("--num-points", type=int, default=400)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("analysis/out/bench_batch"))
+    args = parser.parse_args(argv)
+
+    import warnings
+
+    from drake_topt.verification import PlanVerificationWarning
+
+    warnings.simplefilter("ignore", PlanVerificationWarning)
+    from drake_topt import Robot, plan
+    from drake_topt.batch import RobotDescription, plan_many
+    from drake_topt.batch.runner import local_cluster
+    from drake_topt.batch.transport import encode_path, encode_result
+
+    load = [os.getloadavg()[0]]
+    robot = Robot.bundled("m16ib")
+    paths = random_paths(robot, args.tasks)
+    N = args.num_points
+    print(f"{args.tasks} paths, N = {N}, {args.workers} workers, {os.cpu_count()} cores, "
+          f"load average {load[0]:.2f}", flush=True)
+
+    plan(robot, paths[0], num_points=N)  # warm-up (imports, first solve)
+    t0 = time.perf_counter()
+    serial = [plan(robot, p, num_points=N) for p in paths]
+    t_serial = time.perf_counter() - t0
+    plan_sum = sum(r.timings["total"] for r in serial)
+    print(f"serial: {t_serial:.2f} s, {args.tasks / t_serial:.2f} plans/s "
+          f"(plan() total {plan_sum / args.tasks * 1e3:.0f} ms per path)", flush=True)
+
+    desc = RobotDescription("m16ib")
+    payload = {"description": desc, "path": encode_path(paths[0])[1], "options": {"num_points": N}}
+    sizes = {"task_payload_bytes": len(pickle.dumps(payload)),
+             "result_bytes": len(pickle.dumps(encode_result(serial[0])))}
+
+    t0 = time.perf_counter()
+    with local_cluster(args.workers) as client:
+        t_start = time.perf_counter() - t0
+        client.wait_for_workers(args.workers)
+        print(f"LocalCluster start-up: {t_start:.2f} s", flush=True)
+        plan_many(desc, paths[:2 * args.workers], client=client, num_points=N)  # warm-up
+        # Round trip of an empty task (scheduling + transfer, nothing to compute).
+        lat = []
+        for i in range(50):
+            s = time.perf_counter()
+            client.submit(_noop, i, pure=False).result()
+            lat.append(time.perf_counter() - s)
+        t0 = time.perf_counter()
+        outcomes = plan_many(desc, paths, client=client, num_points=N)
+        t_par = time.perf_counter() - t0
+    load.append(os.getloadavg()[0])
+    # Coarse grids may miss the dense check by a few 1e-3 (status "failed", result kept): the
+    # timing is what counts here.
+    assert all(o.result is not None for o in outcomes), [o for o in outcomes if o.result is None]
+    equal = max(abs(o.result.traversal_time - r.traversal_time) / r.traversal_time
+                for o, r in zip(outcomes, serial))
+    par_sum = sum(o.timings["plan"] for o in outcomes)
+    overhead = (t_par * args.workers - par_sum) / args.tasks
+    own = np.array([o.timings["overhead"] for o in outcomes])
+    row = {
+        "tasks": args.tasks, "num_points": N, "workers": args.workers, "cores": os.cpu_count(),
+        "load_average_before_after": load,
+        "serial_wall_s": t_serial, "serial_plans_per_s": args.tasks / t_serial,
+        "serial_plan_s_mean": plan_sum / args.tasks,
+        "cluster_startup_s": t_start,
+        "parallel_wall_s": t_par, "parallel_plans_per_s": args.tasks / t_par,
+        "speedup": t_serial / t_par,
+        "parallel_plan_s_mean": par_sum / args.tasks,
+        "overhead_per_task_s": overhead,
+        "outcome_overhead_s_median": float(np.median(own)),
+        "empty_task_round_trip_s_median": float(np.median(lat)),
+        "max_relative_traversal_time_difference": equal,
+        "verified": sum(o.ok for o in outcomes),
+        **sizes,
+    }
+    print(f"plan_many: {t_par:.2f} s, {row['parallel_plans_per_s']:.2f} plans/s, speed-up "
+          f"{row['speedup']:.2f} x; plan() inside workers {row['parallel_plan_s_mean'] * 1e3:.0f} "
+          f"ms per path", flush=True)
+    print(f"overhead per task {overhead * 1e3:.1f} ms (outcome timings: median "
+          f"{row['outcome_overhead_s_median'] * 1e3:.1f} ms); empty-task round trip "
+          f"{row['empty_task_round_trip_s_median'] * 1e3:.1f} ms; payload {sizes['task_payload_bytes']}"
+          f" B out, {sizes['result_bytes']} B back; max |dt_f|/t_f vs serial {equal:.1e}; "
+          f"load average {load[0]:.2f} -> {load[1]:.2f}", flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "bench_batch.json").write_text(json.dumps(row, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
