@@ -20,7 +20,7 @@ import time
 import uuid
 import warnings
 
-from drake_topt.batch.description import RobotDescription, as_description, cached_robot
+from drake_topt.batch.description import as_description, build_count, cached_robot
 from drake_topt.batch.transport import (decode_error, decode_path, decode_result, encode_error,
                                         encode_path, encode_result)
 
@@ -31,6 +31,9 @@ __all__ = ["PlanTask", "PlanOutcome", "plan_many", "STATUSES", "require_distribu
 #: :class:`~drake_topt.errors.PlanningError`, e.g. the solver failed, or a plan whose verification
 #: failed), ``error`` (anything else: bad input, a path that cannot travel, a bug).
 STATUSES = ("ok", "infeasible", "failed", "error")
+
+#: Descriptions whose model text is longer than this (bytes) are scattered to the cluster once.
+SCATTER_BYTES = 1024
 
 
 def require_distributed():
@@ -158,12 +161,10 @@ def run_task(payload: dict) -> dict:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            from drake_topt.batch import description as _d
-
-            before = _d.build_count(payload["description"])
+            before = build_count(payload["description"])
             t0 = time.perf_counter()
             robot = cached_robot(payload["description"])
-            if _d.build_count(payload["description"]) != before:
+            if build_count(payload["description"]) != before:
                 envelope["robot_build"] = time.perf_counter() - t0
             path = decode_path(payload["path"])
             result = plan(robot, path, **payload["options"])
@@ -326,8 +327,16 @@ def _run(client, distributed, payloads, outcomes, progress, total):
     if not payloads:
         return
     batch = uuid.uuid4().hex[:8]
+    # A description carrying URDF text goes to the cluster once, not with every task.
+    shared = {}
+    for _, _, payload in payloads.values():
+        desc = payload["description"]
+        if len(desc.model) > SCATTER_BYTES and desc.key not in shared:
+            shared[desc.key] = client.scatter(desc, hash=False)
     futures, meta = [], {}
     for i, (name, path, payload) in payloads.items():
+        if payload["description"].key in shared:
+            payload = {**payload, "description": shared[payload["description"].key]}
         fut = client.submit(run_task, payload, key=f"drake_topt-plan-{batch}-{i}", pure=False)
         futures.append(fut)
         meta[fut.key] = (i, name, path, time.time())
