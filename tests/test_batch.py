@@ -220,6 +220,19 @@ def test_plan_many_starts_and_closes_its_own_cluster(m16ib):
         plan(m16ib, _paths()[0], num_points=N).traversal_time, rel=1e-9, abs=0)
 
 
+def test_plan_iter_streams_and_stops_early(client):
+    from drake_topt.batch import plan_iter
+
+    stream = plan_iter("m16ib", _paths() + ["not a path"], client=client, num_points=N)
+    assert stream.total == 4
+    first = next(stream)  # tasks that could not be sent come first
+    assert (first.index, first.status) == (3, "error")
+    second = next(stream)
+    stream.close()  # cancels the rest
+    assert second.ok and second.index in (0, 1, 2)
+    assert not [k for k in client.futures if str(k).startswith("drake_topt-plan-")]
+
+
 def test_plan_many_reissues_worker_warnings(client, m16ib):
     from drake_topt.verification import PlanVerificationWarning
 

@@ -10,6 +10,7 @@ names). Progress: one line per finished task on stderr. Exit status 0 when every
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -32,7 +33,7 @@ def add_batch_parser(subparsers) -> None:
 
 
 def cmd_batch(args) -> int:
-    from drake_topt.batch.runner import PlanTask, _local_error, plan_many, progress_line, \
+    from drake_topt.batch.runner import PlanTask, _local_error, plan_iter, progress_line, \
         require_distributed
     from drake_topt.batch.tasks_file import load_tasks_file
 
@@ -52,8 +53,21 @@ def cmd_batch(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
-    # A task whose path or robot cannot be loaded is reported as such; the others run.
-    tasks, index, outcomes = [], [], [None] * len(batch.tasks)
+    # A task whose path or robot cannot be loaded is reported as such; the others run. Each
+    # outcome is written as it arrives and dropped (only its summary row is kept).
+    report = progress_line()
+    rows = [None] * len(batch.tasks)
+    done = 0
+
+    def finish(index, outcome):
+        nonlocal done
+        outcome = dataclasses.replace(outcome, index=index)
+        write_outcome(outcome, out / batch.tasks[index].name, task_file=str(args.tasks))
+        rows[index] = outcome.summary()
+        done += 1
+        report(done, len(rows), outcome)
+
+    tasks, index = [], []
     for i, entry in enumerate(batch.tasks):
         try:
             task_robot = None if entry.robot is None else entry.robot.description(base)
@@ -61,16 +75,7 @@ def cmd_batch(args) -> int:
                                   robot=task_robot, name=entry.name))
             index.append(i)
         except ValueError as e:
-            outcomes[i] = _local_error(i, entry.name, e)
-    report = progress_line()
-    for o in outcomes:
-        if o is not None:
-            report(sum(x is not None for x in outcomes), len(outcomes), o)
-    offset = len(batch.tasks) - len(tasks)
-
-    def progress(done, total, outcome):
-        report(done + offset, len(outcomes), outcome)
-
+            finish(i, _local_error(i, entry.name, e))
     if tasks:
         client = None
         if args.scheduler is not None:
@@ -80,26 +85,17 @@ def cmd_batch(args) -> int:
                 raise ValueError(f"cannot reach the Dask scheduler at {args.scheduler}: "
                                  f"{e}") from None
         try:
-            ran = plan_many(robot, tasks=tasks, client=client, workers=args.workers,
-                            progress=progress, **defaults)
+            for outcome in plan_iter(robot, tasks=tasks, client=client, workers=args.workers,
+                                     **defaults):
+                finish(index[outcome.index], outcome)
         finally:
             if client is not None:
                 client.close()
-        for i, o in zip(index, ran):
-            outcomes[i] = _reindexed(o, i)
-    for entry, o in zip(batch.tasks, outcomes):
-        write_outcome(o, out / entry.name, task_file=str(args.tasks))
-    write_summary(outcomes, out)
-    bad = [o for o in outcomes if not o.ok]
-    print(f"{len(outcomes) - len(bad)}/{len(outcomes)} tasks ok; summary in {out}/summary.csv",
+    write_summary(rows, out)
+    bad = [r for r in rows if r["status"] != "ok"]
+    print(f"{len(rows) - len(bad)}/{len(rows)} tasks ok; summary in {out}/summary.csv",
           file=sys.stderr)
     return 0 if not bad else 3
-
-
-def _reindexed(outcome, index):
-    import dataclasses
-
-    return dataclasses.replace(outcome, index=index)
 
 
 def write_outcome(outcome, folder: Path, **extra) -> None:
@@ -120,11 +116,11 @@ def write_outcome(outcome, folder: Path, **extra) -> None:
         (folder / "error.json").write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
-def write_summary(outcomes, out: Path) -> tuple[Path, Path]:
-    """``summary.csv`` and ``summary.json`` of a batch: one row per task (:meth:`PlanOutcome.summary`)."""
+def write_summary(rows, out: Path) -> tuple[Path, Path]:
+    """``summary.csv`` and ``summary.json`` of a batch from its rows (:meth:`PlanOutcome.summary`,
+    one per task; the CSV's columns are the union of the rows' keys)."""
     from drake_topt.result import _json_default
 
-    rows = [o.summary() for o in outcomes]
     columns = []
     for row in rows:
         columns += [k for k in row if k not in columns]

@@ -24,7 +24,7 @@ from drake_topt.batch.description import as_description, build_count, cached_rob
 from drake_topt.batch.transport import (decode_error, decode_path, decode_result, encode_error,
                                         encode_path, encode_result)
 
-__all__ = ["PlanTask", "PlanOutcome", "plan_many", "STATUSES", "require_distributed", "local_cluster"]
+__all__ = ["PlanTask", "PlanOutcome", "plan_many", "plan_iter", "STATUSES", "require_distributed", "local_cluster"]
 
 #: Outcome statuses: ``ok`` (a plan that passed its dense verification), ``infeasible``
 #: (:class:`~drake_topt.errors.InfeasiblePathError`), ``failed`` (another
@@ -239,12 +239,49 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
 
     Returns:
         list of :class:`PlanOutcome` in input order: the ``PlanResult`` (identical to a serial
-        ``plan`` call) or the error each task raised.
+        ``plan`` call) or the error each task raised. For batches whose results do not fit in
+        the caller's memory together, :func:`plan_iter` hands them out one at a time.
 
     Raises:
         ValueError: both or neither of ``paths`` and ``tasks``, a task that is not a
             ``PlanTask``, or a bad ``workers``/``client``/``robot``.
         ImportError: Dask is not installed (``pip install drake_topt[batch]``).
+    """
+    stream = plan_iter(robot, paths, tasks=tasks, client=client, workers=workers, **plan_options)
+    outcomes = [None] * stream.total
+    for done, outcome in enumerate(stream, 1):
+        outcomes[outcome.index] = outcome
+        if progress is not None:
+            progress(done, stream.total, outcome)
+    return outcomes
+
+
+class _OutcomeStream:
+    """The iterator of :func:`plan_iter`; ``total`` is the number of tasks."""
+
+    def __init__(self, total, generator):
+        self.total = total
+        self._generator = generator
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        return next(self._generator)
+
+    def close(self):
+        """Stop early: cancels what has not run and closes a cluster of plan_iter's own."""
+        self._generator.close()
+
+
+def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
+              **plan_options):
+    """:func:`plan_many` as an iterator of :class:`PlanOutcome` in completion order.
+
+    Arguments as :func:`plan_many` (checked at the call, before any task runs). The outcomes of
+    tasks that could not be sent (e.g. a path that cannot travel) come first. The iterator's
+    ``total`` is the number of tasks; a ``LocalCluster`` of its own lives until the iterator is
+    exhausted or closed.
     """
     distributed = require_distributed()
     if (paths is None) == (tasks is None):
@@ -268,9 +305,7 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
         raise ValueError(f"client must be a distributed.Client, got {type(client).__name__}")
     default_robot = as_description(robot)
     descriptions = {}
-
-    outcomes = [None] * len(tasks)
-    payloads = {}
+    local, payloads = [], {}
     for i, task in enumerate(tasks):
         name = task.name or f"task_{i:03d}"
         try:
@@ -281,17 +316,22 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
             desc = descriptions.setdefault(desc.key, desc)
             path, data = encode_path(task.path)
         except ValueError as e:
-            outcomes[i] = _local_error(i, name, e)
+            local.append(_local_error(i, name, e))
             continue
         payloads[i] = (name, path, {"description": desc, "path": data,
                                     "options": {**plan_options, **task.options}})
+    return _OutcomeStream(len(tasks), _stream(local, payloads, client, workers, distributed))
 
-    if client is not None or not payloads:
-        _run(client, distributed, payloads, outcomes, progress, len(tasks))
-        return outcomes
-    with _quiet_dask(), local_cluster(workers) as client:
-        _run(client, distributed, payloads, outcomes, progress, len(tasks))
-    return outcomes
+
+def _stream(local, payloads, client, workers, distributed):
+    yield from local
+    if not payloads:
+        return
+    if client is not None:
+        yield from _run(client, distributed, payloads)
+        return
+    with _quiet_dask(), local_cluster(workers) as own:
+        yield from _run(own, distributed, payloads)
 
 
 @contextlib.contextmanager
@@ -318,14 +358,8 @@ def local_cluster(workers: int | None = None):
         yield client
 
 
-def _run(client, distributed, payloads, outcomes, progress, total):
-    done = sum(o is not None for o in outcomes)
-    if progress is not None:
-        for o in outcomes:
-            if o is not None:
-                progress(done, total, o)
-    if not payloads:
-        return
+def _run(client, distributed, payloads):
+    """Submit every payload, yield the outcomes as they complete, release each result."""
     batch = uuid.uuid4().hex[:8]
     # A description carrying URDF text goes to the cluster once, not with every task.
     shared = {}
@@ -340,17 +374,18 @@ def _run(client, distributed, payloads, outcomes, progress, total):
         fut = client.submit(run_task, payload, key=f"drake_topt-plan-{batch}-{i}", pure=False)
         futures.append(fut)
         meta[fut.key] = (i, name, path, time.time())
-    for fut in distributed.as_completed(futures):
-        i, name, path, submitted = meta[fut.key]
-        try:
-            outcome = _outcome(i, name, fut.result(), path, submitted)
-        except Exception as e:  # noqa: BLE001 - a worker lost, a result that cannot be rebuilt
-            outcome = _local_error(i, name, e)
-        outcomes[i] = outcome
-        done += 1
-        fut.release()
-        if progress is not None:
-            progress(done, total, outcome)
+    try:
+        for fut in distributed.as_completed(futures):
+            i, name, path, submitted = meta.pop(fut.key)
+            try:
+                outcome = _outcome(i, name, fut.result(), path, submitted)
+            except Exception as e:  # noqa: BLE001 - a worker lost, a result that cannot be rebuilt
+                outcome = _local_error(i, name, e)
+            fut.release()
+            yield outcome
+    finally:
+        if meta:  # stopped early: drop what has not run
+            client.cancel([f for f in futures if f.key in meta])
 
 
 def progress_line(stream=None):
