@@ -158,6 +158,8 @@ def test_plan_many_checks_its_arguments(client):
         plan_many("m16ib", _paths(), workers=0)
     with pytest.raises(ValueError, match="with a client the cluster is already sized"):
         plan_many("m16ib", _paths(), client=client, workers=2)
+    with pytest.raises(ValueError, match="csv_dt must be a time step > 0"):
+        plan_many("m16ib", _paths(), client=client, csv_dt=0.0)
 
 
 def test_plan_many_equals_serial_plan_with_failures(client, m16ib):
@@ -273,6 +275,8 @@ tasks:
                                                          ("weak", "infeasible"), ("missing", "error")]
     serial = plan(m16ib, JointPath.from_waypoints(BASE + 0.05), num_points=120)
     assert rows[1]["traversal_time [s]"] == pytest.approx(serial.traversal_time, rel=1e-9, abs=0)
+    serial_csv = serial.write_csv(tmp_path / "serial.csv")
+    assert (out / "b" / "trajectory.csv").read_text() == serial_csv.read_text()  # made on a worker
     result = json.loads((out / "b" / "result.json").read_text())
     assert result["num_points"] == 120 and result["status"] == "ok"
     assert (out / "a" / "trajectory.csv").read_text().startswith("t,q_joint_1")

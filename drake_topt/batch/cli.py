@@ -15,7 +15,10 @@ import json
 import sys
 from pathlib import Path
 
-__all__ = ["add_batch_parser", "cmd_batch", "write_summary"]
+__all__ = ["add_batch_parser", "cmd_batch", "write_outcome", "write_summary"]
+
+#: Sampling step of ``trajectory.csv``, s (as ``drake-topt plan`` writes it).
+CSV_DT = 1e-3
 
 
 def add_batch_parser(subparsers) -> None:
@@ -86,7 +89,7 @@ def cmd_batch(args) -> int:
                                  f"{e}") from None
         try:
             for outcome in plan_iter(robot, tasks=tasks, client=client, workers=args.workers,
-                                     **defaults):
+                                     csv_dt=CSV_DT, **defaults):
                 finish(index[outcome.index], outcome)
         finally:
             if client is not None:
@@ -107,7 +110,10 @@ def write_outcome(outcome, folder: Path, **extra) -> None:
             "worker": outcome.worker, **extra}
     if outcome.result is not None:
         outcome.result.write_json(folder / "result.json", **info)
-        outcome.result.write_csv(folder / "trajectory.csv")
+        if outcome.trajectory_csv is not None:
+            (folder / "trajectory.csv").write_text(outcome.trajectory_csv)
+        else:
+            outcome.result.write_csv(folder / "trajectory.csv", dt=CSV_DT)
     if outcome.error is not None:
         e = outcome.error
         attributes = {k: v for k, v in vars(e).items() if k not in ("remote_traceback", "result")}

@@ -90,6 +90,8 @@ class PlanOutcome:
             wall clocks: exact on one machine, as good as the clock sync on a cluster.
         worker: ``host:pid`` of the process that ran it.
         warnings: warnings the task raised on the worker (also re-issued to the caller).
+        trajectory_csv: with ``csv_dt``, the text of ``result.write_csv(file, dt=csv_dt)``,
+            made on the worker (sampling is the costliest part of writing a result), else None.
     """
 
     index: int
@@ -100,6 +102,7 @@ class PlanOutcome:
     timings: dict = dataclasses.field(default_factory=dict)
     worker: str = ""
     warnings: tuple = ()
+    trajectory_csv: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -172,11 +175,22 @@ def run_task(payload: dict) -> dict:
                                 for w in caught]
         envelope["status"] = "ok" if result.verification.passed else "failed"
         envelope["result"] = encode_result(result)
+        if payload.get("csv_dt") is not None:
+            envelope["csv"] = _csv_text(result, payload["csv_dt"])
     except Exception as e:  # noqa: BLE001 - every task failure becomes an outcome
         envelope["status"] = _status_of(e)
         envelope["error"] = encode_error(e)
     envelope["end"] = time.time()
     return envelope
+
+
+def _csv_text(result, dt) -> str:
+    """``result.write_csv(..., dt)``'s file as text (written where the plan was made)."""
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return result.write_csv(Path(tmp) / "trajectory.csv", dt=dt).read_text()
 
 
 def _reissue(records, label):
@@ -205,7 +219,8 @@ def _outcome(index, name, envelope, path, submitted) -> PlanOutcome:
     _reissue(envelope["warnings"], name)
     return PlanOutcome(index=index, name=name, status=envelope["status"], result=result,
                        error=error, timings=timings, worker=envelope["worker"],
-                       warnings=tuple(m for _, _, m in envelope["warnings"]))
+                       warnings=tuple(m for _, _, m in envelope["warnings"]),
+                       trajectory_csv=envelope.get("csv"))
 
 
 def _local_error(index, name, error) -> PlanOutcome:
@@ -213,7 +228,7 @@ def _local_error(index, name, error) -> PlanOutcome:
 
 
 def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
-              progress=None, **plan_options) -> list:
+              progress=None, csv_dt: float | None = None, **plan_options) -> list:
     """Plan many paths (or a sweep of option sets) on a Dask cluster; one outcome per task.
 
     Two forms::
@@ -235,6 +250,8 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
         workers: worker processes of the ``LocalCluster`` (only with ``client=None``).
         progress: optional callable ``progress(done, total, outcome)``, called on the caller's
             side as each task completes (in completion order).
+        csv_dt: s; when given, each worker also samples its plan every ``csv_dt`` seconds into
+            ``PlanResult.write_csv``'s text (``PlanOutcome.trajectory_csv``).
         **plan_options: keyword arguments of :func:`drake_topt.plan` common to all tasks.
 
     Returns:
@@ -247,7 +264,8 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
             ``PlanTask``, or a bad ``workers``/``client``/``robot``.
         ImportError: Dask is not installed (``pip install drake_topt[batch]``).
     """
-    stream = plan_iter(robot, paths, tasks=tasks, client=client, workers=workers, **plan_options)
+    stream = plan_iter(robot, paths, tasks=tasks, client=client, workers=workers, csv_dt=csv_dt,
+                       **plan_options)
     outcomes = [None] * stream.total
     for done, outcome in enumerate(stream, 1):
         outcomes[outcome.index] = outcome
@@ -275,7 +293,7 @@ class _OutcomeStream:
 
 
 def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
-              **plan_options):
+              csv_dt: float | None = None, **plan_options):
     """:func:`plan_many` as an iterator of :class:`PlanOutcome` in completion order.
 
     Arguments as :func:`plan_many` (checked at the call, before any task runs). The outcomes of
@@ -303,6 +321,9 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
             raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if client is not None and not isinstance(client, distributed.Client):
         raise ValueError(f"client must be a distributed.Client, got {type(client).__name__}")
+    if csv_dt is not None and (isinstance(csv_dt, bool) or not isinstance(csv_dt, (int, float))
+                               or not 0 < csv_dt < float("inf")):
+        raise ValueError(f"csv_dt must be a time step > 0 in s, or None; got {csv_dt!r}")
     default_robot = as_description(robot)
     descriptions = {}
     local, payloads = [], {}
@@ -318,7 +339,7 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
         except ValueError as e:
             local.append(_local_error(i, name, e))
             continue
-        payloads[i] = (name, path, {"description": desc, "path": data,
+        payloads[i] = (name, path, {"description": desc, "path": data, "csv_dt": csv_dt,
                                     "options": {**plan_options, **task.options}})
     return _OutcomeStream(len(tasks), _stream(local, payloads, client, workers, distributed))
 
