@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PlanScenario", "load_scenario", "load_robot_and_path"]
+__all__ = ["PlanScenario", "load_scenario", "load_robot_and_path", "load_yaml_file"]
 
 
 @dataclasses.dataclass
@@ -57,19 +57,26 @@ class PlanScenario:
         return kw
 
 
-def load_scenario(path=None) -> PlanScenario:
-    """Load a problem file; ``None`` gives the bundled default."""
-    if path is None:
-        return PlanScenario()
+def load_yaml_file(schema, path, *, what: str = "problem file"):
+    """``yaml_load_typed(schema=schema, filename=path)`` with a ``ValueError`` naming ``what``
+    and the file when it is missing or does not match the schema."""
     from pydrake.common.yaml import yaml_load_typed
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"problem file not found: {path}")
+        raise ValueError(f"{what} not found: {path}")
     try:
-        scenario = yaml_load_typed(schema=PlanScenario, filename=str(path))
+        return yaml_load_typed(schema=schema, filename=str(path))
     except RuntimeError as e:
-        raise ValueError(f"problem file {path}: {e}") from None
+        raise ValueError(f"{what} {path}: {e}") from None
+
+
+def load_scenario(path=None) -> PlanScenario:
+    """Load a problem file; ``None`` gives the bundled default."""
+    if path is None:
+        return PlanScenario()
+    path = Path(path)
+    scenario = load_yaml_file(PlanScenario, path)
     from drake_topt.robot import BUNDLED_MODELS
 
     if scenario.path_file and not Path(scenario.path_file).is_absolute():

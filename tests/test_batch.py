@@ -306,6 +306,9 @@ def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):
 def test_cli_batch_bad_flags(tmp_path, capsys):
     from drake_topt.cli import main
 
+    assert main(["batch", str(tmp_path / "nowhere.yaml")]) == 2
+    assert "tasks file not found" in capsys.readouterr().err
+
     (tmp_path / "tasks.yaml").write_text("tasks: [{path_file: x.csv}]")
     assert main(["batch", str(tmp_path / "tasks.yaml"), "--scheduler", "tcp://x:1",
                  "--workers", "2"]) == 2

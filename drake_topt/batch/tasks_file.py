@@ -150,15 +150,10 @@ def load_tasks_file(path) -> TasksFile:
         ValueError: the file is missing, does not match the schema, has no tasks, or a task name
             is repeated or not a plain folder name.
     """
-    from pydrake.common.yaml import yaml_load_typed
+    from drake_topt.config import load_yaml_file
 
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"tasks file not found: {path}")
-    try:
-        batch = yaml_load_typed(schema=TasksFile, filename=str(path))
-    except RuntimeError as e:
-        raise ValueError(f"tasks file {path}: {e}") from None
+    batch = load_yaml_file(TasksFile, path, what="tasks file")
     if not batch.tasks:
         raise ValueError(f"tasks file {path} lists no tasks")
     seen = set()
