@@ -6,6 +6,7 @@ grid ``--num-points``:
 * serial: ``plan()`` in a loop in this process (plans/s);
 * ``plan_many`` on a ``LocalCluster`` of ``--workers`` processes (1 thread each), started once
   (start-up time reported separately), warmed up by one batch, then timed (plans/s);
+* the two interleaved ``--repeats`` times (the machine's load drifts), medians reported;
 * per-task overhead: ``(wall x workers - sum of plan times) / tasks`` (what the cluster spends
   beyond planning, per task), the outcomes' own ``overhead`` timing (serialization, transfer,
   scheduling, robot lookup), the round trip of an empty task, and the payload sizes each way.
@@ -54,6 +55,7 @@ def main(argv=None) -> int:
     parser.add_argument("--tasks", type=int, default=16)
     parser.add_argument("--num-points", type=int, default=400)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved serial/parallel runs")
     parser.add_argument("--out", type=Path, default=Path("analysis/out/bench_batch"))
     args = parser.parse_args(argv)
 
@@ -75,19 +77,14 @@ def main(argv=None) -> int:
           f"load average {load[0]:.2f}", flush=True)
 
     plan(robot, paths[0], num_points=N)  # warm-up (imports, first solve)
-    t0 = time.perf_counter()
-    serial = [plan(robot, p, num_points=N) for p in paths]
-    t_serial = time.perf_counter() - t0
-    plan_sum = sum(r.timings["total"] for r in serial)
-    print(f"serial: {t_serial:.2f} s, {args.tasks / t_serial:.2f} plans/s "
-          f"(plan() total {plan_sum / args.tasks * 1e3:.0f} ms per path)", flush=True)
-
     desc = RobotDescription("m16ib")
     payload = {"description": desc, "path": encode_path(paths[0])[1], "options": {"num_points": N}}
+    serial = [plan(robot, p, num_points=N) for p in paths[:1]]
     sizes = {"task_payload_bytes": len(pickle.dumps(payload)),
              "result_bytes": len(pickle.dumps(encode_result(serial[0])))}
 
     t0 = time.perf_counter()
+    runs = []
     with local_cluster(args.workers) as client:
         t_start = time.perf_counter() - t0
         client.wait_for_workers(args.workers)
@@ -99,42 +96,65 @@ def main(argv=None) -> int:
             s = time.perf_counter()
             client.submit(_noop, i, pure=False).result()
             lat.append(time.perf_counter() - s)
-        t0 = time.perf_counter()
-        outcomes = plan_many(desc, paths, client=client, num_points=N)
-        t_par = time.perf_counter() - t0
+        for rep in range(args.repeats):
+            t0 = time.perf_counter()
+            serial = [plan(robot, p, num_points=N) for p in paths]
+            t_serial = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            outcomes = plan_many(desc, paths, client=client, num_points=N)
+            t_par = time.perf_counter() - t0
+            # Coarse grids may miss the dense check by a few 1e-3 (status "failed", result
+            # kept): the timing is what counts here.
+            assert all(o.result is not None for o in outcomes)
+            runs.append({
+                "serial_wall_s": t_serial, "parallel_wall_s": t_par,
+                "serial_plan_s_mean": sum(r.timings["total"] for r in serial) / args.tasks,
+                "parallel_plan_s_mean": sum(o.timings["plan"] for o in outcomes) / args.tasks,
+                "overhead_per_task_s": (t_par * args.workers
+                                        - sum(o.timings["plan"] for o in outcomes)) / args.tasks,
+                "outcome_overhead_s_median": float(np.median([o.timings["overhead"]
+                                                              for o in outcomes])),
+                "max_relative_traversal_time_difference": max(
+                    abs(o.result.traversal_time - r.traversal_time) / r.traversal_time
+                    for o, r in zip(outcomes, serial)),
+                "load_average": os.getloadavg()[0],
+            })
+            r = runs[-1]
+            print(f"run {rep + 1}: serial {args.tasks / t_serial:.2f} plans/s (plan() "
+                  f"{r['serial_plan_s_mean'] * 1e3:.0f} ms), plan_many {args.tasks / t_par:.2f} "
+                  f"plans/s (plan() in workers {r['parallel_plan_s_mean'] * 1e3:.0f} ms), "
+                  f"speed-up {t_serial / t_par:.2f}, overhead {r['overhead_per_task_s'] * 1e3:.0f}"
+                  f" ms/task, load {r['load_average']:.2f}", flush=True)
     load.append(os.getloadavg()[0])
-    # Coarse grids may miss the dense check by a few 1e-3 (status "failed", result kept): the
-    # timing is what counts here.
-    assert all(o.result is not None for o in outcomes), [o for o in outcomes if o.result is None]
-    equal = max(abs(o.result.traversal_time - r.traversal_time) / r.traversal_time
-                for o, r in zip(outcomes, serial))
-    par_sum = sum(o.timings["plan"] for o in outcomes)
-    overhead = (t_par * args.workers - par_sum) / args.tasks
-    own = np.array([o.timings["overhead"] for o in outcomes])
+
+    def med(key):
+        return float(np.median([r[key] for r in runs]))
+
     row = {
         "tasks": args.tasks, "num_points": N, "workers": args.workers, "cores": os.cpu_count(),
-        "load_average_before_after": load,
-        "serial_wall_s": t_serial, "serial_plans_per_s": args.tasks / t_serial,
-        "serial_plan_s_mean": plan_sum / args.tasks,
+        "repeats": args.repeats, "load_average_before_after": load, "runs": runs,
+        "serial_plans_per_s": args.tasks / med("serial_wall_s"),
+        "parallel_plans_per_s": args.tasks / med("parallel_wall_s"),
+        "speedup_median": float(np.median([r["serial_wall_s"] / r["parallel_wall_s"]
+                                           for r in runs])),
+        "serial_plan_s_mean": med("serial_plan_s_mean"),
+        "parallel_plan_s_mean": med("parallel_plan_s_mean"),
         "cluster_startup_s": t_start,
-        "parallel_wall_s": t_par, "parallel_plans_per_s": args.tasks / t_par,
-        "speedup": t_serial / t_par,
-        "parallel_plan_s_mean": par_sum / args.tasks,
-        "overhead_per_task_s": overhead,
-        "outcome_overhead_s_median": float(np.median(own)),
+        "overhead_per_task_s": med("overhead_per_task_s"),
+        "outcome_overhead_s_median": med("outcome_overhead_s_median"),
         "empty_task_round_trip_s_median": float(np.median(lat)),
-        "max_relative_traversal_time_difference": equal,
-        "verified": sum(o.ok for o in outcomes),
+        "max_relative_traversal_time_difference": max(
+            r["max_relative_traversal_time_difference"] for r in runs),
         **sizes,
     }
-    print(f"plan_many: {t_par:.2f} s, {row['parallel_plans_per_s']:.2f} plans/s, speed-up "
-          f"{row['speedup']:.2f} x; plan() inside workers {row['parallel_plan_s_mean'] * 1e3:.0f} "
-          f"ms per path", flush=True)
-    print(f"overhead per task {overhead * 1e3:.1f} ms (outcome timings: median "
+    print(f"median of {args.repeats}: serial {row['serial_plans_per_s']:.2f} plans/s, plan_many "
+          f"{row['parallel_plans_per_s']:.2f} plans/s, speed-up {row['speedup_median']:.2f} x; "
+          f"overhead per task {row['overhead_per_task_s'] * 1e3:.1f} ms (outcome timings "
           f"{row['outcome_overhead_s_median'] * 1e3:.1f} ms); empty-task round trip "
-          f"{row['empty_task_round_trip_s_median'] * 1e3:.1f} ms; payload {sizes['task_payload_bytes']}"
-          f" B out, {sizes['result_bytes']} B back; max |dt_f|/t_f vs serial {equal:.1e}; "
-          f"load average {load[0]:.2f} -> {load[1]:.2f}", flush=True)
+          f"{row['empty_task_round_trip_s_median'] * 1e3:.1f} ms; payload "
+          f"{sizes['task_payload_bytes']} B out, {sizes['result_bytes']} B back; max |dt_f|/t_f "
+          f"vs serial {row['max_relative_traversal_time_difference']:.1e}; load average "
+          f"{load[0]:.2f} -> {load[1]:.2f}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "bench_batch.json").write_text(json.dumps(row, indent=2) + "\n")
     return 0
