@@ -1,6 +1,7 @@
 """Batch planning on Dask: transport of paths, results and errors; plan_many on a two-worker
 LocalCluster against serial plan(); the `drake-topt batch` command."""
 
+import importlib.util
 import json
 import pickle
 import sys
@@ -15,7 +16,8 @@ from drake_topt.batch.transport import (PolynomialData, decode_error, decode_pat
                                         encode_error, encode_path, encode_result)
 from drake_topt.robot import bundled_model_path
 
-distributed = pytest.importorskip("distributed")
+needs_dask = pytest.mark.skipif(importlib.util.find_spec("distributed") is None,
+                                reason="dask[distributed] is not installed (the batch extra)")
 
 N = 150
 BASE = np.array([[-0.6, 0.1, -0.2, 0.3, -0.7, 0.2],
@@ -32,6 +34,7 @@ def _paths():
 @pytest.fixture(scope="module")
 def client():
     """Two worker processes, one thread each (as plan_many's own cluster)."""
+    distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as c:
@@ -147,6 +150,17 @@ def test_plan_many_without_dask_names_the_extra(monkeypatch, m16ib):
         plan_many("m16ib", _paths())
 
 
+def test_cli_batch_without_dask_is_one_error_line(monkeypatch, tmp_path, capsys):
+    from drake_topt.cli import main
+
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    (tmp_path / "tasks.yaml").write_text("tasks: [{path_file: x.csv}]")
+    assert main(["batch", str(tmp_path / "tasks.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("drake-topt: error: batch planning runs on Dask: "
+                                               "pip install drake_topt[batch]")
+
+
 def test_plan_many_checks_its_arguments(client):
     with pytest.raises(ValueError, match="either paths or tasks"):
         plan_many("m16ib", client=client)
@@ -215,6 +229,7 @@ def test_plan_many_equals_serial_plan_with_failures(client, m16ib):
     assert row["traversal_time [s]"] == outcomes[0].result.traversal_time
 
 
+@needs_dask
 def test_plan_many_starts_and_closes_its_own_cluster(m16ib):
     outcomes = plan_many("m16ib", _paths()[:1], workers=1, num_points=N)
     assert outcomes[0].ok
@@ -287,6 +302,7 @@ tasks:
     assert "traversal_time [s]" in header and "torque_ratio [-]" in header
 
 
+@needs_dask
 @pytest.mark.parametrize("text, message", [
     ("tasks: []", "lists no tasks"),
     ("tasks: [{name: a, waypoints: [[0, 1], [1, 2]]}, {name: a, path_file: x.csv}]", "used twice"),
@@ -303,6 +319,7 @@ def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):
     assert err[-1].startswith("drake-topt: error: ") and message in err[-1]
 
 
+@needs_dask
 def test_cli_batch_bad_flags(tmp_path, capsys):
     from drake_topt.cli import main
 

@@ -36,7 +36,7 @@ def add_batch_parser(subparsers) -> None:
 
 
 def cmd_batch(args) -> int:
-    from drake_topt.batch.runner import PlanTask, _local_error, plan_iter, progress_line, \
+    from drake_topt.batch.runner import PlanTask, outcome_of_error, plan_iter, progress_line, \
         require_distributed
     from drake_topt.batch.tasks_file import load_tasks_file
 
@@ -78,7 +78,7 @@ def cmd_batch(args) -> int:
                                   robot=task_robot, name=entry.name))
             index.append(i)
         except ValueError as e:
-            finish(i, _local_error(i, entry.name, e))
+            finish(i, outcome_of_error(i, entry.name, e))
     if tasks:
         client = None
         if args.scheduler is not None:

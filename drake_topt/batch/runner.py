@@ -24,7 +24,8 @@ from drake_topt.batch.description import as_description, build_count, cached_rob
 from drake_topt.batch.transport import (decode_error, decode_path, decode_result, encode_error,
                                         encode_path, encode_result)
 
-__all__ = ["PlanTask", "PlanOutcome", "plan_many", "plan_iter", "STATUSES", "require_distributed", "local_cluster"]
+__all__ = ["PlanTask", "PlanOutcome", "plan_many", "plan_iter", "STATUSES", "require_distributed",
+           "local_cluster", "outcome_of_error"]
 
 #: Outcome statuses: ``ok`` (a plan that passed its dense verification), ``infeasible``
 #: (:class:`~drake_topt.errors.InfeasiblePathError`), ``failed`` (another
@@ -223,7 +224,8 @@ def _outcome(index, name, envelope, path, submitted) -> PlanOutcome:
                        trajectory_csv=envelope.get("csv"))
 
 
-def _local_error(index, name, error) -> PlanOutcome:
+def outcome_of_error(index, name, error) -> PlanOutcome:
+    """The outcome of a task that raised ``error`` before or instead of running."""
     return PlanOutcome(index=index, name=name, status=_status_of(error), error=error)
 
 
@@ -337,7 +339,7 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
             desc = descriptions.setdefault(desc.key, desc)
             path, data = encode_path(task.path)
         except ValueError as e:
-            local.append(_local_error(i, name, e))
+            local.append(outcome_of_error(i, name, e))
             continue
         payloads[i] = (name, path, {"description": desc, "path": data, "csv_dt": csv_dt,
                                     "options": {**plan_options, **task.options}})
@@ -401,7 +403,7 @@ def _run(client, distributed, payloads):
             try:
                 outcome = _outcome(i, name, fut.result(), path, submitted)
             except Exception as e:  # noqa: BLE001 - a worker lost, a result that cannot be rebuilt
-                outcome = _local_error(i, name, e)
+                outcome = outcome_of_error(i, name, e)
             fut.release()
             yield outcome
     finally:
