@@ -248,7 +248,9 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
             (over ``plan_options``) and optionally its own robot.
         client: a ``distributed.Client`` to run on; ``None`` starts a ``LocalCluster`` of
             ``workers`` processes with one thread each (Drake and Clarabel are CPU-bound; default
-            ``os.cpu_count()``) and closes it afterwards.
+            ``os.cpu_count()``) and closes it afterwards. Give your own cluster's workers one
+            thread each too (``--nthreads 1``): a worker records its task's warnings with
+            ``warnings.catch_warnings``, which threads of one process would share.
         workers: worker processes of the ``LocalCluster`` (only with ``client=None``).
         progress: optional callable ``progress(done, total, outcome)``, called on the caller's
             side as each task completes (in completion order).
