@@ -11,8 +11,14 @@ grid ``--num-points``:
   beyond planning, per task), the outcomes' own ``overhead`` timing (serialization, transfer,
   scheduling, robot lookup), the round trip of an empty task, and the payload sizes each way.
 
-Other engineers' jobs may share the machine's cores: the numbers say how loaded it was
-(``os.getloadavg``) before and after. Writes ``--out/bench_batch.json``.
+Other engineers' jobs may share the machine's cores, and with the kernel's autogroup scheduling
+all processes of one session (this script and its workers) share one fair share of the CPU: wall
+clock speed-ups then say little. So the CPU time is accounted too (``getrusage`` of this process,
+which runs the scheduler and the nannies, and of every worker): the idle cluster's own CPU rate
+(heartbeats, monitors), measured for a few seconds and subtracted; CPU seconds per plan serially
+and per task on the cluster (workers, and caller + scheduler), and from them the plans/s that W
+idle cores would give (``W / worker CPU per task``, capped by ``1 / caller CPU per task``).
+Writes ``--out/bench_batch.json``.
 
 Usage: python analysis/bench_batch.py [--tasks 16] [--num-points 400] [--workers 2] [--out DIR]
 """
@@ -48,6 +54,19 @@ def random_paths(robot, count, *, seed=0, waypoints=5):
 
 def _noop(x):
     return x
+
+
+def _cpu_seconds(dask_worker=None):
+    """User + system CPU time of this process, s."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _cluster_cpu(client):
+    """(caller + scheduler CPU s, sum of the workers' CPU s)."""
+    return _cpu_seconds(), sum(client.run(_cpu_seconds).values())
 
 
 def main(argv=None) -> int:
@@ -90,6 +109,13 @@ def main(argv=None) -> int:
         client.wait_for_workers(args.workers)
         print(f"LocalCluster start-up: {t_start:.2f} s", flush=True)
         plan_many(desc, paths[:2 * args.workers], client=client, num_points=N)  # warm-up
+        # The idle cluster's own CPU rate (scheduler, nannies, worker heartbeats), CPU s per s.
+        idle0, t_idle = _cluster_cpu(client), time.perf_counter()
+        time.sleep(3.0)
+        idle1, t_idle = _cluster_cpu(client), time.perf_counter() - t_idle
+        idle_rate = [(b - a) / t_idle for a, b in zip(idle0, idle1)]
+        print(f"idle cluster CPU: caller/scheduler {idle_rate[0] * 100:.1f} %, workers "
+              f"{idle_rate[1] * 100:.1f} % of a core", flush=True)
         # Round trip of an empty task (scheduling + transfer, nothing to compute).
         lat = []
         for i in range(50):
@@ -97,12 +123,14 @@ def main(argv=None) -> int:
             client.submit(_noop, i, pure=False).result()
             lat.append(time.perf_counter() - s)
         for rep in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _cpu_seconds()
             serial = [plan(robot, p, num_points=N) for p in paths]
-            t_serial = time.perf_counter() - t0
+            t_serial, cpu_serial = time.perf_counter() - t0, _cpu_seconds() - c0
+            caller0, workers0 = _cluster_cpu(client)
             t0 = time.perf_counter()
             outcomes = plan_many(desc, paths, client=client, num_points=N)
             t_par = time.perf_counter() - t0
+            caller1, workers1 = _cluster_cpu(client)
             # Coarse grids may miss the dense check by a few 1e-3 (status "failed", result
             # kept): the timing is what counts here.
             assert all(o.result is not None for o in outcomes)
@@ -118,13 +146,20 @@ def main(argv=None) -> int:
                     abs(o.result.traversal_time - r.traversal_time) / r.traversal_time
                     for o, r in zip(outcomes, serial)),
                 "load_average": os.getloadavg()[0],
+                "serial_cpu_per_plan_s": cpu_serial / args.tasks,
+                "worker_cpu_per_task_s": (workers1 - workers0 - idle_rate[1] * t_par)
+                / args.tasks,
+                "caller_cpu_per_task_s": (caller1 - caller0 - idle_rate[0] * t_par) / args.tasks,
             })
             r = runs[-1]
             print(f"run {rep + 1}: serial {args.tasks / t_serial:.2f} plans/s (plan() "
                   f"{r['serial_plan_s_mean'] * 1e3:.0f} ms), plan_many {args.tasks / t_par:.2f} "
                   f"plans/s (plan() in workers {r['parallel_plan_s_mean'] * 1e3:.0f} ms), "
                   f"speed-up {t_serial / t_par:.2f}, overhead {r['overhead_per_task_s'] * 1e3:.0f}"
-                  f" ms/task, load {r['load_average']:.2f}", flush=True)
+                  f" ms/task, load {r['load_average']:.2f}; CPU per plan: serial "
+                  f"{r['serial_cpu_per_plan_s'] * 1e3:.0f} ms, workers "
+                  f"{r['worker_cpu_per_task_s'] * 1e3:.0f} ms + caller/scheduler "
+                  f"{r['caller_cpu_per_task_s'] * 1e3:.0f} ms", flush=True)
     load.append(os.getloadavg()[0])
 
     def med(key):
@@ -133,6 +168,7 @@ def main(argv=None) -> int:
     row = {
         "tasks": args.tasks, "num_points": N, "workers": args.workers, "cores": os.cpu_count(),
         "repeats": args.repeats, "load_average_before_after": load, "runs": runs,
+        "idle_cluster_cpu_rate": {"caller_scheduler": idle_rate[0], "workers": idle_rate[1]},
         "serial_plans_per_s": args.tasks / med("serial_wall_s"),
         "parallel_plans_per_s": args.tasks / med("parallel_wall_s"),
         "speedup_median": float(np.median([r["serial_wall_s"] / r["parallel_wall_s"]
@@ -145,8 +181,16 @@ def main(argv=None) -> int:
         "empty_task_round_trip_s_median": float(np.median(lat)),
         "max_relative_traversal_time_difference": max(
             r["max_relative_traversal_time_difference"] for r in runs),
+        "serial_cpu_per_plan_s": med("serial_cpu_per_plan_s"),
+        "worker_cpu_per_task_s": med("worker_cpu_per_task_s"),
+        "caller_cpu_per_task_s": med("caller_cpu_per_task_s"),
         **sizes,
     }
+    row["cpu_overhead_per_task_s"] = (row["worker_cpu_per_task_s"] + row["caller_cpu_per_task_s"]
+                                      - row["serial_cpu_per_plan_s"])
+    row["idle_cores_plans_per_s"] = {
+        w: min(w / row["worker_cpu_per_task_s"], 1.0 / row["caller_cpu_per_task_s"])
+        for w in (1, 2, 8, 64)}
     print(f"median of {args.repeats}: serial {row['serial_plans_per_s']:.2f} plans/s, plan_many "
           f"{row['parallel_plans_per_s']:.2f} plans/s, speed-up {row['speedup_median']:.2f} x; "
           f"overhead per task {row['overhead_per_task_s'] * 1e3:.1f} ms (outcome timings "
@@ -155,6 +199,12 @@ def main(argv=None) -> int:
           f"{sizes['task_payload_bytes']} B out, {sizes['result_bytes']} B back; max |dt_f|/t_f "
           f"vs serial {row['max_relative_traversal_time_difference']:.1e}; load average "
           f"{load[0]:.2f} -> {load[1]:.2f}", flush=True)
+    print(f"CPU per plan: serial {row['serial_cpu_per_plan_s'] * 1e3:.0f} ms; on the cluster "
+          f"{row['worker_cpu_per_task_s'] * 1e3:.0f} ms in workers + "
+          f"{row['caller_cpu_per_task_s'] * 1e3:.0f} ms caller/scheduler (overhead "
+          f"{row['cpu_overhead_per_task_s'] * 1e3:.0f} ms); on idle cores: "
+          + ", ".join(f"{w} workers {v:.1f} plans/s" for w, v in
+                      row["idle_cores_plans_per_s"].items()), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "bench_batch.json").write_text(json.dumps(row, indent=2) + "\n")
     return 0
