@@ -13,11 +13,12 @@ grid ``--num-points``:
 
 Other engineers' jobs may share the machine's cores, and with the kernel's autogroup scheduling
 all processes of one session (this script and its workers) share one fair share of the CPU: wall
-clock speed-ups then say little. So the CPU time is accounted too (``getrusage`` of this process,
-which runs the scheduler and the nannies, and of every worker): the idle cluster's own CPU rate
-(heartbeats, monitors), measured for a few seconds and subtracted; CPU seconds per plan serially
-and per task on the cluster (workers, and caller + scheduler), and from them the plans/s that W
-idle cores would give (``W / worker CPU per task``, capped by ``1 / caller CPU per task``).
+clock speed-ups then say little. So CPU time is accounted too: per plan serially
+(``time.process_time``), per task in the worker (``PlanOutcome.timings["worker_cpu"]``), per task
+on the caller (rebuilding the result, ``timings["caller_cpu"]``) plus the scheduler's CPU per task
+(a burst of empty tasks, ``getrusage`` of this process, which runs the scheduler and the nannies,
+less the idle cluster's own rate); from them the plans/s that W idle cores would give
+(``W / worker CPU per task``, capped by ``1 / caller and scheduler CPU per task``).
 Writes ``--out/bench_batch.json``.
 
 Usage: python analysis/bench_batch.py [--tasks 16] [--num-points 400] [--workers 2] [--out DIR]
@@ -56,17 +57,12 @@ def _noop(x):
     return x
 
 
-def _cpu_seconds(dask_worker=None):
-    """User + system CPU time of this process, s."""
+def _cpu_seconds():
+    """User + system CPU time of this process (all threads), s."""
     import resource
 
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
-
-
-def _cluster_cpu(client):
-    """(caller + scheduler CPU s, sum of the workers' CPU s)."""
-    return _cpu_seconds(), sum(client.run(_cpu_seconds).values())
 
 
 def main(argv=None) -> int:
@@ -109,13 +105,17 @@ def main(argv=None) -> int:
         client.wait_for_workers(args.workers)
         print(f"LocalCluster start-up: {t_start:.2f} s", flush=True)
         plan_many(desc, paths[:2 * args.workers], client=client, num_points=N)  # warm-up
-        # The idle cluster's own CPU rate (scheduler, nannies, worker heartbeats), CPU s per s.
-        idle0, t_idle = _cluster_cpu(client), time.perf_counter()
+        # The idle cluster's own CPU rate in this process (scheduler, nannies), CPU s per s, and
+        # the scheduler's CPU per task from a burst of empty tasks.
+        c0, t0 = _cpu_seconds(), time.perf_counter()
         time.sleep(3.0)
-        idle1, t_idle = _cluster_cpu(client), time.perf_counter() - t_idle
-        idle_rate = [(b - a) / t_idle for a, b in zip(idle0, idle1)]
-        print(f"idle cluster CPU: caller/scheduler {idle_rate[0] * 100:.1f} %, workers "
-              f"{idle_rate[1] * 100:.1f} % of a core", flush=True)
+        idle_rate = (_cpu_seconds() - c0) / (time.perf_counter() - t0)
+        c0, t0 = _cpu_seconds(), time.perf_counter()
+        client.gather(client.map(_noop, range(1000), pure=False))
+        t_burst = time.perf_counter() - t0
+        scheduler_cpu = (_cpu_seconds() - c0 - idle_rate * t_burst) / 1000
+        print(f"idle cluster: {idle_rate * 100:.1f} % of a core in this process; 1000 empty tasks "
+              f"in {t_burst:.2f} s, {scheduler_cpu * 1e3:.2f} ms CPU each here", flush=True)
         # Round trip of an empty task (scheduling + transfer, nothing to compute).
         lat = []
         for i in range(50):
@@ -126,11 +126,9 @@ def main(argv=None) -> int:
             t0, c0 = time.perf_counter(), _cpu_seconds()
             serial = [plan(robot, p, num_points=N) for p in paths]
             t_serial, cpu_serial = time.perf_counter() - t0, _cpu_seconds() - c0
-            caller0, workers0 = _cluster_cpu(client)
             t0 = time.perf_counter()
             outcomes = plan_many(desc, paths, client=client, num_points=N)
             t_par = time.perf_counter() - t0
-            caller1, workers1 = _cluster_cpu(client)
             # Coarse grids may miss the dense check by a few 1e-3 (status "failed", result
             # kept): the timing is what counts here.
             assert all(o.result is not None for o in outcomes)
@@ -147,9 +145,10 @@ def main(argv=None) -> int:
                     for o, r in zip(outcomes, serial)),
                 "load_average": os.getloadavg()[0],
                 "serial_cpu_per_plan_s": cpu_serial / args.tasks,
-                "worker_cpu_per_task_s": (workers1 - workers0 - idle_rate[1] * t_par)
-                / args.tasks,
-                "caller_cpu_per_task_s": (caller1 - caller0 - idle_rate[0] * t_par) / args.tasks,
+                "worker_cpu_per_task_s": float(np.mean([o.timings["worker_cpu"]
+                                                        for o in outcomes])),
+                "caller_cpu_per_task_s": float(np.mean([o.timings["caller_cpu"]
+                                                        for o in outcomes])) + scheduler_cpu,
             })
             r = runs[-1]
             print(f"run {rep + 1}: serial {args.tasks / t_serial:.2f} plans/s (plan() "
@@ -168,7 +167,7 @@ def main(argv=None) -> int:
     row = {
         "tasks": args.tasks, "num_points": N, "workers": args.workers, "cores": os.cpu_count(),
         "repeats": args.repeats, "load_average_before_after": load, "runs": runs,
-        "idle_cluster_cpu_rate": {"caller_scheduler": idle_rate[0], "workers": idle_rate[1]},
+        "idle_cluster_cpu_rate_caller": idle_rate, "scheduler_cpu_per_task_s": scheduler_cpu,
         "serial_plans_per_s": args.tasks / med("serial_wall_s"),
         "parallel_plans_per_s": args.tasks / med("parallel_wall_s"),
         "speedup_median": float(np.median([r["serial_wall_s"] / r["parallel_wall_s"]

@@ -87,8 +87,11 @@ class PlanOutcome:
             ``robot_build`` (0 when the worker had the robot cached), ``plan`` (the plan's own
             ``total``), ``returned`` (worker finished until the caller had rebuilt the result),
             ``round_trip`` (submitted until rebuilt), ``overhead`` (``round_trip - queued -
-            plan``: serialization, transfer, scheduling, robot lookup). Cross-process times use
-            wall clocks: exact on one machine, as good as the clock sync on a cluster.
+            plan``: serialization, transfer, scheduling, robot lookup); CPU times ``worker_cpu``
+            (the worker process's during the task, its event loop included) and ``caller_cpu``
+            (rebuilding the result on the caller).
+            Cross-process times use wall clocks: exact on one machine, as good as the clock sync
+            on a cluster.
         worker: ``host:pid`` of the process that ran it.
         warnings: warnings the task raised on the worker (also re-issued to the caller).
         trajectory_csv: with ``csv_dt``, the text of ``result.write_csv(file, dt=csv_dt)``,
@@ -128,7 +131,8 @@ class PlanOutcome:
             row["relaxation_gap [-]"] = r.verification.relaxation_gap
             row["solver_iterations"] = r.solver.iterations
             row["plan_time [s]"] = r.timings["plan"]
-        for key in ("worker", "robot_build", "queued", "returned", "round_trip", "overhead"):
+        for key in ("worker", "worker_cpu", "robot_build", "queued", "returned", "round_trip",
+                    "overhead"):
             if key in self.timings:
                 row[f"{key}_time [s]"] = self.timings[key]
         row["worker"] = self.worker
@@ -159,7 +163,7 @@ def run_task(payload: dict) -> dict:
     """
     from drake_topt.planner import plan
 
-    start = time.time()
+    start, cpu = time.time(), time.process_time()
     envelope = {"start": start, "worker": f"{socket.gethostname()}:{os.getpid()}",
                 "robot_build": 0.0, "warnings": []}
     try:
@@ -181,6 +185,7 @@ def run_task(payload: dict) -> dict:
     except Exception as e:  # noqa: BLE001 - every task failure becomes an outcome
         envelope["status"] = _status_of(e)
         envelope["error"] = encode_error(e)
+    envelope["cpu"] = time.process_time() - cpu
     envelope["end"] = time.time()
     return envelope
 
@@ -206,8 +211,10 @@ def _reissue(records, label):
 
 
 def _outcome(index, name, envelope, path, submitted) -> PlanOutcome:
+    cpu = time.thread_time()
     result = decode_result(envelope["result"], path) if "result" in envelope else None
     error = decode_error(envelope["error"], path) if "error" in envelope else None
+    cpu = time.thread_time() - cpu
     if error is not None and result is None:
         result = getattr(error, "result", None)
     done = time.time()
@@ -215,7 +222,8 @@ def _outcome(index, name, envelope, path, submitted) -> PlanOutcome:
     queued = max(envelope["start"] - submitted, 0.0)
     timings = {"queued": queued, "worker": envelope["end"] - envelope["start"],
                "robot_build": envelope["robot_build"], "plan": plan_time,
-               "returned": done - envelope["end"], "round_trip": done - submitted}
+               "returned": done - envelope["end"], "round_trip": done - submitted,
+               "worker_cpu": envelope["cpu"], "caller_cpu": cpu}
     timings["overhead"] = timings["round_trip"] - queued - plan_time
     _reissue(envelope["warnings"], name)
     return PlanOutcome(index=index, name=name, status=envelope["status"], result=result,
