@@ -129,6 +129,9 @@ def test_robot_description_builds_with_overrides_once_per_process(m16ib):
         RobotDescription("m16ib", {"viscous": [0.0] * 6})
     with pytest.raises(ValueError, match="torque_upper.*one entry per joint"):
         RobotDescription("m16ib", {"torque_upper": [1.0, 2.0]}).build()
+    assert RobotDescription("m16ib", {"tool_frame": "link_6"}).build().tool_frame == "link_6"
+    with pytest.raises(ValueError, match="no frame named 'nowhere'"):
+        RobotDescription("m16ib", {"tool_frame": "nowhere"}).build()
 
 
 def test_a_loaded_robot_is_described_by_its_urdf(m16ib):
