@@ -19,7 +19,7 @@ from drake_topt.options import PlanOptions
 from drake_topt.robot_spec import RobotSpec
 
 __all__ = ["PlanProblem", "load_problem", "load_robot", "load_robot_and_path", "robot_label",
-           "EXAMPLE"]
+           "load_yaml_file", "EXAMPLE"]
 
 
 @dataclasses.dataclass
@@ -136,6 +136,31 @@ def _yaml_error_text(e) -> str:
     return f"{where}malformed YAML ({what})"
 
 
+def load_yaml_file(schema, path, *, what: str = "problem file"):
+    """``yaml_load_typed(schema=schema, filename=path)`` with one-line ``ValueError`` s naming
+    ``what`` and the file: a missing file, malformed YAML (with its line), an unknown field or a
+    field of the wrong type (naming the field)."""
+    import yaml
+    from pydrake.common.yaml import yaml_load_typed
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what} not found: {path}")
+    try:
+        return yaml_load_typed(schema=schema, filename=str(path))
+    except yaml.YAMLError as e:
+        raise ValueError(f"{what} {path}: {_yaml_error_text(e)}") from None
+    except (RuntimeError, ValueError, TypeError) as e:
+        text = str(e).splitlines()[0]
+        hint = ""
+        if schema is PlanProblem:
+            for name in PlanOptions.field_names():
+                if f"'{name}'" in text and "options" not in text:
+                    hint = f" (plan options such as {name!r} go under 'options:')"
+                    break
+        raise ValueError(f"{what} {path}: {text}{hint}") from None
+
+
 def load_problem(path=None) -> PlanProblem:
     """Load a problem file; ``None`` gives the bundled default.
 
@@ -145,24 +170,8 @@ def load_problem(path=None) -> PlanProblem:
     """
     if path is None:
         return PlanProblem()
-    import yaml
-    from pydrake.common.yaml import yaml_load_typed
-
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"problem file not found: {path}")
-    try:
-        problem = yaml_load_typed(schema=PlanProblem, filename=str(path))
-    except yaml.YAMLError as e:
-        raise ValueError(f"problem file {path}: {_yaml_error_text(e)}") from None
-    except (RuntimeError, ValueError, TypeError) as e:
-        text = str(e).splitlines()[0]
-        hint = ""
-        for name in PlanOptions.field_names():
-            if f"'{name}'" in text and "options" not in text:
-                hint = f" (plan options such as {name!r} go under 'options:')"
-                break
-        raise ValueError(f"problem file {path}: {text}{hint}") from None
+    problem = load_yaml_file(PlanProblem, path)
     try:
         problem.validate()
     except ValueError as e:
