@@ -24,7 +24,6 @@ import re
 import time
 from pathlib import Path
 
-import numpy as np
 
 
 def payload_urdf(mass: float) -> str:

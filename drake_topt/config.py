@@ -18,8 +18,8 @@ from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 from drake_topt.options import PlanOptions
 from drake_topt.robot_spec import RobotSpec
 
-__all__ = ["PlanProblem", "load_problem", "load_robot", "load_robot_and_path", "robot_label",
-           "load_yaml_file", "EXAMPLE"]
+__all__ = ["PlanProblem", "load_problem", "load_robot", "load_path", "load_robot_and_path",
+           "robot_label", "load_yaml_file", "resolve_relative_paths", "EXAMPLE"]
 
 
 @dataclasses.dataclass
@@ -176,16 +176,30 @@ def load_problem(path=None) -> PlanProblem:
         problem.validate()
     except ValueError as e:
         raise ValueError(f"problem file {path}: {e}") from None
+    resolve_relative_paths(problem, path.parent)
+    return problem
+
+
+def resolve_relative_paths(problem: PlanProblem, folder, *, check_robot: bool = False) -> None:
+    """Take a problem's relative path file and robot model file relative to ``folder`` (the
+    problem file's); with ``check_robot``, a robot model file that does not exist is an error."""
     from drake_topt.robot import BUNDLED_MODELS
 
+    folder = Path(folder)
     if problem.path_file and not Path(problem.path_file).is_absolute():
-        problem.path_file = str(path.parent / problem.path_file)
+        problem.path_file = str(folder / problem.path_file)
     if isinstance(problem.robot, RobotSpec):
         if not problem.robot.base_dir:
-            problem.robot.base_dir = str(path.resolve().parent)
-    elif problem.robot not in BUNDLED_MODELS and not Path(problem.robot).is_absolute():
-        problem.robot = str(path.parent / problem.robot)
-    return problem
+            problem.robot.base_dir = str(folder.resolve())
+        model = problem.robot._path(problem.robot.model)
+        name = problem.robot.model
+    else:
+        if problem.robot not in BUNDLED_MODELS and not Path(problem.robot).is_absolute():
+            problem.robot = str(folder / problem.robot)
+        model, name = Path(problem.robot), problem.robot
+    if check_robot and name not in BUNDLED_MODELS and not model.is_file():
+        raise ValueError(f"robot model {name!r} is neither a bundled model "
+                         f"({', '.join(sorted(BUNDLED_MODELS))}) nor a file (looked for {model})")
 
 
 def robot_label(robot) -> str:
@@ -208,30 +222,43 @@ def load_robot(robot):
     return Robot.from_file(Path(robot))
 
 
+def load_path(problem: PlanProblem, robot=None):
+    """The joint path of a problem: its waypoints or path file, else (with ``robot``, a bundled
+    model's :class:`~drake_topt.robot.Robot`) the bundled Cartesian path through IK.
+
+    Returns:
+        (path, ik_report): ``ik_report`` is None unless the bundled Cartesian path was used.
+    """
+    from drake_topt.cartesian_path import CartesianPath
+    from drake_topt.path import JointPath
+    from drake_topt.robot import BUNDLED_MODELS
+
+    end_slopes = problem.end_slopes or None
+    if problem.waypoints and problem.path_file:
+        raise ValueError("give either waypoints or path_file, not both")
+    if problem.path_file:
+        if not Path(problem.path_file).is_file():
+            raise ValueError(f"path file not found: {problem.path_file}")
+        Q = np.loadtxt(problem.path_file, delimiter=",", ndmin=2)
+        return JointPath.from_waypoints(Q, end_slopes=end_slopes), None
+    if problem.waypoints:
+        return JointPath.from_waypoints(np.asarray(problem.waypoints, float),
+                                        end_slopes=end_slopes), None
+    name = robot_label(problem.robot)
+    if name not in BUNDLED_MODELS:
+        raise ValueError("a robot from a model file needs waypoints or a path_file (the default "
+                         "Cartesian path exists only for the bundled models)")
+    cartesian, q_seed = CartesianPath.default_for(name)
+    robot = load_robot(problem.robot) if robot is None else robot
+    return cartesian.to_joint_path(robot, q_seed=q_seed, num_samples=problem.ik_samples)
+
+
 def load_robot_and_path(problem: PlanProblem):
     """The robot and the joint path of a problem.
 
     Returns:
         (robot, path, ik_report): ``ik_report`` is None unless the bundled Cartesian path was used.
     """
-    from drake_topt.cartesian_path import CartesianPath
-    from drake_topt.path import JointPath
-    from drake_topt.robot import BUNDLED_MODELS
-
     robot = load_robot(problem.robot)
-    end_slopes = problem.end_slopes or None
-    if problem.waypoints and problem.path_file:
-        raise ValueError("give either waypoints or path_file, not both")
-    if problem.path_file:
-        Q = np.loadtxt(problem.path_file, delimiter=",", ndmin=2)
-        return robot, JointPath.from_waypoints(Q, end_slopes=end_slopes), None
-    if problem.waypoints:
-        return robot, JointPath.from_waypoints(np.asarray(problem.waypoints, float),
-                                               end_slopes=end_slopes), None
-    name = robot_label(problem.robot)
-    if name not in BUNDLED_MODELS:
-        raise ValueError("a robot from a model file needs waypoints or a path_file (the default "
-                         "Cartesian path exists only for the bundled models)")
-    cartesian, q_seed = CartesianPath.default_for(name)
-    path, report = cartesian.to_joint_path(robot, q_seed=q_seed, num_samples=problem.ik_samples)
+    path, report = load_path(problem, robot)
     return robot, path, report

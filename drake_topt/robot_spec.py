@@ -19,7 +19,7 @@ Empty lists mean "as in the model file".
 import dataclasses
 from pathlib import Path
 
-__all__ = ["RobotSpec"]
+__all__ = ["RobotSpec", "robot_spec"]
 
 _LIST_OVERRIDES = ("torque_limits", "velocity_limits", "viscous", "coulomb", "gear_ratio",
                    "rotor_inertia")
@@ -85,6 +85,18 @@ class RobotSpec:
             spec.base_dir = str(path.resolve().parent)
         return spec
 
+    @property
+    def key(self) -> str:
+        """A digest of every field: the cache key of batch workers (same spec, same robot)."""
+        import hashlib
+        import json
+
+        return hashlib.sha256(json.dumps(dataclasses.asdict(self), sort_keys=True).encode()
+                              ).hexdigest()
+
+    def __hash__(self):
+        return hash(self.key)
+
     def _path(self, value: str) -> Path:
         path = Path(value).expanduser()
         if not path.is_absolute() and self.base_dir:
@@ -136,3 +148,13 @@ class RobotSpec:
             if len(value) != 3 or not np.all(np.isfinite(value)):
                 raise ValueError(f"{what} must be three finite numbers, got {value}")
         return RigidTransform(RollPitchYaw(np.radians(rpy)), np.asarray(xyz, dtype=float))
+
+
+def robot_spec(robot) -> RobotSpec:
+    """A :class:`RobotSpec` for a problem's robot field: a bundled name or model file path
+    (``str``), or a spec (returned as it is)."""
+    if isinstance(robot, RobotSpec):
+        return robot
+    if isinstance(robot, (str, Path)) and str(robot).strip():
+        return RobotSpec(model=str(robot))
+    raise ValueError(f"robot must be a bundled name, a model file or a RobotSpec, got {robot!r}")

@@ -271,7 +271,7 @@ def test_cli_batch(client, tmp_path, m16ib):
     waypoints = json.dumps(BASE.tolist())
     (tmp_path / "tasks.yaml").write_text(f"""
 robot: {{model: m16ib}}
-defaults: {{num_points: {N}}}
+defaults: {{options: {{num_points: {N}, verify_tolerance: 0.002}}}}
 tasks:
   - name: a
     waypoints: {waypoints}
@@ -280,7 +280,7 @@ tasks:
     options: {{num_points: 120}}
   - name: weak
     path_file: b.csv
-    options: {{torque_upper: [1, 1, 1, 1, 1, 1]}}
+    torque_upper: [1, 1, 1, 1, 1, 1]
   - name: missing
     path_file: nowhere.csv
 """)
@@ -291,7 +291,9 @@ tasks:
     rows = json.loads((out / "summary.json").read_text())
     assert [(r["task"], r["status"]) for r in rows] == [("a", "ok"), ("b", "ok"),
                                                          ("weak", "infeasible"), ("missing", "error")]
-    serial = plan(m16ib, JointPath.from_waypoints(BASE + 0.05), num_points=120)
+    # Task b: its own num_points, the defaults' verify_tolerance (options merge field by field).
+    serial = plan(m16ib, JointPath.from_waypoints(BASE + 0.05), num_points=120,
+                  verify_tolerance=0.002)
     assert rows[1]["traversal_time [s]"] == pytest.approx(serial.traversal_time, rel=1e-9, abs=0)
     serial_csv = serial.write_csv(tmp_path / "serial.csv")
     assert (out / "b" / "trajectory.csv").read_text() == serial_csv.read_text()  # made on a worker
@@ -311,6 +313,9 @@ tasks:
     ("tasks: [{name: a, waypoints: [[0, 1], [1, 2]]}, {name: a, path_file: x.csv}]", "used twice"),
     ("tasks: [{name: ../up, path_file: x.csv}]", "plain folder name"),
     ("tasks: [{nmae: a}]", "unknown to the schema"),
+    ("tasks: [{name: a, options: {num_pointz: 3}}]", "task 'a'"),
+    ("defaults: {jerk_weight: [1]}\ntasks: [{name: a}]", "jerk_weight"),
+    ("tasks: [{name: a, waypoints: [[0, 1]}]", "malformed YAML"),
     ("robot: {model: nowhere.urdf}\ntasks: [{path_file: x.csv}]", "neither a bundled model"),
 ])
 def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):

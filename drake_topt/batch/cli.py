@@ -39,6 +39,8 @@ def cmd_batch(args) -> int:
     from drake_topt.batch.runner import PlanTask, outcome_of_error, plan_iter, progress_line, \
         require_distributed
     from drake_topt.batch.tasks_file import load_tasks_file
+    from drake_topt.config import load_path
+    from drake_topt.robot_spec import robot_spec
 
     if args.scheduler is not None and args.workers is not None:
         raise ValueError("--workers sizes the local cluster; with --scheduler the cluster is "
@@ -50,35 +52,36 @@ def cmd_batch(args) -> int:
     except ImportError as e:
         raise ValueError(str(e)) from None
     batch = load_tasks_file(args.tasks)
-    base = Path(args.tasks).resolve().parent
-    robot = batch.robot.description(base)
-    defaults = batch.defaults.plan_kwargs()
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is an existing file, not a directory")
     out.mkdir(parents=True, exist_ok=True)
 
     # A task whose path or robot cannot be loaded is reported as such; the others run. Each
     # outcome is written as it arrives and dropped (only its summary row is kept).
     report = progress_line()
-    rows = [None] * len(batch.tasks)
+    rows = [None] * len(batch)
     done = 0
 
     def finish(index, outcome):
         nonlocal done
         outcome = dataclasses.replace(outcome, index=index)
-        write_outcome(outcome, out / batch.tasks[index].name, task_file=str(args.tasks))
+        write_outcome(outcome, out / batch[index].name, task_file=str(args.tasks))
         rows[index] = outcome.summary()
         done += 1
         report(done, len(rows), outcome)
 
     tasks, index = [], []
-    for i, entry in enumerate(batch.tasks):
+    for i, entry in enumerate(batch):
         try:
-            task_robot = None if entry.robot is None else entry.robot.description(base)
-            tasks.append(PlanTask(entry.joint_path(base), entry.options.plan_kwargs(),
-                                  robot=task_robot, name=entry.name))
+            spec = robot_spec(entry.problem.robot)
+            path, _ = load_path(entry.problem)
+            tasks.append(PlanTask(path, entry.problem.plan_keywords(), robot=spec,
+                                  name=entry.name))
             index.append(i)
         except ValueError as e:
             finish(i, outcome_of_error(i, entry.name, e))
+    robot = tasks[0].robot if tasks else None
     if tasks:
         client = None
         if args.scheduler is not None:
@@ -89,7 +92,7 @@ def cmd_batch(args) -> int:
                                  f"{e}") from None
         try:
             for outcome in plan_iter(robot, tasks=tasks, client=client, workers=args.workers,
-                                     csv_dt=CSV_DT, **defaults):
+                                     csv_dt=CSV_DT):
                 finish(index[outcome.index], outcome)
         finally:
             if client is not None:

@@ -106,7 +106,8 @@ class RobotDescription:
 
 def as_description(robot) -> RobotDescription:
     """A :class:`RobotDescription` for ``robot``: a description, a model string (bundled name,
-    path or URDF text) or a loaded :class:`~drake_topt.robot.Robot`.
+    path or URDF text) or a loaded :class:`~drake_topt.robot.Robot`; a
+    :class:`~drake_topt.robot_spec.RobotSpec` (any model file and overrides) is used as it is.
 
     A ``Robot`` is described by its URDF text and tool frame; it must be what that text builds
     (not altered afterwards with ``dataclasses.replace``), which is checked.
@@ -115,9 +116,10 @@ def as_description(robot) -> RobotDescription:
         ValueError: anything else, or a ``Robot`` whose arrays differ from its own URDF's.
     """
     from drake_topt.robot import Robot
+    from drake_topt.robot_spec import RobotSpec
 
-    if isinstance(robot, RobotDescription):
-        return robot
+    if isinstance(robot, (RobotDescription, RobotSpec)):
+        return robot  # both rebuild on a worker (.build()) and have a stable .key
     if isinstance(robot, (str, Path)):
         return RobotDescription(str(robot))
     if isinstance(robot, Robot):
