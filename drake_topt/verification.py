@@ -71,6 +71,10 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
 FIGURE_FIELDS = ("max_velocity_ratio", "max_acceleration_ratio", "max_cartesian_speed",
                  "max_cartesian_speed_ratio", "max_torque_rate_ratio", "peak_jerk", "total_jerk",
                  "jerk_penalty")
+#: Families whose check's ratio is an explicit field of :class:`Verification`.
+_RATIO_FIELDS = {"velocity": "max_velocity_ratio", "acceleration": "max_acceleration_ratio",
+                 "cartesian_speed": "max_cartesian_speed_ratio",
+                 "torque_rate": "max_torque_rate_ratio"}
 #: JSON keys of the fields that carry a unit.
 _JSON_KEYS = {"max_cartesian_speed": "max_cartesian_speed_m_per_s",
               "peak_jerk": "peak_jerk_rad_per_s3", "total_jerk": "total_jerk_rad_per_s2"}
@@ -190,6 +194,9 @@ def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
     for fam in families:
         figures.update(fam.figures(motion))
     named = {name: figures.pop(name) for name in FIGURE_FIELDS if name in figures}
+    for family, field in _RATIO_FIELDS.items():  # the ratios the checks already measured
+        if family in checks:
+            named[field] = checks[family].max_ratio
     result = Verification(
         max_torque_ratio=checks["torque"].max_ratio if "torque" in checks else float("nan"),
         relaxation_gap=relaxation_gap(b, c),

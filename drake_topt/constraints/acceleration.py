@@ -141,9 +141,6 @@ class AccelerationLimits(ConstraintFamily):
         return band_check(self.name, motion.vdot, -lim, lim, motion.s, motion.t, self.joint_names,
                           "rad/s^2")
 
-    def figures(self, motion) -> dict:
-        return {"max_acceleration_ratio": self.measure(motion).max_ratio}
-
     def describe(self) -> dict:
         ramp = None if self.ramp is None else {"shape": type(self.ramp).__name__,
                                                **vars(self.ramp)}

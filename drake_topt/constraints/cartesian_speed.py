@@ -88,9 +88,7 @@ class CartesianSpeedLimit(ConstraintFamily):
                           motion.t, [self.frame], "m/s")
 
     def figures(self, motion) -> dict:
-        speed = self._speed(motion)
-        return {"max_cartesian_speed": float(speed.max()),
-                "max_cartesian_speed_ratio": float(speed.max() / self.limit)}
+        return {"max_cartesian_speed": float(self._speed(motion).max())}
 
     def describe(self) -> dict:
         return {"frame": self.frame, "limit_m_per_s": self.limit}

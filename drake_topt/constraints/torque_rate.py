@@ -211,8 +211,7 @@ class TorqueRateLimits(ConstraintFamily):
                           float(np.copysign(self.rate[i], rate[k, i])), "N m/s")
 
     def figures(self, motion) -> dict:
-        return {"max_torque_rate_ratio": self.measure(motion).max_ratio,
-                "torque_rate_rounds": self.rounds}
+        return {"torque_rate_rounds": self.rounds}
 
     def describe(self) -> dict:
         return {"rate_Nm_per_s": self.rate.tolist()}

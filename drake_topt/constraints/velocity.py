@@ -111,9 +111,6 @@ class VelocityLimits(ConstraintFamily):
         return band_check(self.name, motion.v, self.lower, self.upper, motion.s, motion.t,
                           self.joint_names, "rad/s")
 
-    def figures(self, motion) -> dict:
-        return {"max_velocity_ratio": self.measure(motion).max_ratio}
-
     def describe(self) -> dict:
         return {"lower_rad_per_s": self.lower.tolist(), "upper_rad_per_s": self.upper.tolist()}
 
