@@ -11,6 +11,7 @@ robot's joint order::
     kp:            [...]   # N m/rad, motor side
     kd:            [...]   # N m s/rad, motor side
     ki:            [...]   # N m/(rad s), motor side
+    servo_rate:    1000.0  # Hz, rate of the digital servo loop (optional, default 1 kHz)
 """
 
 # (no "from __future__ import annotations": yaml_load_typed needs the real field types)
@@ -53,6 +54,8 @@ class DriveParameters:
     """K_I of (12), N m/(rad s), motor side (finite)."""
     allow_inertia_mismatch: bool = False
     """Accept a motor_inertia different from the robot's rotor_inertia."""
+    servo_rate: float = 1000.0
+    """Rate of the digital servo loop (PID + feedforward, zero-order hold), Hz (> 0)."""
 
     @classmethod
     def bundled(cls, name: str = "m16ib") -> "DriveParameters":
@@ -106,6 +109,9 @@ class DriveParameters:
                         f"kg m^2 differs from the robot's rotor_inertia {rotor[i]} kg m^2 that the "
                         "planner reflects into M; set allow_inertia_mismatch to simulate a "
                         "mismatched model on purpose")
+        if not (np.isfinite(self.servo_rate) and self.servo_rate > 0):
+            raise ValueError(f"drive parameter 'servo_rate' must be finite and > 0 Hz, got "
+                             f"{self.servo_rate}")
         gear = np.asarray(robot.gear_ratio, dtype=float)
         for i in range(n):
             if not gear[i] > 0:
@@ -118,12 +124,14 @@ class DriveParameters:
             motor_viscous=arr("motor_viscous", default=np.zeros(n), nonnegative=True),
             kp=arr("kp"), kd=arr("kd"), ki=arr("ki"),
             gear_ratio=gear,
+            servo_rate=float(self.servo_rate),
         )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class ResolvedDrive:
-    """Validated drive parameters as float arrays of shape (n,); units as in DriveParameters."""
+    """Validated drive parameters as float arrays of shape (n,) (``servo_rate``: Hz, a float);
+    units as in DriveParameters."""
 
     stiffness: np.ndarray
     damping: np.ndarray
@@ -133,6 +141,7 @@ class ResolvedDrive:
     kd: np.ndarray
     ki: np.ndarray
     gear_ratio: np.ndarray
+    servo_rate: float = 1000.0
 
 
 def bundled_drive_path(name: str) -> Path:

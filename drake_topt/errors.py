@@ -6,7 +6,8 @@ problem, a failed solve), so ``except ValueError`` catches all of them; the subc
 
 from __future__ import annotations
 
-__all__ = ["PlanningError", "InfeasiblePathError", "SolverFailedError", "SimulationDivergedError"]
+__all__ = ["PlanningError", "InfeasiblePathError", "SolverFailedError", "SimulationError",
+           "SimulationDivergedError", "SimulationTimeoutError"]
 
 
 class PlanningError(ValueError):
@@ -44,5 +45,30 @@ class SolverFailedError(PlanningError):
         self.status = status
 
 
-class SimulationDivergedError(ValueError):
+class SimulationError(ValueError):
+    """A closed-loop simulation that did not reach its end time.
+
+    Attributes:
+        time: simulated time reached, s (or ``None`` if unknown).
+    """
+
+    def __init__(self, message: str, *, time: float | None = None):
+        super().__init__(message)
+        self.time = time
+
+
+class SimulationDivergedError(SimulationError):
     """A closed-loop simulation left the physically meaningful range (e.g. unstable gains)."""
+
+
+class SimulationTimeoutError(SimulationError):
+    """A closed-loop simulation ran out of its wall-clock budget (``max_wall_time``).
+
+    Attributes:
+        time: simulated time reached, s.
+        wall_time: wall-clock time spent, s.
+    """
+
+    def __init__(self, message: str, *, time: float, wall_time: float):
+        super().__init__(message, time=time)
+        self.wall_time = wall_time

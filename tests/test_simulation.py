@@ -115,12 +115,12 @@ def make_bang_bang_plan(robot, *, q0=Q_START, q1=Q_END, duration=DURATION, num=4
 
 
 def flexible_drive(robot, *, stiffness_scale=1.0, kp=(0.3, 0.15), kd=(0.012, 0.006),
-                   ki=(1.0, 0.5)) -> DriveParameters:
+                   ki=(1.0, 0.5), servo_rate=1000.0) -> DriveParameters:
     """Springs of about 30 Hz (link side), damped at 30 % of critical, and a PID of (12)."""
     K = np.array([2e4, 1e4]) * stiffness_scale
     D = 2 * 0.3 * np.sqrt(K * 0.5)
     return DriveParameters(stiffness=list(K), damping=list(D), kp=list(kp), kd=list(kd),
-                           ki=list(ki))
+                           ki=list(ki), servo_rate=servo_rate)
 
 
 @pytest.fixture(scope="module")
@@ -183,27 +183,30 @@ def test_add_flexible_robot_builds_a_diagram(robot, smooth_plan):
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     added.set_initial_state(context)
-    # Drake found no algebraic loop, and the saturated motor torque is within the limits.
-    u = added.motor_torque.Eval(added.saturation.GetMyContextFromRoot(context))
+    # Drake found no algebraic loop, the diagram is discrete, and the saturated motor torque is
+    # within the limits.
+    assert context.num_continuous_states() == 0
+    u = added.motor_torque.Eval(added.servo.GetMyContextFromRoot(context))
     assert np.all(np.abs(u) <= robot.motor_torque_upper + 1e-12)
-    assert set(added.loggers) == {"plant_state", "motor_state", "motor_torque", "feedforward",
-                                  "desired_motor_state", "accelerometer"}
+    assert set(added.log_columns) == {"plant_state", "motor_state", "link_acceleration",
+                                      "motor_torque", "motor_command", "feedforward",
+                                      "desired_motor_state"}
 
 
 # ------------------------------------------------------------------------------- consistency
 # With a very stiff drive, zero feedback gains and the exact model, the feedforward alone must
-# reproduce the plan. The residual comes from the tanh smoothing of Coulomb friction (measured
-# 4e-4 rad smooth, 6e-4 rad bang-bang with v_eps = 1e-3 rad/s); a double-counted rotor inertia,
-# a 10 % wrong gear ratio or torques from the wrong model gave 0.04 rad to 0.4 rad.
+# reproduce the plan. Open loop, the servo's sampling delays the torque by one period T and so
+# the motion by about T (q error ~ |q'| T: 4e-3 rad at 1 kHz on these plans); at 5 kHz the
+# residual is a few 1e-4 rad. A double-counted rotor inertia, a 10 % wrong gear ratio or torques
+# from the wrong model gave 0.04 rad to 0.4 rad.
 EXACT_LINK_ERROR = 3e-3  # rad, link side
-STIFF = dict(stiffness_scale=1000.0, kp=(0, 0), kd=(0, 0), ki=(0, 0))
+STIFF = dict(stiffness_scale=1000.0, kp=(0, 0), kd=(0, 0), ki=(0, 0), servo_rate=5000.0)
 
 
 @pytest.mark.parametrize("make_plan", [make_smooth_plan, make_bang_bang_plan])
 def test_feedforward_alone_tracks_plan_on_stiff_exact_model(robot, make_plan):
     sim = simulate(robot, make_plan(robot), drive=flexible_drive(robot, **STIFF),
-                   settle_time=SETTLE, coulomb_smoothing=1e-3,
-                   deflection_compensation="full")
+                   settle_time=SETTLE, deflection_compensation="full")
     assert sim.metrics["peak_link_error_max"] < EXACT_LINK_ERROR, sim.metrics
     np.testing.assert_allclose(sim.u_applied, sim.u_feedforward, atol=1e-12)
 
@@ -229,7 +232,7 @@ def test_feedforward_check_detects_a_wrong_model(robot, monkeypatch, mistake):
     else:
         plan = make_smooth_plan(robot, torque_robot=make_robot(rotor2=1e-4))
     sim = simulate(sim_robot, plan, drive=flexible_drive(sim_robot, **STIFF),
-                   settle_time=SETTLE, coulomb_smoothing=1e-3, deflection_compensation="full")
+                   settle_time=SETTLE, deflection_compensation="full")
     assert sim.metrics["peak_link_error_max"] > 10 * EXACT_LINK_ERROR, sim.metrics
 
 
@@ -288,8 +291,12 @@ def test_unstable_gains_raise(robot, smooth_plan, gains):
 
 def test_simulate_rejects_bad_options(robot, smooth_plan):
     drive = flexible_drive(robot)
-    with pytest.raises(ValueError, match="integration_scheme"):
-        simulate(robot, smooth_plan, drive=drive, integration_scheme="euler_forward_magic")
+    with pytest.raises(ValueError, match="simulator_config"):
+        simulate(robot, smooth_plan, drive=drive, simulator_config={"accuracy": 1e-3})
+    with pytest.raises(ValueError, match="plant_time_step .* must divide the servo period"):
+        simulate(robot, smooth_plan, drive=drive, plant_time_step=3e-4)
+    with pytest.raises(ValueError, match="max_wall_time"):
+        simulate(robot, smooth_plan, drive=drive, max_wall_time=0.0)
     with pytest.raises(ValueError, match="deflection_compensation"):
         simulate(robot, smooth_plan, drive=drive, deflection_compensation="some")
     with pytest.raises(ValueError, match="no bundled drive"):

@@ -13,9 +13,12 @@ motor_inertia: [1.0e-3, 1.0e-3, 8.0e-4, 2.0e-4, 6.0e-5, 6.0e-5]
 # Motor viscous friction (N m s/rad, motor side); 0: the friction lives on the link side
 # (URDF <dynamics damping/friction>).
 motor_viscous: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+# PID gains of a digital servo at 1 kHz (README.md, "PID gains"): J4 and J5 are designed for
+# 6 Hz and 15 Hz instead of 20 Hz, because their kd / J_m (2595 and 1038 1/s at 20 Hz) is too
+# fast for a 1 ms sample with a one-sample delay (the sampled loop was unstable).
 # PID proportional gain on theta (N m/rad, motor side).
-kp: [35.3, 28.6, 8.65, 32.6, 3.91, 1.28]
+kp: [35.3, 28.6, 8.65, 2.93, 2.20, 1.28]
 # PID derivative gain on theta_dot (N m s/rad, motor side).
-kd: [0.935, 0.758, 0.23, 0.519, 0.0623, 0.0204]
+kd: [0.935, 0.758, 0.23, 0.156, 0.0467, 0.0204]
 # PID integral gain on the integral of the theta error (N m/(rad s), motor side).
-ki: [532.0, 431.0, 130.0, 819.0, 98.3, 32.2]
+ki: [532.0, 431.0, 130.0, 22.1, 41.5, 32.2]
