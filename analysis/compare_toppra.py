@@ -27,7 +27,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
 
     from drake_topt import CartesianPath, Robot, plan
-    from drake_topt.plotting import _save, new_figure
+    from drake_topt.plotting import new_figure, save_figure
     from drake_topt.toppra_check import replay_torque_ratio, solve_with_drake_toppra
 
     robot = Robot.bundled(args.robot)
@@ -68,7 +68,7 @@ def main(argv=None):
         ax.set_title(title)
         ax.set_xlabel("N")
         ax.legend(fontsize=7)
-    _save(fig, out / "compare_toppra.png")
+    save_figure(fig, out / "compare_toppra.png")
     print("| N | plan | t_f [s] | plan time [s] | ratio in (1) | ratio rigid |")
     print("|---|---|---|---|---|---|")
     for r in rows:

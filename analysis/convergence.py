@@ -65,7 +65,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
 
     from drake_topt import CartesianPath, Robot
-    from drake_topt.plotting import _save, new_figure
+    from drake_topt.plotting import new_figure, save_figure
 
     robot1, path1, exact = one_joint_problem()
     one = run(robot1, path1, args.sizes, "one joint")
@@ -96,7 +96,7 @@ def main(argv=None):
         axes[1, col].set_xlabel("N")
         axes[0, col].legend(fontsize=7)
         axes[1, col].legend(fontsize=7)
-    _save(fig, out / "convergence.png")
+    save_figure(fig, out / "convergence.png")
     (out / "convergence.json").write_text(json.dumps({"one_joint_exact": exact, "one_joint": one,
                                                       "m16ib_reference": ref, "m16ib": six},
                                                      indent=2) + "\n")

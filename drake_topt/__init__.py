@@ -16,7 +16,7 @@ from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.simulation import (DeflectionCompensation, SimulationResult, add_flexible_robot,
                                    simulate)
-from drake_topt.plotting_sim import plot_simulation
+from drake_topt.plotting import plot_simulation
 
 __all__ = [
     "Robot",

@@ -13,6 +13,9 @@ __all__ = ["main"]
 
 log = logging.getLogger("drake_topt")
 
+#: Default wall-clock budget of each simulation run from the command line, s.
+DEFAULT_MAX_WALL_TIME = 600.0
+
 
 class Progress:
     """One line per step on stderr, with elapsed time (the progress indication of long runs)."""
@@ -114,10 +117,13 @@ def toppra_comparison(robot, path, scenario) -> dict:
 
 
 def cmd_simulate(args) -> int:
+    import dataclasses
+
     from drake_topt import plan
     from drake_topt.config import load_robot_and_path
-    from drake_topt.plotting_sim import plot_simulation
+    from drake_topt.plotting import plot_simulation
     from drake_topt.simulation import simulate
+    from drake_topt.simulation.runner import default_drive
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -127,12 +133,22 @@ def cmd_simulate(args) -> int:
     robot, path, _ = load_robot_and_path(scenario)
     progress(f"planning with N = {scenario.num_points}")
     result = plan(robot, path, **scenario.plan_kwargs())
-    progress("simulating the flexible-joint robot with PID + feedforward")
-    sim = simulate(robot, result, meshcat_html=out / "simulation.html")
+    drive = default_drive(robot)
+    if args.servo_rate is not None:
+        drive = dataclasses.replace(drive, servo_rate=args.servo_rate)
+    label = "smooth plan" if args.smooth else "plan"
+    progress(f"simulating the {label} on the flexible-joint robot ({drive.servo_rate:g} Hz servo, "
+             f"{'ideal drive' if args.ideal_drive else 'saturating drive'}"
+             f"{', Meshcat recording' if not args.no_meshcat else ''})")
+    sim = simulate(robot, result, drive=drive, saturate_motor_torque=not args.ideal_drive,
+                   max_wall_time=args.max_wall_time, progress=lambda line: print(
+                       f"      {line}", file=sys.stderr, flush=True),
+                   meshcat_html=None if args.no_meshcat else out / "simulation.html")
+    print(sim.headline(), file=sys.stderr)
     progress(f"writing {out}/metrics.json and plots")
     (out / "metrics.json").write_text(json.dumps({"plan": result.summary(), "simulation":
                                                   sim.metrics}, indent=2, default=str) + "\n")
-    plot_simulation(sim, out)
+    plot_simulation(sim, out, label=label)
     return 0 if result.verification.passed else 3
 
 
@@ -140,7 +156,8 @@ def cmd_paper(args) -> int:
     from drake_topt.study import run_study
 
     run_study(robot=args.robot or "m16ib", out_dir=Path(args.out), num_points=args.num_points,
-              progress=Progress(), meshcat=not args.no_meshcat)
+              progress=Progress(), meshcat=not args.no_meshcat,
+              max_wall_time=args.max_wall_time)
     return 0
 
 
@@ -164,15 +181,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-toppra", action="store_true", help="skip the Drake Toppra cross-check")
     p.set_defaults(func=cmd_plan)
 
+    def simulation_options(p):
+        p.add_argument("--max-wall-time", type=float, default=DEFAULT_MAX_WALL_TIME,
+                       help="stop a simulation after this many wall-clock seconds (default "
+                            f"{DEFAULT_MAX_WALL_TIME:g})")
+        p.add_argument("--no-meshcat", action="store_true", help="skip the HTML recording(s)")
+
     p = sub.add_parser("simulate", help="plan, then simulate on the flexible-joint robot")
     common(p)
     p.add_argument("--solver", default=None)
     p.add_argument("--smooth", action="store_true")
+    p.add_argument("--servo-rate", type=float, default=None,
+                   help="servo loop rate in Hz (default: the drive's, 1000)")
+    p.add_argument("--ideal-drive", action="store_true",
+                   help="do not clip the motor command at the motor torque limits")
+    simulation_options(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("paper", help="reproduce the paper's study end to end")
     common(p, problem=False)
-    p.add_argument("--no-meshcat", action="store_true", help="skip the HTML recordings")
+    simulation_options(p)
     p.set_defaults(func=cmd_paper)
     return parser
 

@@ -18,107 +18,6 @@ import numpy as np
 __all__ = ["run_study"]
 
 
-def _plot_path(cartesian, path, out):
-    from drake_topt.plotting import _save
-
-    s = np.linspace(0.0, 1.0, 400)
-    p, rpy = cartesian.pose(s)
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(12, 4.5))
-    ax = fig.add_subplot(1, 3, 1, projection="3d")
-    ax.plot(p[:, 0], p[:, 1], p[:, 2])
-    ax.scatter(*p[0], marker="*", s=80)
-    ax.scatter(*p[-1], marker="o", s=40)
-    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.set_zlabel("z [m]")
-    ax.set_title("(a) tool path, world frame")
-    ax2 = fig.add_subplot(1, 3, 2)
-    ax2.plot(s, np.degrees(rpy))
-    ax2.set_xlabel("s"), ax2.set_ylabel("roll, pitch, yaw [deg]")
-    ax2.set_title("orientation along the path")
-    samples = path.evaluate(s)
-    ax3 = fig.add_subplot(1, 3, 3)
-    ax3.plot(s, samples.h, lw=1.0)
-    ax3.plot(s, samples.dh, ":", lw=0.8)
-    ax3.plot(s, samples.ddh / 10.0, "--", lw=0.6)
-    ax3.set_xlabel("s"), ax3.set_title("(b) h (solid), h' (dotted), h''/10 (dashed)")
-    return _save(fig, out)
-
-
-def _plot_acceleration_profile(result, robot, limits, ramp, out):
-    from drake_topt.plotting import _save, new_figure
-
-    fig, axes = new_figure(2, 1, figsize=(8, 6))
-    s = result.s
-    lo, hi = ramp
-    shape = np.clip(np.minimum(s / lo, (1.0 - s) / (1.0 - hi)), 0.0, 1.0)
-    for i in range(robot.num_joints):
-        axes[0, 0].plot(s, limits[i] * shape, lw=1.0, label=robot.joint_names[i])
-    axes[0, 0].set_ylabel("qdd_max(s) [rad/s^2]"), axes[0, 0].set_xlabel("s")
-    axes[0, 0].set_title("Fig. 5: acceleration limit profile")
-    axes[0, 0].legend(fontsize=7, ncol=3)
-    axes[1, 0].plot(result.t, result.qdd, lw=1.0)
-    axes[1, 0].set_xlabel("t [s]"), axes[1, 0].set_ylabel("q'' [rad/s^2]")
-    axes[1, 0].set_title("smooth plan: joint accelerations (zero at both ends)")
-    return _save(fig, out)
-
-
-def _plot_simulation_figure(sim, title, out, *, joints=3):
-    """The paper's Figs. 4 / 7 in one picture: (a) motor-side and Cartesian tracking errors,
-    (b) applied and feedforward motor torques of the first joints, (c) accelerometer readings."""
-    from drake_topt.plotting import _save, new_figure
-
-    fig, axes = new_figure(2, 2, figsize=(12, 7))
-    t = sim.t
-    ax = axes[0, 0]
-    ax.plot(t, np.degrees(sim.tracking_error), lw=0.9)
-    ax.set_ylabel("theta_d - theta [deg, motor side]")
-    ax.legend(sim.joint_names, fontsize=6, ncol=3)
-    ax = axes[0, 1]
-    ax.plot(t, 1e3 * sim.tcp_error_norm, "k", lw=1.0)
-    ax.set_ylabel("|x_d - x| [mm]")
-    ax = axes[1, 0]
-    for i in range(min(joints, len(sim.joint_names))):
-        line, = ax.plot(t, sim.u_applied[:, i], lw=1.0, label=f"u_ap {sim.joint_names[i]}")
-        ax.plot(t, sim.u_feedforward[:, i], "--", lw=0.8, color=line.get_color())
-        ax.axhline(sim.motor_torque_limit[i], color=line.get_color(), ls=":", lw=0.6)
-        ax.axhline(-sim.motor_torque_limit[i], color=line.get_color(), ls=":", lw=0.6)
-    ax.set_ylabel("motor torque [N m] (dashed: u_ff)")
-    ax.legend(fontsize=6)
-    ax = axes[1, 1]
-    ax.plot(t, sim.accelerometer, lw=0.9)
-    ax.plot(t, sim.accelerometer_planned, ":", lw=0.8)
-    ax.set_ylabel("accelerometer [m/s^2, tool frame]")
-    ax.legend(["x", "y", "z"], fontsize=6)
-    for a in axes.ravel():
-        a.axvline(sim.traversal_time, color="0.6", lw=0.6, ls="--")
-        a.set_xlabel("t [s]")
-    fig.suptitle(title)
-    return _save(fig, out)
-
-
-def _plot_comparison(sims, out):
-    from drake_topt.plotting import _save, new_figure
-
-    fig, axes = new_figure(3, 1, figsize=(9, 8))
-    for label, sim in sims.items():
-        axes[0, 0].plot(sim.t, np.degrees(np.abs(sim.tracking_error).max(axis=1)), label=label)
-        axes[1, 0].plot(sim.t, 1e3 * sim.tcp_error_norm, label=label)
-        axes[2, 0].plot(sim.t, np.linalg.norm(sim.accelerometer - sim.accelerometer_planned, axis=1),
-                        label=label)
-    axes[0, 0].set_ylabel("max |theta_d - theta| [deg]")
-    axes[1, 0].set_ylabel("|tcp error| [mm]")
-    axes[2, 0].set_ylabel("|accel. - planned| [m/s^2]")
-    axes[2, 0].set_xlabel("t [s]")
-    for ax in axes[:, 0]:
-        ax.legend()
-    fig.suptitle("Fig. 8: simulated tracking of the two plans")
-    return _save(fig, out)
-
-
 def _metrics_table(summary):
     rows = [("traversal time [s]", "traversal_time"),
             ("max torque ratio (dense, model (1))", "max_torque_ratio"),
@@ -132,22 +31,53 @@ def _metrics_table(summary):
         vals = [summary[k].get(key) for k in ("time_optimal", "smooth")]
         lines.append(f"| {label} | " + " | ".join("-" if v is None else f"{v:.5g}" for v in vals)
                      + " |")
-    sim_keys = ["peak_tracking_error", "rms_tracking_error", "peak_tcp_error",
-                "peak_torque_deviation", "peak_applied_torque_ratio", "peak_accelerometer_deviation"]
-    for key in sim_keys:
+    sim_rows = [("peak tracking error [rad, motor side]", "peak_tracking_error", 1.0),
+                ("RMS tracking error [rad, motor side]", "rms_tracking_error", 1.0),
+                ("peak TCP error [mm]", "peak_tcp_error", 1e3),
+                ("peak torque deviation abs(u - u_ff) [N m, motor side]",
+                 "peak_torque_deviation", 1.0),
+                ("peak applied torque / motor limit", "peak_applied_torque_ratio", 1.0),
+                ("peak commanded torque / motor limit", "peak_command_ratio", 1.0),
+                ("time with a saturated motor [%]", "saturated_fraction_any", 100.0),
+                ("peak accelerometer deviation [m/s^2]", "peak_accelerometer_deviation", 1.0),
+                ("simulation real-time factor", "real_time_factor", 1.0)]
+    for label, key, scale in sim_rows:
         vals = [summary[k].get("simulation", {}).get(key) for k in ("time_optimal", "smooth")]
-        fmt = lambda v: "-" if v is None else (f"{v:.4g}" if np.isscalar(v) else  # noqa: E731
-                                               f"{np.max(v):.4g} (max)")
-        lines.append(f"| sim: {key} | {fmt(vals[0])} | {fmt(vals[1])} |")
+        fmt = lambda v: "-" if v is None else (f"{v * scale:.4g}" if np.isscalar(v) else  # noqa: E731
+                                               f"{np.max(v) * scale:.4g} (max)")
+        lines.append(f"| sim: {label} | {fmt(vals[0])} | {fmt(vals[1])} |")
     return "\n".join(lines)
 
 
+#: Wall-clock budget of each of the study's simulations, s (they take seconds; this only stops a
+#: run that would otherwise hang the study).
+STUDY_MAX_WALL_TIME = 600.0
+
+
+def _simulation_note(summary) -> str:
+    sat = {k: 100.0 * summary[k]["simulation"]["saturated_fraction_any"]
+           for k in ("time_optimal", "smooth")}
+    return ("Simulation: flexible-joint arm stepped at the servo period, digital PID + "
+            "feedforward at the drive's servo rate (1 kHz for the bundled drives) with "
+            "zero-order hold, motor command clipped at the motor torque limits. "
+            f"The drive saturates {sat['time_optimal']:.1f} % of the time on the time-optimal "
+            f"plan, which leaves the motors no torque reserve, and {sat['smooth']:.1f} % on the "
+            "smooth plan.\n")
+
+
 def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress=None,
-              meshcat: bool = True, simulate_plans: bool = True) -> dict:
-    """Run the study and write its figures, ``summary.json`` and ``report.md`` into ``out_dir``."""
+              meshcat: bool = True, simulate_plans: bool = True,
+              max_wall_time: float | None = STUDY_MAX_WALL_TIME) -> dict:
+    """Run the study and write its figures, ``summary.json`` and ``report.md`` into ``out_dir``.
+
+    Each simulation stops with :class:`~drake_topt.errors.SimulationError` after
+    ``max_wall_time`` s (None: no limit); ``progress`` (a callable taking a line of text) also
+    receives the simulations' progress lines.
+    """
     from drake_topt import CartesianPath, Robot, plan
     from drake_topt.planner import PAPER_SMOOTH
-    from drake_topt.plotting import plot_joint_motion, plot_speed, plot_torques
+    from drake_topt.plotting import (plot_acceleration_profile, plot_joint_motion, plot_path,
+                                     plot_speed, plot_torques)
     from drake_topt.toppra_check import solve_with_drake_toppra
     from drake_topt.verification import PlanVerificationWarning
 
@@ -159,7 +89,7 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     bot = Robot.bundled(robot)
     cartesian, q_seed = CartesianPath.default_for(robot)
     path, ik = cartesian.to_joint_path(bot, q_seed=q_seed)
-    _plot_path(cartesian, path, out / "fig1_path.png")
+    plot_path(cartesian, path, out / "fig1_path.png")
     smooth_kw = dict(PAPER_SMOOTH)
     if robot != "m16ib":  # the paper's qdd_max belongs to the M-16iB; scale for other arms
         smooth_kw["acceleration_limits"] = tuple(0.5 * np.asarray(smooth_kw["acceleration_limits"]))
@@ -174,14 +104,17 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     toppra = solve_with_drake_toppra(bot, path, num_points=num_points,
                                      velocity_limits=bot.velocity_upper)
     say("figures of the plans")
-    plot_torques(plans["time_optimal"], bot, out / "fig2a_torques_time_optimal.png")
-    plot_speed(plans["time_optimal"], out / "fig2b_speed_time_optimal.png")
-    plot_joint_motion(plans["time_optimal"], out / "fig3_trajectory_time_optimal.png")
-    _plot_acceleration_profile(plans["smooth"], bot, smooth_kw["acceleration_limits"],
-                               smooth_kw["acceleration_ramp"], out / "fig5_acceleration_profile.png")
+    plot_torques(plans["time_optimal"], bot, out / "fig2a_torques_time_optimal.png",
+                 label="time-optimal plan")
+    plot_speed(plans["time_optimal"], out / "fig2b_speed_time_optimal.png",
+               label="time-optimal plan")
+    plot_joint_motion(plans["time_optimal"], out / "fig3_trajectory_time_optimal.png",
+                      label="time-optimal plan")
+    plot_acceleration_profile(plans["smooth"], bot, smooth_kw["acceleration_limits"],
+                              smooth_kw["acceleration_ramp"], out / "fig5_acceleration_profile.png")
     plot_torques(plans["smooth"], bot, out / "fig6a_torques_smooth.png",
                  title="smooth plan: motor-side torques")
-    plot_speed(plans["smooth"], out / "fig6b_speed_smooth.png")
+    plot_speed(plans["smooth"], out / "fig6b_speed_smooth.png", label="smooth plan")
     plot_joint_motion(plans["smooth"], out / "fig6c_trajectory_smooth.png",
                       title="smooth plan (acceleration ramps, jerk penalty)")
     summary = {"robot": robot, "num_points": num_points,
@@ -198,24 +131,30 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
                          "peak_jerk": v.extra.get("peak_jerk")}
     summary["time_difference"] = plans["smooth"].traversal_time - plans["time_optimal"].traversal_time
     if simulate_plans:
-        from drake_topt.plotting_sim import plot_simulation
+        from drake_topt.plotting import (plot_simulation, plot_simulation_comparison,
+                                         plot_simulation_summary)
         from drake_topt.simulation import simulate
 
         sims = {}
         for name, res in plans.items():
-            say(f"simulating the {name} plan on the flexible-joint robot")
+            label = name.replace("_", "-") + " plan"
+            say(f"simulating the {label} on the flexible-joint robot"
+                + (" (with Meshcat recording)" if meshcat else ""))
             html = out / f"{name}.html" if meshcat else None
-            sim = simulate(bot, res, meshcat_html=html)
-            sims[name] = sim
+            sim = simulate(bot, res, meshcat_html=html, max_wall_time=max_wall_time,
+                           progress=progress)
+            say(f"  {sim.headline()}")
+            sims[label] = sim
             summary[name]["simulation"] = {k: (np.asarray(v).tolist() if not np.isscalar(v) else v)
                                            for k, v in sim.metrics.items()}
-            plot_simulation(sim, out / f"sim_{name}")
-        _plot_simulation_figure(sims["time_optimal"], "Fig. 4: simulation of the time-optimal plan",
-                                out / "fig4_simulation_time_optimal.png")
-        _plot_simulation_figure(sims["smooth"], "Fig. 7: simulation of the smooth plan "
-                                "(applied torques and accelerometer)",
-                                out / "fig7_simulation_smooth.png")
-        _plot_comparison(sims, out / "fig8_simulation_comparison.png")
+            plot_simulation(sim, out / f"sim_{name}", label=label)
+        plot_simulation_summary(sims["time-optimal plan"],
+                                out / "fig4_simulation_time_optimal.png",
+                                title="Fig. 4: simulation of the time-optimal plan")
+        plot_simulation_summary(sims["smooth plan"], out / "fig7_simulation_smooth.png",
+                                title="Fig. 7: simulation of the smooth plan "
+                                      "(applied torques and accelerometer)")
+        plot_simulation_comparison(sims, out / "fig8_simulation_comparison.png")
     summary["wall_time"] = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     report = [f"# drake_topt study: {robot}, N = {num_points}", "",
@@ -228,6 +167,7 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
               f"{rigid.traversal_time:.4f} s); its plan replayed through (1) reaches "
               f"{toppra.max_torque_ratio_full:.4f} of the torque limits "
               f"({toppra.max_torque_ratio_rigid:.4f} through the rigid model).", "",
+              _simulation_note(summary) if simulate_plans else "",
               f"Total run time {summary['wall_time']:.1f} s."]
     (out / "report.md").write_text("\n".join(report) + "\n")
     say(f"wrote {out}/summary.json and report.md")

@@ -74,3 +74,22 @@ def test_headless_chromium_renders_the_recording(recording, tmp_path):
     # The robot is drawn: its orange link (rgba 0.9 0.5 0.1) covers some pixels.
     orange = (rgb[:, 0] > 0.6) & (rgb[:, 2] < 0.3) & (rgb[:, 0] - rgb[:, 1] > 0.2)
     assert orange.sum() > 50, f"only {orange.sum()} orange pixels: the arm was not rendered"
+
+
+def _meshcat_commands(text):
+    """The msgpack payloads a static Meshcat page replays (base64 data URLs it fetches)."""
+    import base64
+
+    return [base64.b64decode(m) for m in re.findall(
+        r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', text)]
+
+
+def test_recording_shows_the_planned_tool_path_as_a_line(recording):
+    from drake_topt.simulation import PLANNED_PATH_NAME
+
+    html, _ = recording
+    commands = _meshcat_commands(html.read_text())
+    assert any(b"set_animation" in c for c in commands)  # the animation is there
+    lines = [c for c in commands if b"set_object" in c and PLANNED_PATH_NAME.encode() in c]
+    assert len(lines) == 1
+    assert b"Line" in lines[0]  # a three.js line object, not a mesh

@@ -304,7 +304,7 @@ def test_simulate_rejects_bad_options(robot, smooth_plan):
 
 
 def test_plot_simulation_writes_pngs(flexible_runs, tmp_path):
-    from drake_topt.plotting_sim import plot_simulation
+    from drake_topt.plotting import plot_simulation
 
     paths = plot_simulation(flexible_runs["bang_bang"], tmp_path)
     assert [p.name for p in paths] == ["tracking_error.png", "motor_torque.png",
@@ -354,3 +354,208 @@ def test_bundled_drive_parameters_match_the_bundled_robot():
         pytest.skip("models/m16ib/drive.yaml is not there yet")
     resolved = DriveParameters.bundled("m16ib").resolved(Robot.bundled("m16ib"))
     assert resolved.stiffness.shape == (6,)
+
+
+# ------------------------------------------------------------------------------- servo and drive
+def _steps_of(u):
+    """Indices where a logged, held signal changes."""
+    return np.flatnonzero(np.any(np.abs(np.diff(u, axis=0)) > 0, axis=1)) + 1
+
+
+@pytest.mark.parametrize("servo_rate", [250.0, 1000.0])
+def test_servo_command_is_held_for_one_servo_period(robot, smooth_plan, servo_rate):
+    sim = simulate(robot, smooth_plan, drive=flexible_drive(robot, servo_rate=servo_rate),
+                   settle_time=SETTLE)
+    period, log_period = 1.0 / servo_rate, 1e-3
+    # The held command changes only at multiples of the servo period; the logger (every ms)
+    # samples the hold just before it updates, so it sees each change one log sample later.
+    changes = sim.t[_steps_of(sim.u_applied)] - sim.t[0] - log_period
+    np.testing.assert_allclose(changes / period, np.round(changes / period), atol=1e-6)
+    assert np.median(np.diff(changes)) == pytest.approx(period, rel=1e-6)
+    assert sim.metrics["peak_link_error_max"] < 0.05  # both rates track
+
+
+def test_servo_rate_is_validated(robot, smooth_plan):
+    with pytest.raises(ValueError, match="servo_rate"):
+        simulate(robot, smooth_plan, drive=flexible_drive(robot, servo_rate=0.0))
+
+
+@pytest.fixture(scope="module")
+def demanding_plan(robot):
+    """A bang-bang motion fast enough that the feedforward exceeds the motor torque limits."""
+    return make_bang_bang_plan(robot, duration=0.3)
+
+
+def test_saturation_clips_the_command_and_reports_its_fraction(robot, demanding_plan):
+    drive = flexible_drive(robot)
+    ideal = simulate(robot, demanding_plan, drive=drive, settle_time=SETTLE,
+                     saturate_motor_torque=False)
+    assert ideal.metrics["peak_applied_torque_ratio_max"] > 1.05  # the plan asks too much
+    np.testing.assert_array_equal(ideal.u_applied, ideal.u_command)
+    real = simulate(robot, demanding_plan, drive=drive, settle_time=SETTLE)
+    limit = robot.motor_torque_upper
+    assert np.all(np.abs(real.u_applied) <= limit * (1 + 1e-12))
+    np.testing.assert_allclose(real.u_applied, np.clip(real.u_command, -limit, limit))
+    fraction = real.metrics["saturated_fraction"]
+    np.testing.assert_allclose(fraction, np.mean(np.abs(real.u_command) > limit, axis=0))
+    assert 0 < real.metrics["saturated_fraction_any"] < 1
+    assert real.metrics["saturated_fraction_any"] >= max(fraction)
+    assert real.metrics["peak_command_ratio_max"] > 1.0
+    assert "saturated" in real.headline()
+
+
+def test_max_wall_time_stops_with_the_time_reached(robot, smooth_plan):
+    from drake_topt.errors import SimulationError, SimulationTimeoutError
+
+    lines = []
+    with pytest.raises(SimulationTimeoutError, match=r"at t = \d\.\d+ s of 0\.95") as info:
+        simulate(robot, smooth_plan, drive=flexible_drive(robot), settle_time=SETTLE,
+                 max_wall_time=1e-3, progress=lines.append, progress_interval=0.0)
+    assert isinstance(info.value, SimulationError) and isinstance(info.value, ValueError)
+    assert 0 < info.value.time < DURATION + SETTLE and info.value.wall_time >= 1e-3
+    # A generous budget lets it finish, with a progress line (simulated time, real-time factor)
+    # at every check when the interval is 0.
+    sim = simulate(robot, smooth_plan, drive=flexible_drive(robot), settle_time=SETTLE,
+                   max_wall_time=600.0, progress=lines.append, progress_interval=0.0)
+    assert sim.end_time == pytest.approx(DURATION + SETTLE)
+    assert lines and all("real-time factor" in line and "simulated" in line for line in lines)
+
+
+def test_simulator_config_reaches_the_continuous_model(robot, smooth_plan):
+    from pydrake.systems.analysis import SimulatorConfig
+
+    drive = flexible_drive(robot)
+    runs = {scheme: simulate(robot, smooth_plan, drive=drive, settle_time=SETTLE,
+                             plant_time_step=0.0, simulator_config=SimulatorConfig(
+                                 integration_scheme=scheme, accuracy=1e-4, max_step_size=1e-3,
+                                 use_error_control=True))
+            for scheme in ("radau3", "runge_kutta3")}
+    steps = {scheme: sim.metrics["num_steps"] for scheme, sim in runs.items()}
+    assert steps["radau3"] != steps["runge_kutta3"], steps  # the config was applied
+    a, b = runs["radau3"].metrics, runs["runge_kutta3"].metrics
+    assert a["peak_link_error_max"] == pytest.approx(b["peak_link_error_max"], rel=0.02)
+
+
+def test_discrete_and_continuous_models_agree_without_friction():
+    """Frictionless, the discrete arm and Drake's continuous plant + drive are the same model."""
+    robot = Robot.from_urdf(URDF.replace('friction="3.0"', 'friction="0"')
+                            .replace('friction="1.5"', 'friction="0"')
+                            .replace("GEAR1", "100").replace("ROTOR2", "5e-5"))
+    plan = make_smooth_plan(robot)
+    drive = flexible_drive(robot)
+    discrete = simulate(robot, plan, drive=drive, settle_time=SETTLE)
+    continuous = simulate(robot, plan, drive=drive, settle_time=SETTLE, plant_time_step=0.0)
+    for key in ("peak_tracking_error_max", "peak_link_error_max", "peak_tcp_error",
+                "peak_torque_deviation_max"):
+        # measured: within 0.3 % (trapezoidal 1 ms step against radau3)
+        assert discrete.metrics[key] == pytest.approx(continuous.metrics[key], rel=0.01), key
+    np.testing.assert_allclose(discrete.q, continuous.q, atol=2e-5)
+
+
+# ------------------------------------------------------------------------------- systems
+def _one_joint_arm(coulomb, *, stiffness=2e3, gear=50.0, rotor=1e-4, inertia=0.5):
+    from conftest import one_joint_urdf
+
+    from drake_topt.systems import FlexibleJointArm
+
+    robot = Robot.from_urdf(one_joint_urdf(inertia=inertia, viscous=0.0, coulomb=coulomb,
+                                           rotor=rotor, gear=gear))
+    arm = FlexibleJointArm(robot.make_plant(reflected_inertia=False, joint_damping=False),
+                           gear_ratio=[gear], motor_inertia=[rotor], stiffness=[stiffness],
+                           damping=[2.0], viscous=[0.0], coulomb=[coulomb], time_step=1e-3)
+    return robot, arm
+
+
+def _run_arm(arm, motor_torque, duration):
+    from pydrake.systems.analysis import Simulator
+
+    context = arm.CreateDefaultContext()
+    arm.set_state(context, q=[0.0], q_dot=[0.0], theta=[0.0], theta_dot=[0.0])
+    arm.motor_torque_input.FixValue(context, [motor_torque])
+    simulator = Simulator(arm, context)
+    states = []
+    for t in np.arange(1, int(round(duration / 1e-3)) + 1) * 1e-3:
+        simulator.AdvanceTo(t)
+        states.append(arm.link_state_output.Eval(context).copy())
+    return np.array(states)
+
+
+def test_stick_slip_friction_holds_below_the_breakaway_torque():
+    # Fc = 3 N m link side; the motor pushes with r u = 1.2 N m through the spring (which
+    # overshoots to at most 2 r u = 2.4 N m): the link must not move at all (smoothed friction
+    # would let it creep).
+    _, arm = _one_joint_arm(3.0)
+    states = _run_arm(arm, 1.2 / 50.0, 0.5)
+    assert np.abs(states).max() < 1e-12  # stuck, up to round-off
+
+
+def test_stick_slip_friction_slides_with_the_closed_form_acceleration():
+    # Above breakaway the joint slides; after the spring transient the mean acceleration is
+    # (r u - Fc) / (J_l + J_m r^2) (no viscous friction, vertical axis: no gravity torque).
+    gear, rotor, inertia, coulomb, push = 50.0, 1e-4, 0.5, 3.0, 8.0
+    _, arm = _one_joint_arm(coulomb, gear=gear, rotor=rotor, inertia=inertia)
+    states = _run_arm(arm, push / gear, 1.0)
+    v = states[:, 1]
+    expected = (push - coulomb) / (inertia + rotor * gear ** 2)
+    mean_acceleration = (v[-1] - v[499]) / 0.5
+    assert mean_acceleration == pytest.approx(expected, rel=0.01)
+    assert np.all(v >= -1e-12)  # friction never pushes it backwards
+
+
+def test_divergence_monitor_fails_the_simulation_naming_the_joint():
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_topt.systems import DivergenceMonitor
+
+    builder = DiagramBuilder()
+    monitor = builder.AddSystem(DivergenceMonitor(["a", "b"], [10.0, 20.0], threshold=0.5,
+                                                  period=1e-2))
+    for port, value in ((monitor.desired_position_input, [0.0, 0.0]),
+                        (monitor.link_state_input, [0.1, 0.2, 0.0, 0.0]),
+                        (monitor.motor_state_input, [1.0, 16.0, 0.0, 0.0])):  # b: 0.8 rad
+        source = builder.AddSystem(ConstantVectorSource(value))
+        builder.Connect(source.get_output_port(), port)
+    simulator = Simulator(builder.Build())
+    with pytest.raises(RuntimeError, match="motor"):
+        simulator.AdvanceTo(0.05)
+    assert monitor.divergence["joint"] == "b" and monitor.divergence["time"] == 0.0
+    with pytest.raises(ValueError, match="threshold"):
+        DivergenceMonitor(["a"], [1.0], threshold=0.0, period=1e-2)
+
+
+def test_motor_servo_is_a_discrete_pid_with_hold():
+    from drake_topt.systems import MotorServo
+
+    servo = MotorServo(kp=[2.0], kd=[0.5], ki=[10.0], period=1e-3, torque_limit=[1.0])
+    context = servo.CreateDefaultContext()
+    servo.desired_state_input.FixValue(context, [0.1, 0.2])
+    servo.estimated_state_input.FixValue(context, [0.0, 0.0])
+    servo.feedforward_input.FixValue(context, [0.05])
+    u0 = servo.initialize_hold(context)
+    np.testing.assert_allclose(u0, [0.05 + 2.0 * 0.1 + 0.5 * 0.2])  # integral starts at 0
+    np.testing.assert_allclose(servo.control_output.Eval(context), u0)
+    assert not servo.HasDirectFeedthrough(servo.estimated_state_input.get_index(),
+                                          servo.control_output.get_index())
+    servo.feedforward_input.FixValue(context, [5.0])  # saturates
+    servo.initialize_hold(context)
+    np.testing.assert_allclose(servo.control_output.Eval(context), [1.0])
+    np.testing.assert_allclose(servo.command_output.Eval(context), [5.0 + 0.2 + 0.1])
+
+
+def test_cli_simulate_prints_its_headline(tmp_path, capsys):
+    from drake_topt.cli import main
+
+    problem = tmp_path / "problem.yaml"
+    problem.write_text("robot: m16ib\nwaypoints:\n  - [-0.6, 0.1, -0.2, 0.3, -0.7, 0.2]\n"
+                       "  - [0.2, 0.4, 0.0, 0.5, -0.9, 0.8]\nnum_points: 100\n")
+    code = main(["simulate", str(problem), "--out", str(tmp_path / "out"), "--no-meshcat"])
+    err = capsys.readouterr().err
+    assert code in (0, 3)
+    headline = [line for line in err.splitlines() if line.startswith("peak tracking error")]
+    assert len(headline) == 1, err
+    for words in ("peak TCP error", "peak |u - u_ff|", "saturated", "real-time factor"):
+        assert words in headline[0]
+    assert "Meshcat listening" not in err
+    assert (tmp_path / "out" / "motor_torque.png").stat().st_size > 10_000

@@ -10,7 +10,9 @@ All torques in N m; "motor side" is before the gearbox, "link side" after it::
     MultibodyPlant (link side, joint damping Dv) ◄── spring ── FlexibleJointDrive (motors)
           └─ body poses / velocities / accelerations ─► Accelerometer (tool frame)
 
-The control law is the paper's (12), motor side, evaluated every servo period T::
+The control law is the paper's (12), motor side, evaluated every servo period T at t_k = k T and
+applied from t_{k+1} to t_{k+2} (zero-order hold, one period of computation delay, as a drive that
+computes u_k in the period after sampling at t_k)::
 
     u = u_ff + K_P e + K_V e' + K_I int(e),    e = theta_d - theta,    u_ff = R^-1 tau_d
 
@@ -66,6 +68,8 @@ class FlexibleRobotSystems:
         link_state, motor_state, link_acceleration: output ports of [q, q_dot] (rad, rad/s, link
             side), [theta, theta_dot] (motor side) and q_ddot (rad/s^2, link side).
         servo: the :class:`~drake_topt.systems.MotorServo` (PID + feedforward at ``servo_period``).
+        computation_delay: continuous model only: the ``ZeroOrderHold`` that delays the command
+            by one servo period, as the discrete arm does (None for the discrete arm).
         feedforward: ``MatrixGain`` whose output is u_ff = R^-1 tau_d (N m, motor side).
         feedforward_hold: ``ZeroOrderHold`` of u_ff at the servo period (what is logged).
         desired_motor_state: system whose output 0 is [theta_d, theta_d_dot] (rad, rad/s, motor
@@ -99,6 +103,7 @@ class FlexibleRobotSystems:
     motor_state: object
     link_acceleration: object
     servo: object
+    computation_delay: object
     feedforward: object
     feedforward_hold: object
     desired_motor_state: object
@@ -158,7 +163,10 @@ class FlexibleRobotSystems:
             self.arm.SetVelocities(arm_context, v_d)
             self.drive.set_motor_state(self.drive.GetMyMutableContextFromRoot(root_context),
                                        theta, self.gear_ratio * v_d)
-        self.servo.initialize_hold(self.servo.GetMyMutableContextFromRoot(root_context))
+        u0 = self.servo.initialize_hold(self.servo.GetMyMutableContextFromRoot(root_context))
+        if self.computation_delay is not None:
+            self.computation_delay.SetVectorState(
+                self.computation_delay.GetMyMutableContextFromRoot(root_context), u0)
         self.feedforward_hold.SetVectorState(
             self.feedforward_hold.GetMyMutableContextFromRoot(root_context),
             np.asarray(self.torque.value(t0)).reshape(-1) / self.gear_ratio)
@@ -234,7 +242,7 @@ def add_flexible_robot(*, builder, robot, drive, plan,
                          f"robot {robot.name!r} has {n} joints")
     trajectory, torque = extend_with_hold(robot, trajectory, torque, hold_time)
 
-    drive_system = friction = None
+    drive_system = friction = delay = None
     if plant_time_step > 0:
         substeps = int(round(servo_period / plant_time_step))
         arm = builder.AddNamedSystem("flexible_arm", FlexibleJointArm(
@@ -266,7 +274,11 @@ def add_flexible_robot(*, builder, robot, drive, plan,
         builder.Connect(friction.generalized_force_output,
                         arm.get_applied_generalized_force_input_port())
         builder.Connect(arm.get_state_output_port(), drive_system.link_state_input)
-        motor_input = drive_system.motor_torque_input
+        # The discrete arm reads the servo's hold at each sample before the hold updates, so it
+        # applies u_k from t_{k+1}: one servo period of computation delay. The same delay here.
+        delay = builder.AddNamedSystem("computation_delay", ZeroOrderHold(servo_period, n))
+        builder.Connect(delay.get_output_port(), drive_system.motor_torque_input)
+        motor_input = delay.get_input_port()
         link_state, motor_state = arm.get_state_output_port(), drive_system.motor_state_output
         link_acceleration = arm.get_generalized_acceleration_output_port()
 
@@ -342,7 +354,8 @@ def add_flexible_robot(*, builder, robot, drive, plan,
     return FlexibleRobotSystems(
         arm=arm, drive=drive_system, friction=friction, link_state=link_state,
         motor_state=motor_state, link_acceleration=link_acceleration,
-        servo=servo, feedforward=feedforward, feedforward_hold=sampled_feedforward,
+        servo=servo, computation_delay=delay, feedforward=feedforward,
+        feedforward_hold=sampled_feedforward,
         desired_motor_state=desired,
         motor_torque=servo.control_output, motor_command=servo.command_output,
         desired_position=position_only.get_output_port(), logger=logger,

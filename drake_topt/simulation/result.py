@@ -42,7 +42,9 @@ class SimulationResult:
         saturated: shape (K, n), bool: |u_command| > motor_torque_limit at the sample.
         motor_torque_limit: shape (n,), N m, motor side (R^-1 tau_max).
         accelerometer: shape (K, 3), m/s^2, tool-frame coordinates: specific force a_WT - g
-            (gravity included: at rest it reads 9.81 m/s^2 upwards).
+            (gravity included: at rest it reads 9.81 m/s^2 upwards), with the link acceleration
+            averaged over the log period that ends at the sample (a sensor sampled at the log
+            rate with boxcar anti-aliasing).
         accelerometer_planned: shape (K, 3), m/s^2: what an ideal accelerometer would read on the
             rigid planned motion (q_d, q_d', q_d''), in the planned tool frame.
         traversal_time, end_time: end of the plan and of the simulation, s.
@@ -137,7 +139,13 @@ def collect_result(robot, systems, root, *, wall_time: float, num_steps: int, t_
     q, v = data["plant_state"][:, :n], data["plant_state"][:, n:]
     theta = data["motor_state"][:, :n]
     theta_desired = data["desired_motor_state"][:, :n]
-    p_actual, acc = tool_kinematics(robot, q, v, data["link_acceleration"])
+    # The accelerometer reads the mean specific force over each log period (a sensor sampled at
+    # the log rate with a boxcar anti-aliasing filter): the same definition for both models and
+    # any step size, so it converges as the step shrinks.
+    vdot = np.empty_like(v)
+    vdot[1:] = np.diff(v, axis=0) / np.diff(t)[:, None]
+    vdot[0] = vdot[1] if t.size > 1 else 0.0
+    p_actual, acc = tool_kinematics(robot, q, v, vdot)
     p_desired, a_planned = tool_kinematics(robot, q_desired, v_desired, a_desired)
     tcp_error = p_desired - p_actual
     tcp_norm = np.linalg.norm(tcp_error, axis=1)

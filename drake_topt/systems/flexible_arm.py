@@ -9,9 +9,9 @@ Per joint i (link side unless noted; n joints, all per-joint arrays shape ``(n,)
     |tau_f| <= Fc,  tau_f = -Fc sgn(q') when q' != 0                Coulomb friction with stiction
 
 **The step** (length h, ``substeps`` of them per update period, with the motor torque u held, as
-the servo's zero-order hold does): M, c and tau_g are evaluated at the start of the update period
-and kept for its substeps (explicit and multirate: they change on the time scale of the motion,
-not of the springs); the linear, stiff part (springs, dampers Dv, D, b_m, and the motors) by the
+the servo's zero-order hold does): M, c and tau_g are evaluated once per update period, at its
+predicted midpoint (q + H q'/2, q' + H q''/2, H the period), and kept for its substeps (explicit
+and multirate: they change on the time scale of the motion, not of the springs); the linear, stiff part (springs, dampers Dv, D, b_m, and the motors) by the
 trapezoidal rule, which is A-stable and adds no numerical damping to the spring resonances (the
 unloaded M-16iB wrist resonates at about 260 Hz); the friction torque is the one that satisfies the
 Coulomb law at the *end* of the step, i.e. the solution of the box-constrained problem
@@ -73,7 +73,8 @@ class FlexibleJointArm(LeafSystem):
     - ``motor_torque``: u, shape (n,), N m, motor side (held over each update period).
     - ``link_state``: [q, q_dot], shape (2n,), rad and rad/s, link side.
     - ``motor_state``: [theta, theta_dot], shape (2n,), rad and rad/s, motor side.
-    - ``link_acceleration``: q_ddot over the last step, shape (n,), rad/s^2, link side.
+    - ``link_acceleration``: mean q_ddot over the last update period, shape (n,), rad/s^2, link
+      side.
     - ``spring_torque``: tau_s, shape (n,), N m, link side (at the state).
 
     No output depends on the input (all come from the state), so a controller that reads the
@@ -138,6 +139,7 @@ class FlexibleJointArm(LeafSystem):
         self._c_psi = (self._Jr / th) / den
         self._drive_gain = h * r / den
 
+        self._period = self.time_step * self.substeps
         self._state = self.DeclareDiscreteState(6 * n)
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", n)
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step * self.substeps, 0.0, self._update)
@@ -184,10 +186,13 @@ class FlexibleJointArm(LeafSystem):
         q, v = x[:n], x[n:2 * n]
         phi, psi = x[2 * n:3 * n] / r, x[3 * n:4 * n] / r  # motor, link side
         f = x[5 * n:6 * n]
-        # The rigid-body terms at the start of the update period, for all its substeps (they
-        # change on the time scale of the motion; the springs, which do not, are substepped).
+        # The rigid-body terms at the predicted middle of the update period, for all its substeps
+        # (they change on the time scale of the motion; the springs, which do not, are
+        # substepped). The midpoint makes them second-order accurate in the period.
         plant, ctx = self._plant, self._plant_context
-        plant.SetPositionsAndVelocities(ctx, x[:2 * n])
+        half = 0.5 * self._period
+        plant.SetPositionsAndVelocities(ctx, np.concatenate(
+            [q + half * v, v + half * x[4 * n:5 * n]]))
         M2 = 2.0 * plant.CalcMassMatrix(ctx)                      # M / theta
         h_rest = h * (plant.CalcGravityGeneralizedForces(ctx) - plant.CalcBiasTerm(ctx))
         A = M2.copy()
@@ -209,9 +214,9 @@ class FlexibleJointArm(LeafSystem):
             psi = 2.0 * psi_bar - psi
             q = q + h * v_bar
             phi = phi + h * psi_bar
-            v_start, v = v, y
+            v = y
         discrete_state.set_value(self._state, np.concatenate(
-            [q, v, phi * r, psi * r, (v - v_start) / h, f]))
+            [q, v, phi * r, psi * r, (v - v_start) / self._period, f]))
 
     def _friction(self, W, y_free, f_warm):
         """The friction torque (N m, link side) of the box problem of the module docstring.

@@ -6,26 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_plan", "plot_torques", "plot_speed", "plot_joint_motion", "new_figure"]
+from drake_topt.plotting.figures import new_figure, save_figure
+
+__all__ = ["plot_plan", "plot_torques", "plot_speed", "plot_joint_motion"]
 
 
-def new_figure(rows=1, cols=1, **kw):
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(rows, cols, squeeze=False, **kw)
-    return fig, axes
-
-
-def _save(fig, path):
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+def _titled(title: str, label: str) -> str:
+    return f"{label}: {title}" if label else title
 
 
 def plot_torques(result, robot, path, *, motor_side: bool | None = None, title: str = ""):
@@ -44,13 +31,13 @@ def plot_torques(result, robot, path, *, motor_side: bool | None = None, title: 
         ax.set_ylabel(f"{robot.joint_names[i]}\n[N m]")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle(title or f"{'motor' if motor else 'link'}-side torques (t_f = "
-                 f"{result.traversal_time:.3f} s)")
-    return _save(fig, path)
+    fig.suptitle(_titled(title or f"{'motor' if motor else 'link'}-side torques (t_f = "
+                         f"{result.traversal_time:.3f} s)", label))
+    return save_figure(fig, path)
 
 
-def plot_speed(result, path, *, title: str = ""):
-    """c(s) with sqrt(b(s)), and a(s) (the paper's Fig. 2(b))."""
+def plot_speed(result, path, *, title: str = "", label: str = ""):
+    """c(s) with sqrt(b(s)), and a(s) (the paper's Fig. 2(b)); ``label`` prefixes the title."""
     fig, axes = new_figure(2, 1, figsize=(8, 5), sharex=True)
     axes[0, 0].plot(result.s, result.c, lw=2.0, label="c = s'")
     axes[0, 0].plot(result.s, np.sqrt(result.b), "--", lw=1.0, label="sqrt(b)")
@@ -59,13 +46,14 @@ def plot_speed(result, path, *, title: str = ""):
     axes[1, 0].plot(result.s, result.a, lw=1.0)
     axes[1, 0].set_ylabel("a = s'' [1/s^2]")
     axes[1, 0].set_xlabel("s")
-    fig.suptitle(title or f"pseudo-speed and pseudo-acceleration (relaxation gap "
-                 f"{result.verification.relaxation_gap:.1e})")
-    return _save(fig, path)
+    fig.suptitle(_titled(title or f"pseudo-speed and pseudo-acceleration (relaxation gap "
+                         f"{result.verification.relaxation_gap:.1e})", label))
+    return save_figure(fig, path)
 
 
-def plot_joint_motion(result, path, *, title: str = ""):
-    """q, q', q'' of the returned trajectory against time (the paper's Fig. 3)."""
+def plot_joint_motion(result, path, *, title: str = "", label: str = ""):
+    """q, q', q'' of the returned trajectory against time (the paper's Fig. 3); ``label``
+    prefixes the title."""
     data = result.sample()
     fig, axes = new_figure(3, 1, figsize=(8, 7), sharex=True)
     for ax, key, label in zip(axes[:, 0], ("q", "qd", "qdd"),
@@ -74,16 +62,17 @@ def plot_joint_motion(result, path, *, title: str = ""):
         ax.set_ylabel(label)
     axes[0, 0].legend(result.joint_names, fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title or "time-optimal trajectory")
-    return _save(fig, path)
+    fig.suptitle(_titled(title or "joint trajectory", label))
+    return save_figure(fig, path)
 
 
-def plot_plan(result, robot, out_dir, *, prefix: str = "") -> list:
-    """All plan figures into ``out_dir``; returns the paths written."""
+def plot_plan(result, robot, out_dir, *, prefix: str = "", label: str = "") -> list:
+    """All plan figures into ``out_dir`` (``label``, e.g. "smooth plan", in every title);
+    returns the paths written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     return [
-        plot_torques(result, robot, out / f"{prefix}torques.png"),
-        plot_speed(result, out / f"{prefix}speed.png"),
-        plot_joint_motion(result, out / f"{prefix}joint_motion.png"),
+        plot_torques(result, robot, out / f"{prefix}torques.png", label=label),
+        plot_speed(result, out / f"{prefix}speed.png", label=label),
+        plot_joint_motion(result, out / f"{prefix}joint_motion.png", label=label),
     ]
