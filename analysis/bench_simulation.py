@@ -1,97 +1,145 @@
-"""Benchmark: real-time factor of the closed-loop simulation of the bundled scenario (not a test).
+"""Benchmark: real-time factor and accuracy of the closed-loop simulation (not a test).
 
-The bundled m16ib on its default Cartesian path, planned with N = 1200 (the time-optimal plan and
-the smooth plan of the paper's Section V), simulated on the flexible-joint drive of
-``models/m16ib/drive.yaml`` with :func:`drake_topt.simulate`'s defaults. For each plan: the
-real-time factor (simulated s per wall-clock s of the integration, ``metrics["real_time_factor"]``)
-and the whole call's wall time, median of several runs, without and with the Meshcat recording
-(``meshcat_html``); then a table of the simulated metrics (which do not depend on the recording).
+Arms: the bundled m16ib and puma560 on their default Cartesian paths, and the 7-joint fixture
+``tests/fixtures/iiwa14_class`` on a joint-space path through five postures. Plans (N = 1200 by
+default): time-optimal, and smooth (acceleration ramps and jerk penalty: ``PAPER_SMOOTH`` on the
+m16ib; on the other arms its ramp and jerk weight with acceleration limits of 10 1/s times the
+velocity limits).
 
-    python analysis/bench_simulation.py [--runs 3] [--num-points 1200] [--no-meshcat] [--out bench.json]
+For each arm and plan: the real-time factor of :func:`drake_topt.simulate` with its defaults
+(discrete arm stepped once per 1 ms servo period, saturating drive; median of ``--runs``), and the
+relative differences of the headline metrics (peak tracking error, peak TCP error, peak torque
+deviation, peak accelerometer deviation) to a reference run of the same model with a plant step
+``--reference-substeps`` times shorter. With ``--continuous`` also the continuous model (Drake's
+MultibodyPlant, tanh-smoothed friction, radau3 at accuracy 1e-6), which has a different friction
+model; it is slow on the PUMA 560.
+
+    python analysis/bench_simulation.py [--runs 3] [--num-points 1200] [--arms m16ib puma560
+        iiwa14_class] [--reference-substeps 20] [--continuous] [--out bench.json]
 """
 
 import argparse
 import json
 import statistics
 import sys
-import tempfile
 import time
 import warnings
 from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = ROOT / "tests" / "fixtures" / "iiwa14_class"
+METRICS = (("peak_tracking_error_max", "tracking"), ("peak_tcp_error", "TCP"),
+           ("peak_torque_deviation_max", "|u - u_ff|"),
+           ("peak_accelerometer_deviation", "accelerometer"))
+IIWA_POSTURES = np.array([[-1.2, 0.5, 0.3, -1.2, 0.4, 0.8, -0.5],
+                          [-0.5, 0.8, -0.2, -1.6, -0.3, 0.4, 0.3],
+                          [0.2, 0.6, 0.4, -1.0, 0.5, -0.4, 1.0],
+                          [0.8, 0.9, -0.3, -1.4, -0.6, 0.6, 0.2],
+                          [1.3, 0.4, 0.2, -0.9, 0.2, 1.0, -0.6]])
+
+
+def load_arm(name):
+    """(robot, joint path, drive parameters) of an arm of the benchmark."""
+    from drake_topt import CartesianPath, JointPath, Robot
+    from drake_topt.drive import DriveParameters, load_drive_parameters
+
+    if name == "iiwa14_class":
+        robot = Robot.from_urdf(FIXTURE / "iiwa14_class.urdf")
+        return robot, JointPath.from_waypoints(IIWA_POSTURES), load_drive_parameters(
+            FIXTURE / "drive.yaml")
+    robot = Robot.bundled(name)
+    cartesian, q_seed = CartesianPath.default_for(name)
+    path, _ = cartesian.to_joint_path(robot, q_seed=q_seed)
+    return robot, path, DriveParameters.bundled(name)
+
+
+def smooth_options(robot):
+    from drake_topt.planner import PAPER_SMOOTH
+
+    options = dict(PAPER_SMOOTH)
+    if robot.name != "m16ib":
+        options["acceleration_limits"] = tuple(10.0 * np.asarray(robot.velocity_upper))
+    return options
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--num-points", type=int, default=1200)
-    parser.add_argument("--no-meshcat", action="store_true", help="skip the runs with recording")
+    parser.add_argument("--arms", nargs="+", default=["m16ib", "puma560", "iiwa14_class"])
+    parser.add_argument("--reference-substeps", type=int, default=20)
+    parser.add_argument("--continuous", action="store_true",
+                        help="also compare with the continuous model (slow)")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args(argv)
 
-    from drake_topt import CartesianPath, Robot, plan, simulate
-    from drake_topt.planner import PAPER_SMOOTH
+    from pydrake.systems.analysis import SimulatorConfig
+
+    from drake_topt import plan, simulate
 
     warnings.simplefilter("ignore")
-    robot = Robot.bundled("m16ib")
-    cartesian, q_seed = CartesianPath.default_for("m16ib")
-    path, _ = cartesian.to_joint_path(robot, q_seed=q_seed)
-    plans = {"time-optimal": plan(robot, path, num_points=args.num_points),
-             "smooth": plan(robot, path, num_points=args.num_points, **PAPER_SMOOTH)}
-
-    modes = [("no recording", False)] + ([] if args.no_meshcat else [("meshcat recording", True)])
-    rows, metrics = [], {}
-    with tempfile.TemporaryDirectory() as tmp:
+    rows = []
+    for arm in args.arms:
+        robot, path, drive = load_arm(arm)
+        plans = {"time-optimal": plan(robot, path, num_points=args.num_points),
+                 "smooth": plan(robot, path, num_points=args.num_points,
+                                **smooth_options(robot))}
+        servo_period = 1.0 / drive.servo_rate
         for name, result in plans.items():
-            for mode, record in modes:
-                print(f"{name}, {mode}: {args.runs} runs ...", file=sys.stderr, flush=True)
-                rtf, wall = [], []
-                for i in range(args.runs):
-                    html = Path(tmp) / f"run{i}.html" if record else None
-                    start = time.perf_counter()
-                    sim = simulate(robot, result, meshcat_html=html)
-                    wall.append(time.perf_counter() - start)
-                    rtf.append(sim.metrics["real_time_factor"])
-                metrics.setdefault(name, sim.metrics)
-                rows.append({"plan": name, "mode": mode,
-                             "simulated_time": float(sim.end_time - sim.t[0]),
-                             "real_time_factor": statistics.median(rtf),
-                             "integration_wall_time": statistics.median(
-                                 (sim.end_time - sim.t[0]) / r for r in rtf),
-                             "call_wall_time": statistics.median(wall),
-                             "call_real_time_factor": statistics.median(
-                                 (sim.end_time - sim.t[0]) / w for w in wall),
-                             "num_steps": sim.metrics["num_steps"]})
+            print(f"{arm}, {name} plan (t_f = {result.traversal_time:.3f} s): {args.runs} runs "
+                  "and a reference ...", file=sys.stderr, flush=True)
+            rtf, wall = [], []
+            for _ in range(args.runs):
+                start = time.perf_counter()
+                sim = simulate(robot, result, drive=drive)
+                wall.append(time.perf_counter() - start)
+                rtf.append(sim.metrics["real_time_factor"])
+            reference = simulate(robot, result, drive=drive,
+                                 plant_time_step=servo_period / args.reference_substeps)
+            row = {"arm": arm, "plan": name, "traversal_time": result.traversal_time,
+                   "simulated_time": float(sim.end_time - sim.t[0]),
+                   "real_time_factor": statistics.median(rtf),
+                   "real_time_factor_range": [min(rtf), max(rtf)],
+                   "call_wall_time": statistics.median(wall),
+                   "reference_real_time_factor": reference.metrics["real_time_factor"],
+                   "saturated_fraction": sim.metrics["saturated_fraction_any"],
+                   "metrics": {k: sim.metrics[k] for k, _ in METRICS},
+                   "reference_metrics": {k: reference.metrics[k] for k, _ in METRICS},
+                   "difference": {k: sim.metrics[k] / reference.metrics[k] - 1.0
+                                  for k, _ in METRICS}}
+            if args.continuous:
+                continuous = simulate(robot, result, drive=drive, plant_time_step=0.0,
+                                      simulator_config=SimulatorConfig(
+                                          integration_scheme="radau3", accuracy=1e-6,
+                                          max_step_size=1e-3), max_wall_time=1800.0)
+                row["continuous_real_time_factor"] = continuous.metrics["real_time_factor"]
+                row["continuous_difference"] = {k: sim.metrics[k] / continuous.metrics[k] - 1.0
+                                                for k, _ in METRICS}
+            rows.append(row)
 
-    print(f"\nbundled m16ib, default Cartesian path, N = {args.num_points}, median of {args.runs} "
-          "runs\n")
-    print("| plan | mode | simulated [s] | integration [s] | real-time factor | whole call [s] "
-          "| real-time factor of the call | steps |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"\nN = {args.num_points}, median of {args.runs} runs; reference: plant step "
+          f"servo period / {args.reference_substeps}\n")
+    head = " | ".join(f"{label} diff" for _, label in METRICS)
+    print(f"| arm | plan | t_f [s] | simulated [s] | real-time factor (min-max) | whole call [s] "
+          f"| saturated [%] | {head} |")
+    print("|---|---|---|---|---|---|---|" + "---|" * len(METRICS))
     for r in rows:
-        print(f"| {r['plan']} | {r['mode']} | {r['simulated_time']:.3f} | "
-              f"{r['integration_wall_time']:.3f} | {r['real_time_factor']:.2f} | "
-              f"{r['call_wall_time']:.3f} | {r['call_real_time_factor']:.2f} | {r['num_steps']} |")
-
-    keys = [("peak_tracking_error_max", "peak tracking error (motor) [rad]", 1.0),
-            ("rms_tracking_error", "max RMS tracking error (motor) [rad]", 1.0),
-            ("peak_link_error_max", "peak link error [rad]", 1.0),
-            ("peak_tcp_error", "peak TCP error [mm]", 1e3),
-            ("final_tcp_error", "final TCP error [mm]", 1e3),
-            ("peak_torque_deviation_max", "peak |u - u_ff| [N m]", 1.0),
-            ("peak_applied_torque_ratio_max", "peak |u| / u_max", 1.0),
-            ("peak_accelerometer_deviation", "peak accelerometer deviation [m/s^2]", 1.0)]
-    names = list(plans)
-    print("\n| metric | " + " | ".join(names) + " |")
-    print("|---|" + "---|" * len(names))
-    for key, label, scale in keys:
-        vals = []
-        for name in names:
-            v = metrics[name][key]
-            vals.append(f"{(max(v) if isinstance(v, list) else v) * scale:.4g}")
-        print(f"| {label} | " + " | ".join(vals) + " |")
-
+        diffs = " | ".join(f"{100 * r['difference'][k]:+.2f} %" for k, _ in METRICS)
+        lo, hi = r["real_time_factor_range"]
+        print(f"| {r['arm']} | {r['plan']} | {r['traversal_time']:.3f} | "
+              f"{r['simulated_time']:.3f} | {r['real_time_factor']:.2f} ({lo:.2f}-{hi:.2f}) | "
+              f"{r['call_wall_time']:.2f} | {100 * r['saturated_fraction']:.1f} | {diffs} |")
+    if args.continuous:
+        print("\nAgainst the continuous model (tanh friction, radau3 at 1e-6):\n")
+        for r in rows:
+            diffs = ", ".join(f"{label} {100 * r['continuous_difference'][k]:+.2f} %"
+                              for k, label in METRICS)
+            print(f"- {r['arm']} {r['plan']}: {diffs} (its real-time factor "
+                  f"{r['continuous_real_time_factor']:.3g})")
     if args.out:
-        Path(args.out).write_text(json.dumps({"runs": rows, "metrics": metrics}, indent=1))
+        Path(args.out).write_text(json.dumps(rows, indent=1))
     return rows
 
 

@@ -188,9 +188,8 @@ def test_add_flexible_robot_builds_a_diagram(robot, smooth_plan):
     assert context.num_continuous_states() == 0
     u = added.motor_torque.Eval(added.servo.GetMyContextFromRoot(context))
     assert np.all(np.abs(u) <= robot.motor_torque_upper + 1e-12)
-    assert set(added.log_columns) == {"plant_state", "motor_state", "link_acceleration",
-                                      "motor_torque", "motor_command", "feedforward",
-                                      "desired_motor_state"}
+    assert set(added.log_columns) == {"plant_state", "motor_state", "motor_torque",
+                                      "motor_command", "feedforward", "desired_motor_state"}
 
 
 # ------------------------------------------------------------------------------- consistency
@@ -559,3 +558,13 @@ def test_cli_simulate_prints_its_headline(tmp_path, capsys):
         assert words in headline[0]
     assert "Meshcat listening" not in err
     assert (tmp_path / "out" / "motor_torque.png").stat().st_size > 10_000
+
+
+def test_seven_joint_fixture_and_its_drive_load():
+    from pathlib import Path
+
+    fixture = Path(__file__).resolve().parent / "fixtures" / "iiwa14_class"
+    arm = Robot.from_urdf(fixture / "iiwa14_class.urdf")
+    drive = load_drive_parameters(fixture / "drive.yaml").resolved(arm)  # checks J_m = rotor
+    assert arm.num_joints == 7 and drive.kp.shape == (7,) and drive.servo_rate == 1000.0
+    assert np.all(arm.coulomb > 0) and np.all(arm.viscous > 0) and np.all(arm.gear_ratio > 1)

@@ -15,7 +15,8 @@ def _titled(title: str, label: str) -> str:
     return f"{label}: {title}" if label else title
 
 
-def plot_torques(result, robot, path, *, motor_side: bool | None = None, title: str = ""):
+def plot_torques(result, robot, path, *, motor_side: bool | None = None, title: str = "",
+                 label: str = ""):
     """Planned torques against the limits, per joint, against time (the paper's Fig. 2(a)).
 
     Motor side (R^-1 tau, N m) when the robot has gear ratios, else link side.

@@ -6,9 +6,9 @@ All torques in N m; "motor side" is before the gearbox, "link side" after it::
     TrajectorySource(d) ──[R/K]── (opt.) ───┴─► desired_state ┐
                   motor_state ─► estimated_state ─────────────┤ MotorServo (period T: PID + u_ff,
     TrajectorySource(tau_d) ─[R^-1]─► u_ff ─► feedforward ────┘  zero-order hold, saturation)
-                                                                    │ control u
-    MultibodyPlant (link side, joint damping Dv) ◄── spring ── FlexibleJointDrive (motors)
-          └─ body poses / velocities / accelerations ─► Accelerometer (tool frame)
+                                                                    │ control u (motor side)
+    FlexibleJointArm (links, springs, motors, stick-slip friction) ◄┘
+          └─ link_state, motor_state ─► MotorServo, DivergenceMonitor, logger
 
 The control law is the paper's (12), motor side, evaluated every servo period T at t_k = k T and
 applied from t_{k+1} to t_{k+2} (zero-order hold, one period of computation delay, as a drive that
@@ -80,8 +80,7 @@ class FlexibleRobotSystems:
         desired_position: output port of q_d(t) (rad, link side).
         logger: the ``VectorLogSink`` of all logged signals, sampled every ``log_period``.
         log_columns: the logger's columns (slices) by name: ``plant_state`` [q, q_dot],
-            ``motor_state`` [theta, theta_dot], ``link_acceleration``, ``motor_torque``
-            (u applied), ``motor_command`` (u unsaturated), ``feedforward`` (u_ff),
+            ``motor_state`` [theta, theta_dot], ``motor_torque`` (u applied), ``motor_command`` (u unsaturated), ``feedforward`` (u_ff),
             ``desired_motor_state`` [theta_d, theta_d_dot].
         trajectory, torque: the planned q_d(t) and tau_d(t), extended by a hold segment (see
             :func:`add_flexible_robot`); these are what the sources play.
@@ -330,7 +329,7 @@ def add_flexible_robot(*, builder, robot, drive, plan,
         servo_period, n))
     builder.Connect(feedforward.get_output_port(), sampled_feedforward.get_input_port())
     logged = (("plant_state", link_state), ("motor_state", motor_state),
-              ("link_acceleration", link_acceleration), ("motor_torque", servo.control_output),
+              ("motor_torque", servo.control_output),
               ("motor_command", servo.command_output),
               ("feedforward", sampled_feedforward.get_output_port()),
               ("desired_motor_state", desired.get_output_port(0)))

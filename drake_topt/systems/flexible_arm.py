@@ -25,10 +25,11 @@ speed and no stiff ODE, so the step size is set by the accuracy wanted on the sp
 The motor equations are diagonal, so they are eliminated per joint and the step solves one n x n
 system.
 
-Why not Drake's discrete ``MultibodyPlant``: it has no joint Coulomb friction; modelling the
-springs and friction as SAP-controlled actuators worked but cost about 0.35-0.45 ms per step on
-the bundled arm on this machine (against 0.08 ms here), too slow for a 1 kHz servo
-with sub-stepping.
+Why not Drake's discrete ``MultibodyPlant``: it has no joint Coulomb friction. Modelling the
+springs and the friction as PD-controlled actuators solved by SAP (a clamped damper for the
+friction) works, but on the bundled M-16iB it cost 0.40-0.43 ms per plant step on the
+development machine (0.08-0.09 ms for the same plant without those actuators), and the stiff
+wrist springs would need several plant steps per 1 ms servo period: slower than real time.
 """
 
 from __future__ import annotations
@@ -182,7 +183,7 @@ class FlexibleJointArm(LeafSystem):
         # The trapezoidal rule (theta = 1/2) written out: every numpy call costs microseconds
         # here, and this runs once per servo period.
         n, r, h = self.num_joints, self.gear_ratio, self.time_step
-        x = np.array(self._x(context))
+        x = self._x(context)  # read only: every update below makes new arrays
         q, v = x[:n], x[n:2 * n]
         phi, psi = x[2 * n:3 * n] / r, x[3 * n:4 * n] / r  # motor, link side
         f = x[5 * n:6 * n]
@@ -221,15 +222,31 @@ class FlexibleJointArm(LeafSystem):
     def _friction(self, W, y_free, f_warm):
         """The friction torque (N m, link side) of the box problem of the module docstring.
 
-        Fast path: every joint with friction slides the way its frictionless velocity points, and
-        keeps doing so under the friction of all of them. Otherwise projected Gauss-Seidel,
-        warm-started from ``f_warm``, in plain floats (for n <= 7 joints several times faster than
-        numpy's per-call overhead)."""
+        Two guesses first, each checked against the Coulomb law: (1) every joint with friction
+        slides the way its frictionless velocity points; (2) the joints that were stuck at the
+        last step (|f_warm| < Fc) stay stuck (their torques from one small linear solve) and the
+        others slide. Otherwise projected Gauss-Seidel, warm-started from ``f_warm``, in plain
+        floats (for n <= 7 joints several times faster than numpy's per-call overhead)."""
         Fc = self.coulomb
         slide = -Fc * np.sign(y_free)
+        if np.all(np.abs(y_free) > np.abs(W) @ Fc):  # no friction torque can reverse a joint
+            return slide
         y = y_free + W @ slide
         if np.all((y * y_free > 0) | (Fc == 0)):
             return slide
+        stuck = np.abs(f_warm) < Fc
+        if stuck.all():
+            f = -np.linalg.solve(W, y_free)
+            if np.all(np.abs(f) <= Fc):
+                return f
+        elif stuck.any():
+            f = np.where(stuck, 0.0, slide)
+            rest = y_free + W @ f
+            f[stuck] = -np.linalg.solve(W[np.ix_(stuck, stuck)], rest[stuck])
+            y = rest + W[:, stuck] @ f[stuck]
+            if (np.all(np.abs(f[stuck]) <= Fc[stuck])
+                    and np.all((y * f <= 0)[~stuck])):
+                return f
         Fc = self._coulomb_list
         n = len(Fc)
         f_arr = np.clip(f_warm, -self.coulomb, self.coulomb)
