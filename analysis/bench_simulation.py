@@ -7,14 +7,16 @@ m16ib; on the other arms its ramp and jerk weight with acceleration limits of 10
 velocity limits).
 
 For each arm and plan: the real-time factor of :func:`drake_topt.simulate` with its defaults
-(discrete arm stepped once per 1 ms servo period, saturating drive; median of ``--runs``), and the
+(discrete arm stepped once per 1 ms servo period, saturating drive; median of ``--runs``), in
+wall-clock time and in the process's CPU time (which a machine shared with other jobs does not
+slow down), and the
 relative differences of the headline metrics (peak tracking error, peak TCP error, peak torque
 deviation, peak accelerometer deviation) to a reference run of the same model with a plant step
 ``--reference-substeps`` times shorter. With ``--continuous`` also the continuous model (Drake's
 MultibodyPlant, tanh-smoothed friction, radau3 at accuracy 1e-6), which has a different friction
 model; it is slow on the PUMA 560.
 
-    python analysis/bench_simulation.py [--runs 3] [--num-points 1200] [--arms m16ib puma560
+    PYTHONPATH=. python analysis/bench_simulation.py [--runs 3] [--num-points 1200] [--arms m16ib puma560
         iiwa14_class] [--reference-substeps 20] [--continuous] [--out bench.json]
 """
 
@@ -90,18 +92,20 @@ def main(argv=None):
         for name, result in plans.items():
             print(f"{arm}, {name} plan (t_f = {result.traversal_time:.3f} s): {args.runs} runs "
                   "and a reference ...", file=sys.stderr, flush=True)
-            rtf, wall = [], []
+            rtf, cpu_rtf, wall = [], [], []
             for _ in range(args.runs):
                 start = time.perf_counter()
                 sim = simulate(robot, result, drive=drive)
                 wall.append(time.perf_counter() - start)
                 rtf.append(sim.metrics["real_time_factor"])
+                cpu_rtf.append(sim.metrics["cpu_real_time_factor"])
             reference = simulate(robot, result, drive=drive,
                                  plant_time_step=servo_period / args.reference_substeps)
             row = {"arm": arm, "plan": name, "traversal_time": result.traversal_time,
                    "simulated_time": float(sim.end_time - sim.t[0]),
                    "real_time_factor": statistics.median(rtf),
                    "real_time_factor_range": [min(rtf), max(rtf)],
+                   "cpu_real_time_factor": statistics.median(cpu_rtf),
                    "call_wall_time": statistics.median(wall),
                    "reference_real_time_factor": reference.metrics["real_time_factor"],
                    "saturated_fraction": sim.metrics["saturated_fraction_any"],
@@ -122,15 +126,15 @@ def main(argv=None):
     print(f"\nN = {args.num_points}, median of {args.runs} runs; reference: plant step "
           f"servo period / {args.reference_substeps}\n")
     head = " | ".join(f"{label} diff" for _, label in METRICS)
-    print(f"| arm | plan | t_f [s] | simulated [s] | real-time factor (min-max) | whole call [s] "
-          f"| saturated [%] | {head} |")
-    print("|---|---|---|---|---|---|---|" + "---|" * len(METRICS))
+    print(f"| arm | plan | t_f [s] | simulated [s] | real-time factor (min-max) | CPU-time "
+          f"real-time factor | whole call [s] | saturated [%] | {head} |")
+    print("|---|---|---|---|---|---|---|---|" + "---|" * len(METRICS))
     for r in rows:
         diffs = " | ".join(f"{100 * r['difference'][k]:+.2f} %" for k, _ in METRICS)
         lo, hi = r["real_time_factor_range"]
         print(f"| {r['arm']} | {r['plan']} | {r['traversal_time']:.3f} | "
               f"{r['simulated_time']:.3f} | {r['real_time_factor']:.2f} ({lo:.2f}-{hi:.2f}) | "
-              f"{r['call_wall_time']:.2f} | {100 * r['saturated_fraction']:.1f} | {diffs} |")
+              f"{r['cpu_real_time_factor']:.2f} | {r['call_wall_time']:.2f} | {100 * r['saturated_fraction']:.1f} | {diffs} |")
     if args.continuous:
         print("\nAgainst the continuous model (tanh friction, radau3 at 1e-6):\n")
         for r in rows:

@@ -7,15 +7,15 @@ a closed-loop simulation of the planned motion on a flexible-joint robot.
 """
 
 from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDivergedError,
-                               SolverFailedError)
+                               SimulationError, SimulationTimeoutError, SolverFailedError)
 from drake_topt.cartesian_path import CartesianPath, IkOptions, IkReport
 from drake_topt.drive import DriveParameters, load_drive_parameters
 from drake_topt.path import JointPath
 from drake_topt.planner import plan
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
-from drake_topt.simulation import (DeflectionCompensation, SimulationResult, add_flexible_robot,
-                                   simulate)
+from drake_topt.simulation import (DeflectionCompensation, FlexibleRobotSystems, SimulationResult,
+                                   add_flexible_robot, simulate)
 from drake_topt.plotting import plot_simulation
 
 __all__ = [
@@ -30,11 +30,14 @@ __all__ = [
     "add_flexible_robot",
     "SimulationResult",
     "DeflectionCompensation",
+    "FlexibleRobotSystems",
     "plot_simulation",
     "plan",
     "PlanResult",
     "PlanningError",
     "InfeasiblePathError",
     "SolverFailedError",
+    "SimulationError",
     "SimulationDivergedError",
+    "SimulationTimeoutError",
 ]

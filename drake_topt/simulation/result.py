@@ -118,7 +118,7 @@ def tool_kinematics(robot, q, v, vdot):
 
 
 def collect_result(robot, systems, root, *, wall_time: float, num_steps: int, t_end: float,
-                   saturate_motor_torque: bool) -> SimulationResult:
+                   saturate_motor_torque: bool, cpu_time: float | None = None) -> SimulationResult:
     """Read the loggers of ``systems`` (a :class:`~drake_topt.simulation.FlexibleRobotSystems`)
     from the root context after a run and compute the :class:`SimulationResult` and its metrics."""
     n = robot.num_joints
@@ -185,6 +185,9 @@ def collect_result(robot, systems, root, *, wall_time: float, num_steps: int, t_
         "peak_accelerometer_deviation": float(np.max(np.linalg.norm(acc - a_planned, axis=1))),
         "wall_time": float(wall_time),
         "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else float("inf"),
+        "cpu_time": float(wall_time if cpu_time is None else cpu_time),
+        "cpu_real_time_factor": (float(sim_time / cpu_time) if cpu_time else
+                                 float(sim_time / wall_time) if wall_time > 0 else float("inf")),
         "num_steps": int(num_steps),
     }
     for arr in (t, q, q_desired, link_error, theta, theta_desired, tracking, tcp_error, tcp_norm,

@@ -136,6 +136,8 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
         m/s^2, where a_planned is what the accelerometer would read on the rigid planned motion:
         the deviation isolates the vibration the flexible drive adds); ``wall_time`` (s spent
         advancing the simulator), ``real_time_factor`` (simulated s per wall-clock s),
+        ``cpu_time`` and ``cpu_real_time_factor`` (the same with this process's CPU time: on a
+        machine shared with other jobs it shows what an idle machine would give),
         ``num_steps`` (simulator steps).
 
     Raises:
@@ -186,7 +188,7 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
     t0 = root.get_time()
     t_end = systems.traversal_time + t0 + settle_time
 
-    wall_start = time.perf_counter()
+    wall_start, cpu_start = time.perf_counter(), time.process_time()
     next_report = wall_start + progress_interval
     try:
         simulator.Initialize()
@@ -216,9 +218,11 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
         raise SimulationDivergedError(
             f"simulation failed at t = {t_fail:.4f} s (integrator: {e})", time=t_fail) from e
     wall_time = time.perf_counter() - wall_start
+    cpu_time = time.process_time() - cpu_start
     num_steps = simulator.get_num_steps_taken()
 
-    sim = collect_result(robot, systems, root, wall_time=wall_time, num_steps=num_steps,
+    sim = collect_result(robot, systems, root, wall_time=wall_time, cpu_time=cpu_time,
+                         num_steps=num_steps,
                          t_end=t_end, saturate_motor_torque=saturate_motor_torque)
     if meshcat_html is not None:
         t_plan = systems.trajectory.start_time()
