@@ -83,8 +83,8 @@ def plot_simulation(sim, out_dir, *, num_torque_joints: int = 3, label: str = ""
         mark_end(ax)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
-    axes[0, 0].set_title(_titled(f"Motor torques (motor side), limits in red, "
-                                 f"{_saturation_note(sim)} (shaded)", label))
+    axes[0, 0].set_title(_titled("Motor torques (motor side), limits in red", label)
+                         + f"\n{_saturation_note(sim)} (shaded)")
     axes[-1, 0].set_xlabel("t [s]")
     written.append(save_figure(fig, out / "motor_torque.png"))
 
