@@ -81,8 +81,9 @@ class FlexibleJointArm(LeafSystem):
     No output depends on the input (all come from the state), so a controller that reads the
     states and writes ``motor_torque`` forms no algebraic loop.
 
-    State (discrete, period ``time_step * substeps``): [q, q_dot, theta, theta_dot, q_ddot,
-    tau_f] (6n), tau_f the last friction torque (N m, link side; the solver's warm start).
+    State (discrete, period ``time_step * substeps``): [q, q_dot, q_ddot, theta / r,
+    theta_dot / r, tau_f] (6n; the motor state link side), tau_f the last friction torque (N m,
+    link side; the solver's warm start).
 
     Args:
         plant: a finalized ``MultibodyPlant`` of the links whose mass matrix holds no reflected
@@ -136,11 +137,14 @@ class FlexibleJointArm(LeafSystem):
         self._coulomb_list = self.coulomb.tolist()
         self._diagonal = np.diag_indices(n)
         self._hK = h * self.stiffness
+        self._inv_den = 1.0 / den
+        self._link_diag_matrix = np.diag(self._link_diag)
         self._hKe = h * Ke
         self._c_psi = (self._Jr / th) / den
         self._drive_gain = h * r / den
 
         self._period = self.time_step * self.substeps
+        self._inv_period = 1.0 / self._period
         self._state = self.DeclareDiscreteState(6 * n)
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", n)
         self.DeclarePeriodicDiscreteUpdateEvent(self.time_step * self.substeps, 0.0, self._update)
@@ -148,11 +152,12 @@ class FlexibleJointArm(LeafSystem):
         self.link_state_output = self.DeclareVectorOutputPort(
             "link_state", 2 * n, lambda c, y: y.SetFromVector(self._x(c)[:2 * n]),
             prerequisites_of_calc=ticket)
+        r2 = np.concatenate([self.gear_ratio, self.gear_ratio])
         self.motor_state_output = self.DeclareVectorOutputPort(
-            "motor_state", 2 * n, lambda c, y: y.SetFromVector(self._x(c)[2 * n:4 * n]),
+            "motor_state", 2 * n, lambda c, y: y.SetFromVector(self._x(c)[3 * n:5 * n] * r2),
             prerequisites_of_calc=ticket)
         self.link_acceleration_output = self.DeclareVectorOutputPort(
-            "link_acceleration", n, lambda c, y: y.SetFromVector(self._x(c)[4 * n:5 * n]),
+            "link_acceleration", n, lambda c, y: y.SetFromVector(self._x(c)[2 * n:3 * n]),
             prerequisites_of_calc=ticket)
         self.spring_torque_output = self.DeclareVectorOutputPort(
             "spring_torque", n, lambda c, y: y.SetFromVector(self.spring_torque(self._x(c))),
@@ -170,43 +175,42 @@ class FlexibleJointArm(LeafSystem):
         for name, part in zip(("q", "q_dot", "theta", "theta_dot"), parts):
             if part.shape != (n,) or not np.all(np.isfinite(part)):
                 raise ValueError(f"{name} must be {n} finite values, got {part}")
-        context.SetDiscreteState(self._state, np.concatenate(parts + [np.zeros(2 * n)]))
+        q, q_dot, theta, theta_dot = parts
+        r = self.gear_ratio
+        context.SetDiscreteState(self._state, np.concatenate(
+            [q, q_dot, np.zeros(n), theta / r, theta_dot / r, np.zeros(n)]))
 
     def spring_torque(self, x) -> np.ndarray:
         """tau_s (N m, link side) of a state vector x (layout of the class docstring)."""
-        n, r = self.num_joints, self.gear_ratio
-        return (self.stiffness * (x[2 * n:3 * n] / r - x[:n])
-                + self.damping * (x[3 * n:4 * n] / r - x[n:2 * n]))
+        n = self.num_joints
+        return (self.stiffness * (x[3 * n:4 * n] - x[:n])
+                + self.damping * (x[4 * n:5 * n] - x[n:2 * n]))
 
     # ------------------------------------------------------------------ the step
     def _update(self, context, discrete_state):
-        # The trapezoidal rule (theta = 1/2) written out: every numpy call costs microseconds
-        # here, and this runs once per servo period.
-        n, r, h = self.num_joints, self.gear_ratio, self.time_step
+        # The trapezoidal rule (theta = 1/2) written out, with the motor state kept link side
+        # (phi = theta / r, psi = theta_dot / r): every numpy call costs microseconds here, and
+        # this runs once per servo period.
+        n, h = self.num_joints, self.time_step
         x = self._x(context)  # read only: every update below makes new arrays
         q, v = x[:n], x[n:2 * n]
-        phi, psi = x[2 * n:3 * n] / r, x[3 * n:4 * n] / r  # motor, link side
-        f = x[5 * n:6 * n]
+        phi, psi, f = x[3 * n:4 * n], x[4 * n:5 * n], x[5 * n:]
         # The rigid-body terms at the predicted middle of the update period, for all its substeps
         # (they change on the time scale of the motion; the springs, which do not, are
         # substepped). The midpoint makes them second-order accurate in the period.
         plant, ctx = self._plant, self._plant_context
-        half = 0.5 * self._period
-        plant.SetPositionsAndVelocities(ctx, np.concatenate(
-            [q + half * v, v + half * x[4 * n:5 * n]]))
+        plant.SetPositionsAndVelocities(ctx, x[:2 * n] + (0.5 * self._period) * x[n:3 * n])
         M2 = 2.0 * plant.CalcMassMatrix(ctx)                      # M / theta
         h_rest = h * (plant.CalcGravityGeneralizedForces(ctx) - plant.CalcBiasTerm(ctx))
-        A = M2.copy()
-        A[self._diagonal] += self._link_diag
-        A_inv = np.linalg.inv(A)
-        W = (2.0 * h) * A_inv                                      # h A^-1 / theta
+        G = 2.0 * np.linalg.inv(M2 + self._link_diag_matrix)      # A^-1 / theta
+        W = h * G                                                  # h A^-1 / theta
         drive = self.motor_torque_input.Eval(context) * self._drive_gain  # h r u / den
         v_start = v
         for _ in range(self.substeps):
             hS0 = self._hK * (phi - q)
             # theta-velocities: psi_bar = alpha + beta v_bar (motor eliminated per joint)
-            alpha = self._c_psi * psi + drive - hS0 / self._den
-            y = 2.0 * (A_inv @ (M2 @ v + hS0 + self._hKe * alpha + h_rest)) - v  # v+ if f = 0
+            alpha = self._c_psi * psi + drive - self._inv_den * hS0
+            y = G @ (M2 @ v + hS0 + self._hKe * alpha + h_rest) - v  # v+ if f = 0
             if self._has_friction:
                 f = self._friction(W, y, f)
                 y = y + W @ f
@@ -217,7 +221,7 @@ class FlexibleJointArm(LeafSystem):
             phi = phi + h * psi_bar
             v = y
         discrete_state.set_value(self._state, np.concatenate(
-            [q, v, phi * r, psi * r, (v - v_start) / self._period, f]))
+            [q, v, (v - v_start) * self._inv_period, phi, psi, f]))
 
     def _friction(self, W, y_free, f_warm):
         """The friction torque (N m, link side) of the box problem of the module docstring.
