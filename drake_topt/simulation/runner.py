@@ -13,7 +13,7 @@ import numpy as np
 from drake_topt.errors import SimulationDivergedError, SimulationTimeoutError
 from drake_topt.simulation.diagram import DEFAULT_PLANT_TIME_STEP, add_flexible_robot
 from drake_topt.simulation.reference import DeflectionCompensation
-from drake_topt.simulation.result import SimulationResult, collect_result
+from drake_topt.simulation.result import SimulationResult, collect_result, tool_kinematics
 
 __all__ = ["simulate", "default_simulator_config", "default_drive", "record_meshcat_html",
            "PLANNED_PATH_NAME"]
@@ -68,15 +68,9 @@ def _quiet_drake_info():
 
 def _tool_path(robot, trajectory, t0, t1, num=400):
     """Tool-frame origin along q_d(t), shape (3, num), m, world frame."""
-    plant = robot.plant
-    context = plant.CreateDefaultContext()
-    tool, world = plant.GetFrameByName(robot.tool_frame), plant.world_frame()
     q = trajectory.vector_values(np.linspace(t0, t1, num)).T
-    points = np.empty((3, num))
-    for k in range(num):  # multibody kinematics has no batched API
-        plant.SetPositions(context, q[k])
-        points[:, k] = plant.CalcPointsPositions(context, tool, np.zeros(3), world).reshape(3)
-    return points
+    zeros = np.zeros_like(q)
+    return tool_kinematics(robot, q, zeros, zeros)[0].T
 
 
 #: Meshcat path of the planned tool path line in a recording.
