@@ -12,6 +12,9 @@ from pathlib import Path
 
 __all__ = ["main"]
 
+#: Default wall-clock budget of each simulation run from the command line, s.
+DEFAULT_MAX_WALL_TIME = 600.0
+
 
 class Progress:
     """One line per step on stderr, with elapsed time (the progress indication of long runs)."""
@@ -105,17 +108,20 @@ def cmd_plan(args) -> int:
             print(f"Drake Toppra cross-check failed: {e}", file=sys.stderr)
         result.write_json(out / "result.json", **extra)
     result.write_csv(out / "trajectory.csv")
-    plot_plan(result, robot, out, title=_label(problem))
+    plot_plan(result, robot, out, label=_label(problem))
     progress(f"done: t_f = {result.traversal_time:.4f} s, verification "
              f"{'passed' if result.verification.passed else 'FAILED'}")
     return 0 if result.verification.passed else 3
 
 
 def cmd_simulate(args) -> int:
+    import dataclasses
+
     from drake_topt import plan
     from drake_topt.config import load_robot_and_path, robot_label
-    from drake_topt.plotting_sim import plot_simulation
+    from drake_topt.plotting import plot_simulation
     from drake_topt.simulation import simulate
+    from drake_topt.simulation.runner import default_drive
 
     problem = _problem(args)
     out = _out_dir(args)
@@ -124,12 +130,22 @@ def cmd_simulate(args) -> int:
     robot, path, _ = load_robot_and_path(problem)
     progress(f"planning with N = {problem.options.num_points}")
     result = plan(robot, path, **problem.plan_keywords())
-    progress("simulating the flexible-joint robot with PID + feedforward")
-    sim = simulate(robot, result, meshcat_html=out / "simulation.html")
+    drive = default_drive(robot)
+    if args.servo_rate is not None:
+        drive = dataclasses.replace(drive, servo_rate=args.servo_rate)
+    label = _label(problem)
+    progress(f"simulating the {label} on the flexible-joint robot ({drive.servo_rate:g} Hz servo, "
+             f"{'ideal drive' if args.ideal_drive else 'saturating drive'}"
+             f"{', Meshcat recording' if not args.no_meshcat else ''})")
+    sim = simulate(robot, result, drive=drive, saturate_motor_torque=not args.ideal_drive,
+                   max_wall_time=args.max_wall_time, progress=lambda line: print(
+                       f"      {line}", file=sys.stderr, flush=True),
+                   meshcat_html=None if args.no_meshcat else out / "simulation.html")
+    print(sim.headline(), file=sys.stderr)
     progress(f"writing {out}/metrics.json and plots")
     (out / "metrics.json").write_text(json.dumps({"plan": result.summary(), "simulation":
                                                   sim.metrics}, indent=2, default=str) + "\n")
-    plot_simulation(sim, out)
+    plot_simulation(sim, out, label=label)
     return 0 if result.verification.passed else 3
 
 
@@ -143,7 +159,8 @@ def cmd_paper(args) -> int:
         raise ValueError(f"unknown robot {robot!r}: the study runs on a bundled model "
                          f"({', '.join(sorted(BUNDLED_MODELS))})")
     run_study(robot=robot, out_dir=_out_dir(args), num_points=args.num_points,
-              progress=Progress(), meshcat=not args.no_meshcat)
+              progress=Progress(), meshcat=not args.no_meshcat,
+              max_wall_time=args.max_wall_time)
     return 0
 
 
@@ -170,15 +187,26 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print a problem file that sets every field, and exit")
     p.set_defaults(func=cmd_plan)
 
+    def simulation_options(p):
+        p.add_argument("--max-wall-time", type=float, default=DEFAULT_MAX_WALL_TIME,
+                       help="stop a simulation after this many wall-clock seconds (default "
+                            f"{DEFAULT_MAX_WALL_TIME:g})")
+        p.add_argument("--no-meshcat", action="store_true", help="skip the HTML recording(s)")
+
     p = sub.add_parser("simulate", help="plan, then simulate on the flexible-joint robot")
     common(p)
     p.add_argument("--solver", default=None)
     p.add_argument("--smooth", action="store_true")
+    p.add_argument("--servo-rate", type=float, default=None,
+                   help="servo loop rate in Hz (default: the drive's, 1000)")
+    p.add_argument("--ideal-drive", action="store_true",
+                   help="do not clip the motor command at the motor torque limits")
+    simulation_options(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("paper", help="reproduce the paper's study end to end")
     common(p, problem=False)
-    p.add_argument("--no-meshcat", action="store_true", help="skip the HTML recordings")
+    simulation_options(p)
     p.set_defaults(func=cmd_paper)
 
     from drake_topt.batch.cli import add_batch_parser
