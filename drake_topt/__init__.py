@@ -6,8 +6,8 @@ relaxation by cubic collocation at Lobatto points, acceleration ramps and a tota
 a closed-loop simulation of the planned motion on a flexible-joint robot.
 """
 
-from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDivergedError,
-                               SolverFailedError)
+from drake_topt.errors import (InfeasiblePathError, PlanningError, PlanVerificationError,
+                               SimulationDivergedError, SolverFailedError)
 from drake_topt.cartesian_path import CartesianPath, IkOptions, IkReport
 from drake_topt.drive import DriveParameters, load_drive_parameters
 from drake_topt.path import JointPath
@@ -51,5 +51,6 @@ __all__ = [
     "PlanningError",
     "InfeasiblePathError",
     "SolverFailedError",
+    "PlanVerificationError",
     "SimulationDivergedError",
 ]

@@ -68,8 +68,25 @@ def _label(problem) -> str:
             f"N = {problem.options.num_points}")
 
 
+def _plan_or_report(robot, path, problem, out, extra):
+    """``plan()``; a plan that fails its verification after the repair is written to
+    ``out/result.json`` for inspection and reported as one error line (``None`` returned)."""
+    from drake_topt import PlanVerificationError, plan
+
+    try:
+        result = plan(robot, path, **problem.plan_keywords())
+    except PlanVerificationError as e:
+        e.result.write_json(out / "result.json", error=str(e), **extra)
+        print(e.result.repair.line(), file=sys.stderr)
+        print(f"drake-topt: error: {' '.join(str(e).split())} (written to {out}/result.json)",
+              file=sys.stderr)
+        return None
+    print(result.repair.line(), file=sys.stderr)
+    return result
+
+
 def cmd_plan(args) -> int:
-    from drake_topt import PlanningError, plan
+    from drake_topt import PlanningError
     from drake_topt.config import EXAMPLE, load_robot_and_path
     from drake_topt.plotting import plot_plan
     from drake_topt.toppra_check import compare_with_toppra
@@ -84,12 +101,14 @@ def cmd_plan(args) -> int:
     progress(f"loading robot {problem.robot!r} and the path")
     robot, path, ik = load_robot_and_path(problem)
     progress(f"planning with N = {problem.options.num_points} ({problem.options.solver})")
-    result = plan(robot, path, **problem.plan_keywords())
-    print(result, file=sys.stderr)
     extra = {"problem": problem.as_dict()}
     if ik is not None:
         extra["ik"] = {"max_position_error_m": ik.max_position_error,
                        "max_orientation_error_rad": ik.max_orientation_error}
+    result = _plan_or_report(robot, path, problem, out, extra)
+    if result is None:
+        return 3
+    print(result, file=sys.stderr)
     progress(f"writing {out}/result.json, trajectory.csv and plots")
     result.write_json(out / "result.json", **extra)
     if check:
@@ -110,7 +129,6 @@ def cmd_plan(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from drake_topt import plan
     from drake_topt.config import load_robot_and_path
     from drake_topt.plotting_sim import plot_simulation
     from drake_topt.simulation import simulate
@@ -121,7 +139,9 @@ def cmd_simulate(args) -> int:
     progress(f"loading robot {problem.robot!r} and the path")
     robot, path, _ = load_robot_and_path(problem)
     progress(f"planning with N = {problem.options.num_points}")
-    result = plan(robot, path, **problem.plan_keywords())
+    result = _plan_or_report(robot, path, problem, out, {"problem": problem.as_dict()})
+    if result is None:
+        return 3
     progress("simulating the flexible-joint robot with PID + feedforward")
     sim = simulate(robot, result, meshcat_html=out / "simulation.html")
     progress(f"writing {out}/metrics.json and plots")

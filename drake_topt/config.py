@@ -117,6 +117,10 @@ options:
   max_rounds: 8               # most solves for families that linearize (torque rate)
   verify_samples: 4           # dense verification samples per segment
   verify_tolerance: 0.001     # relative excess over a limit that still passes
+  repair: true                # repair a failed verification (false: the paper's single solve)
+  relaxation_gap_tolerance: 1.0e-6  # relative gap (sqrt(b) - c) / sqrt(b) that is repaired
+  repair_improvement: 1.0e-4  # relaxation rounds stop below this relative gain in t_f
+  max_repair_rounds: 12       # most solves after the first
 toppra_check: true            # cross-check with Drake's Toppra
 """
 

@@ -6,7 +6,8 @@ problem, a failed solve), so ``except ValueError`` catches all of them; the subc
 
 from __future__ import annotations
 
-__all__ = ["PlanningError", "InfeasiblePathError", "SolverFailedError", "SimulationDivergedError"]
+__all__ = ["PlanningError", "InfeasiblePathError", "SolverFailedError", "PlanVerificationError",
+           "SimulationDivergedError"]
 
 
 class PlanningError(ValueError):
@@ -20,14 +21,21 @@ class InfeasiblePathError(PlanningError):
         s: path position [0, 1] where the violation is found (or ``None`` if it cannot be located).
         joint: name of the offending joint (or ``None``).
         constraint: constraint family, e.g. ``"torque"``.
+        boundary: ``"s_dot_start"`` or ``"s_dot_end"`` when that boundary speed is the cause, else
+            ``None``.
+        feasible_speed: with ``boundary``, the largest speed found feasible there (1/s), else
+            ``None``.
     """
 
     def __init__(self, message: str, *, s: float | None = None, joint: str | None = None,
-                 constraint: str | None = None):
+                 constraint: str | None = None, boundary: str | None = None,
+                 feasible_speed: float | None = None):
         super().__init__(message)
         self.s = s
         self.joint = joint
         self.constraint = constraint
+        self.boundary = boundary
+        self.feasible_speed = feasible_speed
 
 
 class SolverFailedError(PlanningError):
@@ -42,6 +50,28 @@ class SolverFailedError(PlanningError):
         super().__init__(message)
         self.solver = solver
         self.status = status
+
+
+class PlanVerificationError(PlanningError):
+    """The planned motion breaks a limit of the complete model (1) by more than
+    ``PlanOptions.verify_tolerance`` at a dense sample, and the repair could not fix it.
+
+    Attributes:
+        result: the best :class:`~drake_topt.result.PlanResult` found, for inspection (its
+            ``verification`` and ``repair`` say what fails and what was tried). Do not execute it.
+        constraint, joint, s: the worst failing family, its joint (or coordinate) and the path
+            position of the worst sample.
+        excess: relative excess over the limit there (ratio - 1).
+    """
+
+    def __init__(self, message: str, *, result, constraint: str | None = None,
+                 joint: str | None = None, s: float | None = None, excess: float | None = None):
+        super().__init__(message)
+        self.result = result
+        self.constraint = constraint
+        self.joint = joint
+        self.s = s
+        self.excess = excess
 
 
 class SimulationDivergedError(ValueError):

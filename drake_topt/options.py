@@ -38,7 +38,7 @@ class PlanOptions:
     for options the YAML loader filled in), naming the field."""
 
     # --- grid
-    num_points: int = 1200  # N, grid points uniform in s in [0, 1], >= 4
+    num_points: int = 1200  # N, grid points uniform in s in [0, 1] (refined by the repair), >= 4
     midpoint_rows: bool = True  # also enforce the limits at segment midpoints (and near rest)
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
@@ -53,6 +53,12 @@ class PlanOptions:
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
     verify_tolerance: float = 1e-3  # relative excess over a limit that still passes
+    # --- repair (drake_topt.repair): what plan() does when the dense verification fails
+    repair: bool = True  # repair, then return a verified plan or raise PlanVerificationError;
+    #                      False: the paper's single solve, returned with a warning
+    relaxation_gap_tolerance: float = 1e-6  # relative gap (sqrt(b) - c) / sqrt(b) to repair
+    repair_improvement: float = 1e-4  # relaxation rounds stop below this relative gain in t_f
+    max_repair_rounds: int = 12  # most solves after the first (relaxation and refinement)
 
     def __post_init__(self):
         self.validate()
@@ -61,7 +67,10 @@ class PlanOptions:
         _check_int(self.num_points, "num_points", 4)
         _check_int(self.verify_samples, "verify_samples", 1)
         _check_int(self.max_rounds, "max_rounds", 1)
-        for name in ("midpoint_rows", "friction", "fallback"):
+        _check_int(self.max_repair_rounds, "max_repair_rounds", 0)
+        _check_real(self.relaxation_gap_tolerance, "relaxation_gap_tolerance", positive=True)
+        _check_real(self.repair_improvement, "repair_improvement", positive=True)
+        for name in ("midpoint_rows", "friction", "fallback", "repair"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.solver not in SOLVER_NAMES:
@@ -88,7 +97,7 @@ class PlanOptions:
         if unknown:
             raise ValueError(f"unknown plan options {unknown}; PlanOptions has "
                              f"{list(self.field_names())}")
-        for name in ("midpoint_rows", "friction", "fallback"):  # numpy bools read as bools
+        for name in ("midpoint_rows", "friction", "fallback", "repair"):  # numpy bools as bools
             if name in changes and type(changes[name]).__name__ == "bool_":
                 changes[name] = bool(changes[name])
         return dataclasses.replace(self, **changes)

@@ -20,10 +20,12 @@ import numpy as np
 from drake_topt.constraints import (AccelerationLimits, ConstraintFamily, PathData,
                                     families_from_keywords)
 from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
-from drake_topt.errors import InfeasiblePathError, SolverFailedError
+from drake_topt.errors import InfeasiblePathError, PlanVerificationError, SolverFailedError
 from drake_topt.options import PlanOptions
 from drake_topt.path import JointPath, PathSamples
 from drake_topt.path_dynamics import compute_path_dynamics
+from drake_topt.repair import (RelaxationTangent, RepairRecord, failing_segments, gap_points,
+                               refine_grid)
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.solve import SolveStatus, attempts_for, solve_with_attempts
@@ -35,6 +37,9 @@ __all__ = ["plan", "OBJECTIVES", "PAPER_SMOOTH"]
 
 #: Objective discretizations by name.
 OBJECTIVES = {"segment": SegmentObjective, "paper": PaperObjective}
+
+#: Bisection steps on a boundary speed when the relaxation hid an infeasible problem.
+BISECTION_STEPS = 7
 
 #: Relative size of ||h'|| below which a grid point counts as stationary (h' = 0).
 STATIONARY_TOLERANCE = 1e-8
@@ -100,7 +105,8 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          alpha: float | None = None, friction: bool | None = None,
          torque_midpoints: bool | None = None, s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
-         verify_tolerance: float | None = None, max_rounds: int | None = None) -> PlanResult:
+         verify_tolerance: float | None = None, max_rounds: int | None = None,
+         repair: bool | None = None) -> PlanResult:
     """Plan the time-optimal motion of ``robot`` along ``path`` under the complete model (1).
 
     Args:
@@ -148,15 +154,70 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
         torque_midpoints=torque_midpoints, s_ddot_regularization=s_ddot_regularization,
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
-        max_rounds=max_rounds)
+        max_rounds=max_rounds, repair=repair)
     limits = dict(torque_lower=torque_lower, torque_upper=torque_upper,
                   velocity_limits=velocity_limits, acceleration_limits=acceleration_limits,
                   acceleration_ramp=acceleration_ramp, jerk_weight=jerk_weight,
                   cartesian_speed_limit=cartesian_speed_limit, cartesian_frame=cartesian_frame,
                   motor_torque_limits=motor_torque_limits, torque_rate_limits=torque_rate_limits)
     problem = _validate(robot, path, s_dot_start, s_dot_end, opts, limits, constraints)
-    data = _path_data(problem)
-    timings = {"coefficients": time.perf_counter() - t_start, "build": 0.0, "solve": 0.0}
+    result = _plan(problem, t_start)
+    if opts.repair and not result.verification.passed:
+        raise _verification_error(problem, result)
+    return result
+
+
+def _plan(problem: _Problem, t_start: float) -> PlanResult:
+    """The first solve and, with ``options.repair``, the repair rounds; never raises for a failed
+    verification (the caller decides)."""
+    opts = problem.options
+    data = _path_data(problem, Grid(np.linspace(0.0, 1.0, opts.num_points)))
+    timings = {"coefficients": time.perf_counter() - t_start, "build": 0.0, "solve": 0.0,
+               "result": 0.0, "verification": 0.0}
+    attempt = _attempt(problem, data, timings)
+    record = RepairRecord(enabled=opts.repair, first_passed=attempt.verification.passed,
+                          initial_gap=attempt.verification.relaxation_gap)
+    record.log("first", data.grid.num_points, attempt.solution.traversal_time,
+               attempt.verification)
+    if opts.repair and not attempt.verification.passed:
+        t_repair = time.perf_counter()
+        attempt = _repair(problem, attempt, record, timings)
+        timings["repair"] = time.perf_counter() - t_repair
+    record.passed = attempt.verification.passed
+    record.final_gap = attempt.verification.relaxation_gap
+    record.points_added = attempt.data.grid.num_points - opts.num_points
+    timings["plan"] = timings["coefficients"] + timings["build"] + timings["solve"]
+    timings["total"] = time.perf_counter() - t_start
+    solution, parts = attempt.solution, attempt.parts
+    return PlanResult(
+        robot_name=problem.robot.name, joint_names=problem.robot.joint_names, s=solution.s,
+        a=solution.a, b=solution.b, c=solution.c, t=solution.t, tau=parts["tau"],
+        qd=parts["qd"], qdd=parts["qdd"], traversal_time=solution.traversal_time,
+        trajectory=parts["trajectory"], torque=parts["torque"], motor_torque=parts["motor"],
+        time_scaling=solution.time_scaling, objective_time=solution.objective_time,
+        verification=attempt.verification, solver=attempt.stats, timings=timings,
+        options=_options_record(problem, attempt.data), paper_time=solution.paper_time,
+        constraints=problem.families, attempts=tuple(attempt.tried), rounds=attempt.rounds,
+        repair=record)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Attempt:
+    """One transcribe-solve-verify pass on one grid (with the families' rounds)."""
+
+    data: PathData
+    solution: _GridSolution
+    stats: object
+    tried: list
+    rounds: int
+    parts: dict
+    motion: object
+    verification: object
+
+
+def _attempt(problem: _Problem, data: PathData, timings: dict) -> _Attempt:
+    """The rounds that the families ask for, then the result and its dense verification."""
+    opts = problem.options
     rounds, tried = 0, []
     while True:
         t0 = time.perf_counter()
@@ -172,23 +233,148 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
                 if f.wants_another_round(data, solution, opts.verify_tolerance)]
         if not more or rounds >= opts.max_rounds:
             break
-    timings["plan"] = timings["coefficients"] + timings["build"] + timings["solve"]
     t_result = time.perf_counter()
     parts = _assemble(problem, data, solution)
-    timings["result"] = time.perf_counter() - t_result
+    timings["result"] += time.perf_counter() - t_result
     t_verify = time.perf_counter()
-    verification = _verify(problem, data, solution, parts, stats)
-    timings["verification"] = time.perf_counter() - t_verify
-    timings["total"] = time.perf_counter() - t_start
-    return PlanResult(
-        robot_name=robot.name, joint_names=robot.joint_names, s=solution.s, a=solution.a,
-        b=solution.b, c=solution.c, t=solution.t, tau=parts["tau"], qd=parts["qd"],
-        qdd=parts["qdd"], traversal_time=solution.traversal_time,
-        trajectory=parts["trajectory"], torque=parts["torque"], motor_torque=parts["motor"],
-        time_scaling=solution.time_scaling, objective_time=solution.objective_time,
-        verification=verification, solver=stats, timings=timings,
-        options=_options_record(problem, data), paper_time=solution.paper_time,
-        constraints=problem.families, attempts=tuple(tried), rounds=rounds)
+    motion, verification = _verify(problem, data, solution, parts, stats)
+    timings["verification"] += time.perf_counter() - t_verify
+    return _Attempt(data, solution, stats, tried, rounds, parts, motion, verification)
+
+
+# ------------------------------------------------------------------------------------ repair
+def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: dict) -> _Attempt:
+    """Relaxation and refinement rounds (:mod:`drake_topt.repair`) until the dense check passes
+    (and the relaxation rounds stop improving t_f); returns the best verified attempt, else the
+    last one."""
+    opts = problem.options
+    if not opts.friction:
+        # A rigid-body plan breaks the complete model's limits by its model error, which no
+        # repair of the scheme removes: it is returned with repair=False only.
+        return first
+    families = {f.name: f for f in problem.families}
+    current, data, best = first, first.data, None
+    tangent, last_kind, previous_time = None, "first", first.solution.traversal_time
+    stalled = 0  # refinement rounds in a row that did not shrink the excess by a quarter
+    for _ in range(opts.max_repair_rounds):
+        v, sol = current.verification, current.solution
+        failing = [families[ch.name] for ch in v.failures() if ch.name in families]
+        fixed = np.zeros(sol.s.size, dtype=bool)
+        fixed[[0, -1]] = True  # fixed speeds, or free stationary ends (a3 = 0 there)
+        points = gap_points(sol.b, sol.c, opts.relaxation_gap_tolerance, fixed=fixed)
+        relaxed = any(f.uses_relaxed_speed for f in failing)
+        improving = (last_kind == "relaxation" and previous_time - sol.traversal_time
+                     > opts.repair_improvement * previous_time)
+        if (not v.passed and relaxed and points.any()) or (v.passed and improving):
+            kind = "relaxation"
+            tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
+                       else tangent.relinearized(sol.a, sol.b, points))
+            data = dataclasses.replace(data, tangent=tangent)
+        elif not v.passed and stalled < 2:
+            kind = "refinement"
+            segments = failing_segments(current.motion, problem.families, sol.t,
+                                        opts.verify_tolerance, opts.verify_samples)
+            if not segments.any():
+                break
+            s_new = refine_grid(data.grid.s, segments)
+            data = _path_data(problem, Grid(s_new))
+            if tangent is not None:
+                tangent = tangent.on_grid(s_new)
+                data = dataclasses.replace(data, tangent=tangent)
+            for fam in problem.families:  # linearizations of the old grid do not carry over
+                fam.reset()
+        else:
+            break
+        previous_time = sol.traversal_time
+        t0 = time.perf_counter()
+        try:
+            current = _attempt(problem, data, timings)
+        except InfeasiblePathError as e:
+            if kind != "relaxation":
+                raise
+            raise _hidden_infeasibility(problem, current, e) from None
+        elapsed = time.perf_counter() - t0
+        if kind == "relaxation":
+            record.relaxation_rounds += 1
+            record.relaxation_time += elapsed
+        else:
+            record.refinement_rounds += 1
+            record.refinement_time += elapsed
+        record.log(kind, data.grid.num_points, current.solution.traversal_time,
+                   current.verification)
+        if kind == "refinement":
+            before, after = v.worst.max_ratio - 1.0, current.verification.worst.max_ratio - 1.0
+            stalled = stalled + 1 if after > 0.75 * before else 0
+        last_kind = kind
+        if current.verification.passed and (
+                best is None or current.solution.traversal_time <= best.solution.traversal_time
+                or not best.verification.passed):
+            best = current
+    if best is not None:
+        return best
+    if not current.verification.passed:
+        hidden = _boundary_cause(problem, current)
+        if hidden is not None:
+            raise hidden
+    return current
+
+
+def _boundary_cause(problem: _Problem, attempt: _Attempt):
+    """For an unrepaired failure of a family with a viscous term next to a path end with a fixed
+    nonzero speed: the :class:`InfeasiblePathError` naming the largest feasible speed there."""
+    worst = attempt.verification.worst
+    fam = next((f for f in problem.families if f.name == worst.name), None)
+    if fam is None or not fam.uses_relaxed_speed:
+        return None
+    return _hidden_infeasibility(problem, attempt, None)
+
+
+def _hidden_infeasibility(problem: _Problem, attempt: _Attempt, error):
+    """The relaxation hid an infeasible problem: find which boundary speed causes it and the
+    largest feasible one (bisection on that speed, each probe a repaired plan); without a nonzero
+    boundary speed near the failure, the infeasibility as the solver reported it."""
+    worst = attempt.verification.worst
+    s_bad = worst.s if error is None or error.s is None else error.s
+    ends = [(name, v) for name, v, near in
+            (("s_dot_start", problem.s_dot_start, s_bad <= 0.5),
+             ("s_dot_end", problem.s_dot_end, s_bad > 0.5)) if v > 0.0 and near]
+    if not ends:
+        if error is not None:
+            return error
+        return None
+    which, speed = ends[0]
+    lo, hi = 0.0, speed
+    for _ in range(BISECTION_STEPS):
+        trial = 0.5 * (lo + hi)
+        probe = dataclasses.replace(problem, **{which: trial},
+                                    options=problem.options.replace(repair=True))
+        try:
+            ok = _plan(probe, time.perf_counter()).verification.passed
+        except InfeasiblePathError:
+            ok = False
+        lo, hi = (trial, hi) if ok else (lo, trial)
+    cause = (f"the {worst.name} limit of joint {worst.joint!r} ({worst.value:.4g} against "
+             f"{worst.limit:.4g}) at s = {worst.s:.4g}" if error is None else str(error))
+    return InfeasiblePathError(
+        f"infeasible: with {which} = {speed:.6g} 1/s no motion meets the limits near that end "
+        f"under viscous friction (the relaxation c^2 <= b hid it; {cause}); the largest feasible "
+        f"{which} found is {lo:.4g} 1/s (bisection to {speed / 2**BISECTION_STEPS:.2g} 1/s)",
+        s=float(s_bad), joint=worst.joint, constraint=worst.name, boundary=which,
+        feasible_speed=float(lo))
+
+
+def _verification_error(problem: _Problem, result: PlanResult) -> PlanVerificationError:
+    failures = result.verification.failures()
+    worst = failures[0]
+    more = "; ".join(repr(ch) for ch in failures[1:])
+    return PlanVerificationError(
+        f"the planned motion breaks the {worst.name} limit of {worst.joint!r} at s = "
+        f"{worst.s:.6g} by {100 * (worst.max_ratio - 1):.3g} % ({worst.value:.6g} against "
+        f"{worst.limit:.6g}) beyond the tolerance {problem.options.verify_tolerance:g}, after "
+        f"{result.repair.relaxation_rounds} relaxation and {result.repair.refinement_rounds} "
+        f"refinement rounds" + (f"; also {more}" if more else "") + " (the best plan found is "
+        "in .result)", result=result, constraint=worst.name, joint=worst.joint, s=worst.s,
+        excess=worst.max_ratio - 1.0)
 
 
 # ------------------------------------------------------------------------------------ validate
@@ -285,10 +471,10 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction):
     return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=mid.ddh, **values)
 
 
-def _path_data(problem: _Problem) -> PathData:
-    """The path and the coefficients of (2) at the grid points and the segment midpoints."""
+def _path_data(problem: _Problem, grid: Grid) -> PathData:
+    """The path and the coefficients of (2) at the points of ``grid`` (any increasing s from 0 to
+    1) and the segment midpoints."""
     robot, opts = problem.robot, problem.options
-    grid = Grid(np.linspace(0.0, 1.0, opts.num_points))
     samples = problem.path.evaluate(grid.s)
     _check_position_limits(robot, samples)
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
@@ -443,11 +629,11 @@ def _verify(problem: _Problem, data: PathData, solution: _GridSolution, parts: d
     verification = verify(problem.robot, motion, families=problem.families, b=solution.b,
                           c=solution.c, tau_plan=parts["tau"], t_grid=solution.t,
                           tolerance=opts.verify_tolerance, extra_figures=figures,
-                          warn=stats.outcome is SolveStatus.SOLVED)
+                          warn=stats.outcome is SolveStatus.SOLVED and not opts.repair)
     if not verification.passed and stats.outcome is not SolveStatus.SOLVED:
         # An inaccurate solve whose trajectory fails the check is a failure, not a result.
         raise SolverFailedError(f"{stats.solver} stopped with {stats.status} after "
                                 f"{stats.iterations} iterations and its trajectory fails the "
                                 f"verification ({verification!r})", solver=stats.solver,
                                 status=stats.status)
-    return verification
+    return motion, verification

@@ -41,7 +41,10 @@ class PlanResult:
         options: the options, boundary speeds and constraint families used (JSON-ready).
         constraints: the constraint family objects of the plan, in order.
         attempts: :class:`~drake_topt.solve.SolverStats` of every solve attempt, all rounds.
-        rounds: transcription-and-solve rounds (1 unless a family asked for more).
+        rounds: transcription-and-solve rounds of the returned solve (1 unless a family asked
+            for more).
+        repair: :class:`~drake_topt.repair.RepairRecord`, what ``plan()`` did after the first
+            solve (relaxation and refinement rounds, grid points added, gap, times).
     """
 
     robot_name: str
@@ -68,6 +71,7 @@ class PlanResult:
     constraints: tuple = ()
     attempts: tuple = ()
     rounds: int = 1
+    repair: object = None
 
     @property
     def num_points(self) -> int:
@@ -88,6 +92,7 @@ class PlanResult:
             "paper_time_11_s": None if self.paper_time is None else float(self.paper_time[-1]),
             "num_points": self.num_points,
             "rounds": self.rounds,
+            "repair": None if self.repair is None else self.repair.as_dict(),
             "options": self.options,
             "verification": self.verification.as_dict(),
             "solver": self.solver.as_dict(),

@@ -193,7 +193,7 @@ def compare_with_toppra(robot, path, result) -> ToppraComparison:
     left_out = tuple(fam.name for fam, form in forms if form is None)
     opts = result.options
     options = PlanOptions(**{k: opts[k] for k in PlanOptions.field_names()}).replace(
-        friction=False)
+        friction=False, repair=False)
     with warnings.catch_warnings():  # the rigid plan exceeds the limits of (1): that is the point
         warnings.simplefilter("ignore", PlanVerificationWarning)
         ours = plan(robot, path, s_dot_start=opts["s_dot_start"], s_dot_end=opts["s_dot_end"],

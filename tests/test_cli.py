@@ -154,10 +154,12 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 
 def test_cli_warnings_are_one_line(tmp_path, capsys):
     problem = tmp_path / "coarse.yaml"
-    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12"))
+    # The paper's single solve (repair off): a coarse grid leaves the torque above its limits
+    # between grid points, and the plan comes back with the warning.
+    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12\n  repair: false"))
     code = main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"])
     err = capsys.readouterr().err
-    assert code == 3  # a coarse grid leaves the torque above its limits between grid points
+    assert code == 3
     warned = [ln for ln in err.splitlines() if "PlanVerificationWarning" in ln or "exceeds" in ln]
     assert warned and all(ln.startswith("drake-topt: warning: ") for ln in warned), err
     assert "verification = " not in err  # no source line echoed

@@ -69,7 +69,10 @@ def test_closed_form_on_both_solvers(one_joint, solver):
 
 def test_friction_slows_the_one_joint_motion(one_joint):
     robot, path, exact = one_joint
-    rigid = plan(robot, path, num_points=200, friction=False)
+    # The rigid-body plan breaks the complete model's limits by the friction it leaves out: it is
+    # returned only as the paper's single solve (repair=False), with the warning.
+    with pytest.warns(PlanVerificationWarning):
+        rigid = plan(robot, path, num_points=200, friction=False, repair=False)
     J = robot.plant.CalcMassMatrix(robot.plant.CreateDefaultContext())[0, 0]
     # Without friction the answer is 2 sqrt(L J / tau_max).
     assert rigid.traversal_time == pytest.approx(2 * np.sqrt(2.0 * J / 20.0), rel=2e-3)
@@ -153,7 +156,8 @@ def test_stationary_ends_give_a_smooth_feasible_answer(m16ib):
 
 # ---------------------------------------------------------------------------- Drake Toppra
 def test_agrees_with_drake_toppra_without_friction(m16ib, m16ib_path):
-    ours = plan(m16ib, m16ib_path, num_points=800, friction=False)
+    with pytest.warns(PlanVerificationWarning):
+        ours = plan(m16ib, m16ib_path, num_points=800, friction=False, repair=False)
     theirs = solve_with_drake_toppra(m16ib, m16ib_path, num_points=800,
                                      velocity_limits=m16ib.velocity_upper)
     assert ours.traversal_time == pytest.approx(theirs.traversal_time, rel=5e-3)

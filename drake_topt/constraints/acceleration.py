@@ -40,7 +40,7 @@ import copy
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, joint_vector
+from drake_topt.constraints.base import ConstraintFamily, band_check, band_ratios, joint_vector
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp, ramp_from
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import PointwiseRows, pointwise_entries, segment_entries
@@ -143,6 +143,10 @@ class AccelerationLimits(ConstraintFamily):
         """Dense check of the returned trajectory's q'' against the profile (with the floor)."""
         lim = self.dense_limit(motion.s)
         return band_check(self.name, motion.vdot, -lim, lim, motion.s, motion.t, self.joint_names)
+
+    def ratios(self, motion):
+        lim = self.dense_limit(motion.s)
+        return band_ratios(motion.vdot, -lim, lim).max(axis=1)
 
     def figures(self, motion) -> dict:
         return {"max_acceleration_ratio": self.measure(motion).max_ratio}

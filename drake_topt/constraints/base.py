@@ -28,8 +28,8 @@ import numbers
 
 import numpy as np
 
-__all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "joint_vector",
-           "positive_number", "joint_band"]
+__all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "band_ratios",
+           "joint_vector", "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -48,6 +48,9 @@ class PathData:
         s_dot_start, s_dot_end: boundary path speeds s'(0), s'(1), 1/s.
         midpoint_rows: whether families also enforce their limits at segment midpoints
             (``PlanOptions.midpoint_rows``).
+        tangent: ``None``, or in the relaxation repair of ``plan()`` the
+            :class:`~drake_topt.repair.RelaxationTangent` (the previous solution's a, b at the grid
+            and the points where families with a c term bound s' = sqrt(b) by its tangent).
     """
 
     robot: object
@@ -58,6 +61,7 @@ class PathData:
     s_dot_start: float
     s_dot_end: float
     midpoint_rows: bool = True
+    tangent: object = None
 
     def boundaries(self):
         """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""
@@ -91,15 +95,24 @@ class LimitCheck:
                 f"t={self.t:.4f} s, {self.joint})")
 
 
-def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
-    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or (K, m)."""
+def band_ratios(values, lower, upper) -> np.ndarray:
+    """|value - centre| / half-width of the band, shape (K, m), for ``values`` (K, m) against
+    per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit)."""
     lower = np.broadcast_to(np.asarray(lower, float), values.shape)
     upper = np.broadcast_to(np.asarray(upper, float), values.shape)
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.abs(values - centre) / half
     # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
-    ratio = np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
+    return np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
+
+
+def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
+    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or (K, m)."""
+    lower = np.broadcast_to(np.asarray(lower, float), values.shape)
+    upper = np.broadcast_to(np.asarray(upper, float), values.shape)
+    centre = 0.5 * (upper + lower)
+    ratio = band_ratios(values, lower, upper)
     k, j = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
     limit = upper[k, j] if values[k, j] >= centre[k, j] else lower[k, j]
     return LimitCheck(name, float(ratio[k, j]), float(s[k]), float(t[k]), str(labels[j]),
@@ -182,6 +195,16 @@ class ConstraintFamily:
         (:class:`~drake_topt.verification.DenseMotion`), or ``None`` for a family that only adds
         a cost."""
         raise NotImplementedError(f"{type(self).__name__}.measure")
+
+    def ratios(self, motion):
+        """Per dense sample, the largest ratio of this family's limit (as in :meth:`measure`),
+        shape (K,), or ``None`` when the family does not say (the repair then refines around the
+        worst sample only)."""
+        return None
+
+    #: Whether the family's rows contain the relaxed s' = c (a viscous term a3 c), so that the
+    #: relaxation c^2 <= b can let its returned motion (which moves at sqrt(b)) break it.
+    uses_relaxed_speed: bool = False
 
     def figures(self, motion) -> dict:
         """Further numbers of the dense samples for the verification record (name -> value)."""

@@ -87,6 +87,9 @@ class CartesianSpeedLimit(ConstraintFamily):
         return band_check(self.name, self._speed(motion), -self.limit, self.limit, motion.s,
                           motion.t, [self.frame])
 
+    def ratios(self, motion):
+        return self._speed(motion)[:, 0] / self.limit
+
     def figures(self, motion) -> dict:
         speed = self._speed(motion)
         return {"max_cartesian_speed": float(speed.max()),

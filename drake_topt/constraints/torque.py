@@ -14,6 +14,14 @@ within the limits between grid points (with ``PlanOptions.midpoint_rows``, the d
 
 Rows are scaled by the half-width of each joint's band so that every row is O(1).
 
+The viscous term a3 c uses the relaxed speed c <= sqrt(b) (c^2 <= b); the returned motion moves at
+sqrt(b). On the side of a row where a larger c makes the row harder (the upper side for a3 > 0, the
+lower for a3 < 0) a solver may therefore lower c below sqrt(b) to gain time, and the motion breaks
+the limit. In ``plan()``'s relaxation repair (``data.tangent``) the family adds, at the points
+it names, that side once more with sqrt(b) bounded from above by its tangent at the previous
+solution b0, sqrt(b) <= sqrt(b0) + (b - b0) / (2 sqrt(b0)): every motion that satisfies those rows
+satisfies the limit with s' = sqrt(b) (a convex-concave step; see :mod:`drake_topt.repair`).
+
 Sides of the grid and midpoint rows that other rows of the same point imply are left out
 (:func:`~drake_topt.transcription.rows.dominated_sides`): all rows of one point bound the same
 (s'', s'^2, s'), so each side is a bound on s'' affine in (s'^2, s'), and on the box of (s'^2, s')
@@ -26,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, joint_band
+from drake_topt.constraints.base import ConstraintFamily, band_check, band_ratios, joint_band
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import (PointwiseRows, lerp, pointwise_entries,
                                            segment_entries)
@@ -58,6 +66,7 @@ class TorqueLimits(ConstraintFamily):
     """
 
     name = "torque"
+    uses_relaxed_speed = True
 
     def __init__(self, robot, lower=None, upper=None, *, name: str = "torque"):
         self.joint_names = robot.joint_names
@@ -68,6 +77,7 @@ class TorqueLimits(ConstraintFamily):
         self.name = name
         self.num_rows = 0
         self.num_crossings = 0
+        self.num_tangent_rows = 0
 
     # ------------------------------------------------------------------ rows
     def _coefficients(self, dyn):
@@ -126,6 +136,21 @@ class TorqueLimits(ConstraintFamily):
                 hi.append(1.0 - gravity - sign * fc)
                 rows += seg.size
         self.num_crossings = int(seg.size)
+        if data.tangent is not None:
+            tangent_sites = [(np.minimum(k, N - 2), np.where(k == N - 1, 1.0, 0.0), ca[k], cb[k],
+                              cc[k], offset[k]) for k in [np.flatnonzero(data.tangent.points)]]
+            if mid is not None:
+                j = np.flatnonzero(data.tangent.points[:-1] | data.tangent.points[1:])
+                tangent_sites.append((j, np.full(j.size, 0.5), mid[0][j], mid[1][j], mid[2][j],
+                                      moff[j]))
+            if seg.size:
+                near = data.tangent.points[seg] | data.tangent.points[seg + 1]
+                for sign in (1.0, -1.0):
+                    full = lambda x: np.where(np.arange(n)[None, :] == joint[near, None],  # noqa
+                                              x[near, None], 0.0)
+                    tangent_sites.append((seg[near], theta[near], full(pick(ca)), full(pick(cb)),
+                                          full(pick(cc)), full(gravity + sign * fc)))
+            self._add_tangent_rows(tp, data, tangent_sites)
         A = tp.sparse_rows(rows, entries)
         lo, hi = np.concatenate(lo), np.concatenate(hi)
         self.num_rows = int(lo.size)
@@ -133,7 +158,40 @@ class TorqueLimits(ConstraintFamily):
         tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, (ca, cb, cc), mid,
                                             done=lambda k: setattr(self, "num_rows", k)))
 
+    def _add_tangent_rows(self, tp, data, sites) -> None:
+        """The harder side of the rows at ``sites`` [(seg, theta, ca, cb, cc, offset)] with the
+        viscous term a3 sqrt(b) bounded by the tangent of sqrt(b) at the previous solution."""
+        tangent = data.tangent
+        ds = data.grid.ds
+        entries, lo, hi, rows = [], [], [], 0
+        for seg, theta, ca, cb, cc, off in sites:
+            if seg.size == 0:
+                continue
+            b0 = tangent.b_at(ds, seg, theta)[:, None]
+            r0 = np.sqrt(np.maximum(b0, tangent.floor))
+            active = np.abs(cc) > 0
+            r = rows + np.arange(seg.size * ca.shape[1]).reshape(ca.shape)
+            entries += segment_entries(tp, r, seg[:, None], theta[:, None], ca,
+                                       cb + cc / (2.0 * r0), None)
+            # ca A + (cb + cc / (2 r0)) B + cc r0 / 2 + off within [-1, 1] on the harder side only
+            const = off + 0.5 * cc * r0
+            hi.append(np.where(active & (cc > 0), 1.0 - const, np.inf).ravel())
+            lo.append(np.where(active & (cc < 0), -1.0 - const, -np.inf).ravel())
+            rows += ca.size
+        if not rows:
+            return
+        A = tp.sparse_rows(rows, entries)
+        lo, hi = np.concatenate(lo), np.concatenate(hi)
+        keep = np.isfinite(lo) | np.isfinite(hi)
+        if np.any(keep):
+            tp.add_linear(A[keep], lo[keep], hi[keep])
+        self.num_tangent_rows = int(keep.sum())
+
     # ------------------------------------------------------------------ checks
+    def ratios(self, motion):
+        values, lower, upper = self._band(motion)
+        return band_ratios(values, lower, upper).max(axis=1)
+
     def _band(self, motion):
         return motion.tau, self.lower, self.upper
 

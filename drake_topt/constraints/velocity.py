@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, joint_band, joint_vector
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
+                                         joint_vector)
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import pointwise_entries, segment_entries
 
@@ -110,6 +111,9 @@ class VelocityLimits(ConstraintFamily):
     def measure(self, motion):
         return band_check(self.name, motion.v, self.lower, self.upper, motion.s, motion.t,
                           self.joint_names)
+
+    def ratios(self, motion):
+        return band_ratios(motion.v, self.lower, self.upper).max(axis=1)
 
     def figures(self, motion) -> dict:
         return {"max_velocity_ratio": self.measure(motion).max_ratio}
