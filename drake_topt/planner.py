@@ -25,7 +25,7 @@ from drake_topt.options import PlanOptions
 from drake_topt.path import JointPath, PathSamples
 from drake_topt.path_dynamics import compute_path_dynamics
 from drake_topt.repair import (RelaxationTangent, RepairRecord, failing_segments, gap_points,
-                               refine_grid)
+                               pieces, refine_grid)
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.solve import SolveStatus, attempts_for, solve_with_attempts
@@ -79,6 +79,7 @@ class _Problem:
     options: PlanOptions
     s_dot_start: float
     s_dot_end: float
+    bisect: bool = True  # search the largest feasible boundary speed (not inside that search)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -272,11 +273,11 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
             data = dataclasses.replace(data, tangent=tangent)
         elif not v.passed and stalled < 2:
             kind = "refinement"
-            segments = failing_segments(current.motion, problem.families, sol.t,
-                                        opts.verify_tolerance, opts.verify_samples)
-            if not segments.any():
+            excess = failing_segments(current.motion, problem.families, sol.t,
+                                      opts.verify_tolerance, opts.verify_samples)
+            if not excess.any():
                 break
-            s_new = refine_grid(data.grid.s, segments)
+            s_new = refine_grid(data.grid.s, pieces(excess, opts.verify_tolerance))
             data = _path_data(problem, Grid(s_new))
             if tangent is not None:
                 tangent = tangent.on_grid(s_new)
@@ -339,14 +340,16 @@ def _hidden_infeasibility(problem: _Problem, attempt: _Attempt, error):
             (("s_dot_start", problem.s_dot_start, s_bad <= 0.5),
              ("s_dot_end", problem.s_dot_end, s_bad > 0.5)) if v > 0.0 and near]
     if not ends:
-        if error is not None:
-            return error
-        return None
+        return error
+    if not problem.bisect:  # a probe of the search itself: infeasible at this speed
+        return error if error is not None else InfeasiblePathError(
+            "infeasible at this boundary speed", s=float(s_bad), joint=worst.joint,
+            constraint=worst.name)
     which, speed = ends[0]
     lo, hi = 0.0, speed
     for _ in range(BISECTION_STEPS):
         trial = 0.5 * (lo + hi)
-        probe = dataclasses.replace(problem, **{which: trial},
+        probe = dataclasses.replace(problem, **{which: trial}, bisect=False,
                                     options=problem.options.replace(repair=True))
         try:
             ok = _plan(probe, time.perf_counter()).verification.passed
@@ -630,8 +633,9 @@ def _verify(problem: _Problem, data: PathData, solution: _GridSolution, parts: d
                           c=solution.c, tau_plan=parts["tau"], t_grid=solution.t,
                           tolerance=opts.verify_tolerance, extra_figures=figures,
                           warn=stats.outcome is SolveStatus.SOLVED and not opts.repair)
-    if not verification.passed and stats.outcome is not SolveStatus.SOLVED:
-        # An inaccurate solve whose trajectory fails the check is a failure, not a result.
+    if not verification.passed and stats.outcome is not SolveStatus.SOLVED and not opts.repair:
+        # An inaccurate solve whose trajectory fails the check is a failure, not a result (with
+        # the repair, one more attempt to repair; an unrepaired one raises PlanVerificationError).
         raise SolverFailedError(f"{stats.solver} stopped with {stats.status} after "
                                 f"{stats.iterations} iterations and its trajectory fails the "
                                 f"verification ({verification!r})", solver=stats.solver,

@@ -91,7 +91,7 @@ def random_problem(robot, seed: int, *, max_points: int = 2000, min_points: int 
         qdd = rng.uniform(5.0, 40.0, n)
         kw["acceleration_limits"] = qdd
         tags.append("acceleration")
-        if rng.random() < 0.5:
+        if rng.random() < 0.5 and not draw_speeds:  # a ramp pins q'' = 0 at a moving end
             from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 
             kw["acceleration_ramp"] = (LinearRamp(0.02, 0.98) if rng.random() < 0.5

@@ -15,8 +15,8 @@ the planner can repair (with ``PlanOptions.repair``, the default):
   dense check passes and the traversal time improves by less than
   ``PlanOptions.repair_improvement`` (relative).
 * **Between grid points.** Where the dense samples still exceed a limit, the segments around them
-  are split in two (:func:`refine_grid`; the grid becomes non-uniform) and the problem solved
-  again, until the check passes.
+  are split (:func:`pieces`, :func:`refine_grid`; the grid becomes non-uniform) and the problem
+  solved again, until the check passes.
 
 What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``).
 """
@@ -27,7 +27,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["RelaxationTangent", "RepairRecord", "gap_points", "failing_segments", "refine_grid"]
+__all__ = ["RelaxationTangent", "RepairRecord", "gap_points", "failing_segments", "pieces",
+           "refine_grid"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -91,39 +92,59 @@ def gap_points(b, c, tolerance: float, *, fixed=None, spread: int = 2) -> np.nda
 
 
 def failing_segments(motion, families, t_grid, tolerance: float, per_segment: int) -> np.ndarray:
-    """Grid segments whose dense samples exceed a family's limit by more than ``tolerance / 2``
-    (a margin, so one refinement usually suffices), widened by one segment each side,
-    shape (N - 1,) bool. A family that gives no per-sample :meth:`ratios` marks the segment of its
-    worst sample."""
+    """The relative excess (ratio - 1) of the worst dense sample of each grid segment over the
+    limits of the families that fail the check, shape (N - 1,) (0 where none exceeds
+    ``1 + tolerance / 2``, a margin so that one refinement usually suffices). A sample at a grid
+    point counts for both segments beside it; a family that gives no per-sample
+    :meth:`~drake_topt.constraints.base.ConstraintFamily.ratios` marks its worst sample only."""
     K = motion.t.size
     num_seg = t_grid.size - 1
-    bad = np.zeros(K, dtype=bool)
+    excess = np.zeros(K)
     for fam in families:
         check = fam.measure(motion)
         if check is None or check.max_ratio <= 1.0 + tolerance:
             continue
         r = fam.ratios(motion)
         if r is None:
-            bad[int(np.argmin(np.abs(motion.t - check.t)))] = True
+            k = int(np.argmin(np.abs(motion.t - check.t)))
+            excess[k] = max(excess[k], check.max_ratio - 1.0)
         else:
-            bad |= np.asarray(r) > 1.0 + 0.5 * tolerance
-    idx = np.flatnonzero(bad)
-    seg = np.zeros(num_seg, dtype=bool)
-    # A sample at a grid point closes the previous segment and opens the next one.
-    seg[np.minimum(idx // per_segment, num_seg - 1)] = True
-    on_point = idx[(idx % per_segment == 0) & (idx > 0)]
-    seg[np.minimum(on_point // per_segment - 1, num_seg - 1)] = True
-    out = seg.copy()
-    out[1:] |= seg[:-1]
-    out[:-1] |= seg[1:]
-    return out
+            excess = np.maximum(excess, np.where(np.asarray(r) > 1.0 + 0.5 * tolerance,
+                                                 np.asarray(r) - 1.0, 0.0))
+    idx = np.arange(K)
+    seg = np.zeros(num_seg)
+    np.maximum.at(seg, np.minimum(idx // per_segment, num_seg - 1), excess)
+    on_point = (idx % per_segment == 0) & (idx > 0)
+    np.maximum.at(seg, np.minimum(idx[on_point] // per_segment - 1, num_seg - 1), excess[on_point])
+    return seg
 
 
-def refine_grid(s, segments) -> np.ndarray:
-    """The grid ``s`` with each marked segment (N - 1,) bool split at its midpoint."""
+def pieces(excess, tolerance: float, *, most: int = 8) -> np.ndarray:
+    """How many pieces to split each segment into, shape (N - 1,) int: 1 where ``excess`` is 0;
+    else about excess / tolerance (the excess between grid points shrinks at least linearly with
+    the segment length, as s' ~ sqrt(distance) near a rest end), from 2 to ``most``; the
+    neighbours of a split segment are halved."""
+    excess = np.asarray(excess, float)
+    k = np.where(excess > 0, np.clip(np.ceil(excess / tolerance), 2, most), 1).astype(int)
+    near = np.zeros(k.size, dtype=bool)
+    near[1:] |= k[:-1] > 1
+    near[:-1] |= k[1:] > 1
+    return np.where((k == 1) & near, 2, k)
+
+
+def refine_grid(s, pieces_per_segment) -> np.ndarray:
+    """The grid ``s`` with segment j split into ``pieces_per_segment[j]`` equal pieces (a bool
+    array: True splits it in two)."""
     s = np.asarray(s, float)
-    mids = 0.5 * (s[:-1] + s[1:])[np.asarray(segments, bool)]
-    return np.sort(np.concatenate([s, mids]))
+    k = np.asarray(pieces_per_segment).astype(int)
+    if k.dtype == bool or np.asarray(pieces_per_segment).dtype == bool:
+        k = np.where(np.asarray(pieces_per_segment, bool), 2, 1)
+    new = [s]
+    for m in np.unique(k[k > 1]):
+        j = np.flatnonzero(k == m)
+        frac = np.arange(1, m) / m
+        new.append((s[j, None] + np.diff(s)[j, None] * frac[None, :]).ravel())
+    return np.unique(np.concatenate(new))
 
 
 @dataclasses.dataclass

@@ -58,11 +58,15 @@ def test_closed_form_traversal_time_converges_with_n(one_joint):
 @pytest.mark.parametrize("solver", ["clarabel", "scs"])
 def test_closed_form_on_both_solvers(one_joint, solver):
     robot, path, exact = one_joint
-    # SCS (first order) needs ~30k iterations here already: a small grid keeps it fast.
-    result = plan(robot, path, num_points=40, solver=solver, fallback=False)
+    # SCS (first order) needs ~30k iterations here already: a small grid keeps it fast. Both
+    # solvers see the same single solve (repair off: N = 40 leaves the torque 0.3 % above its
+    # limit between grid points, which the repair would refine away on different grids).
+    with pytest.warns(PlanVerificationWarning):
+        result = plan(robot, path, num_points=40, solver=solver, fallback=False, repair=False)
     assert result.solver.solver == solver
     assert result.traversal_time == pytest.approx(exact, rel=5e-3)
-    reference = plan(robot, path, num_points=40)
+    with pytest.warns(PlanVerificationWarning):
+        reference = plan(robot, path, num_points=40, repair=False)
     assert result.traversal_time == pytest.approx(reference.traversal_time, rel=1e-5)
     assert result.verification.relaxation_gap < 1e-3
 
@@ -102,7 +106,10 @@ def test_result_trajectory_matches_the_plan(m16ib, m16ib_path):
     assert np.abs(qd - result.qd).max() < 1e-6 * scale_v
     assert np.abs(qdd - result.qdd).max() < 1e-6 * scale_a
     assert np.asarray(result.torque.vector_values(result.t)).T == pytest.approx(result.tau)
-    assert result.tau.shape == (300, 6) and result.s.shape == (300,)
+    # The repair may refine the grid (N >= 300, the points added are recorded).
+    N = result.num_points
+    assert N == 300 + result.repair.points_added
+    assert result.tau.shape == (N, 6) and result.s.shape == (N,)
     motor = np.asarray(result.motor_torque.vector_values(result.t)).T
     assert motor == pytest.approx(result.tau / m16ib.gear_ratio)
     # Section IV: tau_d - tau_feas = 0 at the grid points.
