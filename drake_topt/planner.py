@@ -271,14 +271,29 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
             tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
                        else tangent.relinearized(sol.a, sol.b, points))
             data = dataclasses.replace(data, tangent=tangent)
+        elif not v.passed and stalled >= 2 and any(f.uses_relaxed_speed for f in failing):
+            # Refinement no longer shrinks the excess: narrow the failing bands locally by the
+            # measured excess (and a half more), on the same grid.
+            kind = "tightening"
+            excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance,
+                                      opts.verify_samples)
+            at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
+            margins = dict(data.margins or {})
+            for fam in failing:
+                if fam.uses_relaxed_speed:
+                    margins[fam.name] = (margins.get(fam.name, 0.0)
+                                         + np.minimum(1.5 * at_points, 0.5))
+            data = dataclasses.replace(data, margins=margins)
         elif not v.passed and stalled < 2:
             kind = "refinement"
             excess = failing_segments(current.motion, problem.families, sol.t,
                                       opts.verify_tolerance, opts.verify_samples)
             if not excess.any():
                 break
-            s_new = refine_grid(data.grid.s, pieces(excess, opts.verify_tolerance))
-            data = _path_data(problem, Grid(s_new))
+            split = pieces(excess, opts.verify_tolerance)
+            refined = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
+            s_new = refine_grid(data.grid.s, split)
+            data = dataclasses.replace(_path_data(problem, Grid(s_new)), margins=None)
             if tangent is not None:
                 tangent = tangent.on_grid(s_new)
                 data = dataclasses.replace(data, tangent=tangent)
@@ -298,14 +313,21 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         if kind == "relaxation":
             record.relaxation_rounds += 1
             record.relaxation_time += elapsed
+        elif kind == "tightening":
+            record.tightening_rounds += 1
+            record.refinement_time += elapsed
         else:
             record.refinement_rounds += 1
             record.refinement_time += elapsed
         record.log(kind, data.grid.num_points, current.solution.traversal_time,
                    current.verification)
         if kind == "refinement":
-            before, after = v.worst.max_ratio - 1.0, current.verification.worst.max_ratio - 1.0
-            stalled = stalled + 1 if after > 0.75 * before else 0
+            # Stalled: the worst sample stays inside the refined segments without shrinking (an
+            # excess that moves elsewhere is a new one, and refined in its turn).
+            new = current.verification.worst
+            inside = np.any((refined[:, 0] <= new.s) & (new.s <= refined[:, 1]))
+            shrunk = new.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
+            stalled = stalled + 1 if inside and not shrunk else 0
         last_kind = kind
         if current.verification.passed and (
                 best is None or current.solution.traversal_time <= best.solution.traversal_time
@@ -374,8 +396,8 @@ def _verification_error(problem: _Problem, result: PlanResult) -> PlanVerificati
         f"the planned motion breaks the {worst.name} limit of {worst.joint!r} at s = "
         f"{worst.s:.6g} by {100 * (worst.max_ratio - 1):.3g} % ({worst.value:.6g} against "
         f"{worst.limit:.6g}) beyond the tolerance {problem.options.verify_tolerance:g}, after "
-        f"{result.repair.relaxation_rounds} relaxation and {result.repair.refinement_rounds} "
-        f"refinement rounds" + (f"; also {more}" if more else "") + " (the best plan found is "
+        f"{result.repair.relaxation_rounds} relaxation, {result.repair.refinement_rounds} "
+        f"refinement and {result.repair.tightening_rounds} tightening rounds" + (f"; also {more}" if more else "") + " (the best plan found is "
         "in .result)", result=result, constraint=worst.name, joint=worst.joint, s=worst.s,
         excess=worst.max_ratio - 1.0)
 

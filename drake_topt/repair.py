@@ -16,7 +16,9 @@ the planner can repair (with ``PlanOptions.repair``, the default):
   ``PlanOptions.repair_improvement`` (relative).
 * **Between grid points.** Where the dense samples still exceed a limit, the segments around them
   are split (:func:`pieces`, :func:`refine_grid`; the grid becomes non-uniform) and the problem
-  solved again, until the check passes.
+  solved again, until the check passes. Where two refinements in a row leave the excess inside
+  the refined segments unshrunk (seen next to Coulomb reversals), the failing torque bands are
+  narrowed locally by 1.5 times the measured excess instead (``PathData.margins``).
 
 What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``).
 """
@@ -157,10 +159,13 @@ class RepairRecord:
         passed: whether the returned motion passes it.
         relaxation_rounds: solves of the relaxation repair.
         refinement_rounds: solves on refined grids.
+        tightening_rounds: solves with bands narrowed locally by the measured excess (when
+            refinement stops shrinking it).
         points_added: grid points added by refinement (the final N minus the first).
         initial_gap, final_gap: relaxation gap max |c - sqrt(b)| / sqrt(b) of the first and the
             returned solve.
-        relaxation_time, refinement_time: wall time of those rounds (transcription, solve, time
+        relaxation_time, refinement_time: wall time of those rounds (tightening counted with
+            refinement) (transcription, solve, time
             law, result and verification), s.
         history: one entry per solve: kind (``"first"``, ``"relaxation"``, ``"refinement"``),
             N, traversal time (s), worst family and its dense ratio, gap.
@@ -171,6 +176,7 @@ class RepairRecord:
     passed: bool = True
     relaxation_rounds: int = 0
     refinement_rounds: int = 0
+    tightening_rounds: int = 0
     points_added: int = 0
     initial_gap: float = 0.0
     final_gap: float = 0.0
@@ -180,7 +186,7 @@ class RepairRecord:
 
     @property
     def rounds(self) -> int:
-        return self.relaxation_rounds + self.refinement_rounds
+        return self.relaxation_rounds + self.refinement_rounds + self.tightening_rounds
 
     def log(self, kind, num_points, traversal_time, verification) -> None:
         worst = verification.worst if verification.checks else None
@@ -197,8 +203,9 @@ class RepairRecord:
         if self.first_passed:
             return "repair: none needed (the first solve verified)"
         state = "verified" if self.passed else "NOT verified"
-        return (f"repair: {state} after {self.relaxation_rounds} relaxation and "
-                f"{self.refinement_rounds} refinement rounds (+{self.points_added} grid points, "
+        return (f"repair: {state} after {self.relaxation_rounds} relaxation, "
+                f"{self.refinement_rounds} refinement and {self.tightening_rounds} tightening "
+                f"rounds (+{self.points_added} grid points, "
                 f"gap {self.initial_gap:.1e} -> {self.final_gap:.1e}, "
                 f"{self.relaxation_time + self.refinement_time:.2f} s)")
 

@@ -62,6 +62,7 @@ class PathData:
     s_dot_end: float
     midpoint_rows: bool = True
     tangent: object = None
+    margins: dict | None = None
 
     def boundaries(self):
         """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""

@@ -91,7 +91,11 @@ class TorqueLimits(ConstraintFamily):
         ca, cb, cc, offset = self._coefficients(dyn)
         N, n = ca.shape
         entries = pointwise_entries(tp, 0, ca, cb, cc)
-        lo, hi = [(-1.0 - offset).ravel()], [(1.0 - offset).ravel()]
+        # The repair may tighten the band locally by a relative margin (data.margins).
+        margin = (data.margins or {}).get(self.name)
+        margin = np.zeros(N) if margin is None else np.asarray(margin, float)
+        g, gm = (1.0 - margin)[:, None], (1.0 - np.maximum(margin[:-1], margin[1:]))[:, None]
+        lo, hi = [(-g - offset).ravel()], [(g - offset).ravel()]
         rows = N * n
         mid = None
         if data.midpoint_rows:
@@ -99,8 +103,8 @@ class TorqueLimits(ConstraintFamily):
             r = rows + np.arange((N - 1) * n).reshape(N - 1, n)
             ma, mb, mc, moff = self._coefficients(data.mid)
             entries += segment_entries(tp, r, seg, 0.5, ma, mb, mc)
-            lo.append((-1.0 - moff).ravel())
-            hi.append((1.0 - moff).ravel())
+            lo.append((-gm - moff).ravel())
+            hi.append((gm - moff).ravel())
             rows += (N - 1) * n
             mid = (ma, mb, mc)
             for j, resting_end in ((0, tp.rest_start), (N - 2, tp.rest_end)):
@@ -132,8 +136,8 @@ class TorqueLimits(ConstraintFamily):
             for sign in (1.0, -1.0):
                 r = rows + np.arange(seg.size)
                 entries += segment_entries(tp, r, seg, theta, pick(ca), pick(cb), pick(cc))
-                lo.append(-1.0 - gravity - sign * fc)
-                hi.append(1.0 - gravity - sign * fc)
+                lo.append(-gm[seg, 0] - gravity - sign * fc)
+                hi.append(gm[seg, 0] - gravity - sign * fc)
                 rows += seg.size
         self.num_crossings = int(seg.size)
         if data.tangent is not None:
