@@ -42,7 +42,8 @@ def main(argv=None):
         toppra = []
         for i in range(args.runs):
             by_label["friction"].append(plan(robot, path, num_points=N))
-            by_label["rigid"].append(plan(robot, path, num_points=N, friction=False))
+            by_label["rigid"].append(plan(robot, path, num_points=N, friction=False,
+                                               repair=False))
             toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
                                                   velocity_limits=robot.velocity_upper,
                                                   replay=(i == 0)))

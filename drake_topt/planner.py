@@ -5,7 +5,9 @@ compute the :func:`_path_data` (coefficients of (2) at the grid points and segme
 in rounds (one, unless a family linearizes a non-convex limit and asks for more):
 :func:`_transcribe` the SOCP, :func:`_solve` it through the attempt chain, and turn the grid
 solution into time with :func:`_time_law`; finally :func:`_assemble` the trajectories and
-:func:`_verify` them densely against the complete model (1).
+:func:`_verify` them densely against the complete model (1) (one :func:`_attempt`). When the
+check fails, :func:`_repair` runs further attempts (:mod:`drake_topt.repair`) and :func:`plan`
+returns only a verified plan or raises ``PlanVerificationError``.
 """
 
 from __future__ import annotations
@@ -140,14 +142,26 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
     ``solver``, ``objective``, ``alpha``, ``friction``, ``torque_midpoints`` (the field
     ``midpoint_rows``), ``s_ddot_regularization``, ``fallback``, ``verify_samples``,
-    ``verify_tolerance``, ``max_rounds``.
+    ``verify_tolerance``, ``max_rounds``, ``repair``.
+
+    The guarantee (``repair=True``, the default): the result is returned only when its dense
+    verification against the complete model (1) passes for every family at ``verify_tolerance``.
+    A first solve that fails it is repaired (:mod:`drake_topt.repair`: convex-concave rounds where
+    the relaxation c^2 <= b is not tight, local grid refinement where limits are exceeded between
+    grid points, local tightening where refinement stops helping); ``result.repair`` records what
+    was done. ``repair=False`` is the single solve of the paper's scheme, returned with a
+    ``PlanVerificationWarning`` when it fails the check (for studies of the scheme itself).
 
     Returns:
         a :class:`~drake_topt.result.PlanResult`.
 
     Raises:
         ValueError: bad input (named in the message).
-        InfeasiblePathError: no motion satisfies the limits (with s, joint and family when found).
+        InfeasiblePathError: no motion satisfies the limits (with s, joint and family when found;
+            where a boundary speed is the cause, ``.boundary`` and the largest feasible speed
+            found, ``.feasible_speed``).
+        PlanVerificationError: the repaired plan still breaks a limit (family, joint, s and
+            excess in the message; the best plan in ``.result``).
         SolverFailedError: the solver(s) failed, with their status.
     """
     t_start = time.perf_counter()
