@@ -22,7 +22,8 @@ def test_plan_from_a_problem_file(tmp_path):
     out = tmp_path / "out"
     code = main(["plan", str(problem), "--out", str(out)])
     data = json.loads((out / "result.json").read_text())
-    assert data["num_points"] == 150 and data["traversal_time_s"] > 0
+    assert data["num_points"] == 150 + data["repair"]["points_added"]
+    assert data["traversal_time_s"] > 0 and data["repair"]["passed"]
     assert code == (0 if data["verification"]["passed"] else 3)
     assert abs(data["toppra"]["relative_time_difference"]) < 0.02
     header = (out / "trajectory.csv").read_text().splitlines()[0]
@@ -163,6 +164,28 @@ def test_cli_warnings_are_one_line(tmp_path, capsys):
     warned = [ln for ln in err.splitlines() if "PlanVerificationWarning" in ln or "exceeds" in ln]
     assert warned and all(ln.startswith("drake-topt: warning: ") for ln in warned), err
     assert "verification = " not in err  # no source line echoed
+
+
+def test_an_unrepaired_plan_is_one_error_line_and_written_for_inspection(tmp_path, capsys):
+    problem = tmp_path / "coarse.yaml"
+    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12\n  max_repair_rounds: 0"))
+    out = tmp_path / "o"
+    assert main(["plan", str(problem), "--out", str(out), "--no-toppra"]) == 3
+    err = capsys.readouterr().err
+    assert "repair: NOT verified after 0 relaxation" in err
+    errors = [ln for ln in err.splitlines() if ln.startswith("drake-topt: error: ")]
+    assert len(errors) == 1 and "breaks the torque limit" in errors[0] and "Traceback" not in err
+    data = json.loads((out / "result.json").read_text())
+    assert "breaks the torque limit" in data["error"] and not data["verification"]["passed"]
+    assert data["repair"]["enabled"] and not data["repair"]["passed"]
+
+
+def test_plan_prints_the_repair_line(tmp_path, capsys):
+    problem = tmp_path / "coarse.yaml"
+    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12"))
+    assert main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"]) == 0
+    err = capsys.readouterr().err
+    assert "repair: verified after" in err and "refinement" in err
 
 
 def test_plan_prints_the_toppra_line(tmp_path, capsys):
