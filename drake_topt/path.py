@@ -43,16 +43,20 @@ class PathSamples:
 
 
 class JointPath:
-    """A C2 joint-space path h(s), s in [0, 1], backed by a pydrake ``Trajectory``.
+    """A C1 joint-space path h(s), s in [0, 1], backed by a pydrake ``Trajectory``.
 
     Args:
         trajectory: any pydrake ``Trajectory`` with one column and a finite parameter interval
-            ``[start_time(), end_time()]``; it is mapped linearly onto s in [0, 1]. It must be twice
-            continuously differentiable (checked at the breaks of a ``PiecewisePolynomial``).
+            ``[start_time(), end_time()]``; it is mapped linearly onto s in [0, 1]. It must be
+            continuously differentiable (checked at the breaks of a ``PiecewisePolynomial``); its
+            second derivative may jump at breaks (a ``CubicHermite`` spline, lines blended with
+            arcs): :meth:`curvature_breaks` lists them, and the planner puts grid points on both
+            sides of each (s' continuous, s'' may jump there).
 
     Raises:
         ValueError: not a Trajectory, not a column, an empty or infinite interval, values that are
-            not finite, or a ``PiecewisePolynomial`` that is not C2 at a break.
+            not finite, or a ``PiecewisePolynomial`` that is not continuous or has a corner (h'
+            jumps) at a break, naming its s.
     """
 
     def __init__(self, trajectory):
@@ -70,8 +74,9 @@ class JointPath:
         self._u0, self._u1 = float(u0), float(u1)
         self._d1 = trajectory.MakeDerivative(1) if trajectory.has_derivative() else None
         self._d2 = trajectory.MakeDerivative(2) if trajectory.has_derivative() else None
+        self._curvature_breaks = np.zeros(0)
         if isinstance(trajectory, PiecewisePolynomial):
-            self._check_c2(trajectory)
+            self._curvature_breaks = self._check_c1(trajectory)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -138,6 +143,21 @@ class JointPath:
         u = np.asarray(self._traj.get_segment_times())[1:-1]
         return (u - self._u0) / (self._u1 - self._u0)
 
+    def curvature_breaks(self) -> np.ndarray:
+        """Path positions s of the interior breaks where h'' jumps (the path is C1 but not C2
+        there), shape (K,), sorted; empty for a C2 path."""
+        return self._curvature_breaks.copy()
+
+    def left_limits(self, s) -> PathSamples:
+        """h, h', h'' at ``s`` as limits from the left (differs from :meth:`evaluate` only in h''
+        at a :meth:`curvature_breaks` point, where :meth:`evaluate` gives the right side)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        out = self.evaluate(s)
+        eps = 1e-9
+        left = self.evaluate(np.clip(s - eps, 0.0, 1.0))
+        out.ddh = np.where((s > eps)[:, None], left.ddh, out.ddh)
+        return out
+
     @property
     def parameter_interval(self) -> tuple[float, float]:
         """[u0, u1] of the wrapped trajectory; s = (u - u0) / (u1 - u0)."""
@@ -177,27 +197,30 @@ class JointPath:
     def _values(traj, u) -> np.ndarray:
         return np.asarray(traj.vector_values(u)).T.reshape(len(u), traj.rows())
 
-    def _check_c2(self, pp) -> None:
-        """Raise unless a PiecewisePolynomial path and its first two derivatives are continuous."""
+    def _check_c1(self, pp) -> np.ndarray:
+        """Raise unless a PiecewisePolynomial path and its first derivative are continuous;
+        returns the s of the breaks where the second derivative jumps."""
         breaks = np.asarray(pp.get_segment_times())
         if breaks.size <= 2:
-            return
+            return np.zeros(0)
         inner = breaks[1:-1]
         eps = 1e-9 * (breaks[-1] - breaks[0])
+        jumps = {}
         for order in (0, 1, 2):
             d = pp if order == 0 else pp.derivative(order)
             right = self._values(d, inner)
             left = self._values(d, inner - eps)
             scale = 1.0 + np.max(np.abs(self._values(d, breaks)))
             jump = np.max(np.abs(left - right), axis=1)
-            if np.any(jump > 1e-6 * scale):
+            jumps[order] = jump > 1e-6 * scale
+            if order < 2 and np.any(jumps[order]):
                 k = int(np.argmax(jump))
-                what = ("continuous", "C1 (its first derivative jumps)",
-                        "C2 (its second derivative jumps)")[order]
                 s_bad = (inner[k] - self._u0) / (self._u1 - self._u0)
-                raise ValueError(f"the path is not {what} at s = {s_bad:.6g}; the method needs a "
-                                 "twice continuously differentiable h(s) (use a C2 spline such as "
-                                 "JointPath.from_waypoints)")
+                what = ("is not continuous", "has a corner (its first derivative h' jumps)")[order]
+                raise ValueError(f"the path {what} at s = {s_bad:.6g}; the method needs a "
+                                 "continuously differentiable h(s) (blend the corner, or split "
+                                 "the path there and plan to rest)")
+        return (inner[jumps[2]] - self._u0) / (self._u1 - self._u0)
 
     def __repr__(self):
         return (f"JointPath(n={self.num_joints}, u in [{self._u0:g}, {self._u1:g}], "

@@ -186,7 +186,7 @@ def _plan(problem: _Problem, t_start: float) -> PlanResult:
     """The first solve and, with ``options.repair``, the repair rounds; never raises for a failed
     verification (the caller decides)."""
     opts = problem.options
-    data = _path_data(problem, Grid(np.linspace(0.0, 1.0, opts.num_points)))
+    data = _path_data(problem, Grid(initial_grid(opts.num_points, problem.path)))
     timings = {"coefficients": time.perf_counter() - t_start, "build": 0.0, "solve": 0.0,
                "result": 0.0, "verification": 0.0}
     attempt = _attempt(problem, data, timings)
@@ -458,6 +458,12 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"constraint family names must be unique within a plan; repeated: {dup}")
+    breaks = path.curvature_breaks()
+    rate = [f.name for f in families if hasattr(f, "grid_rates")]
+    if breaks.size and rate:
+        raise ValueError(f"torque_rate_limits need a C2 path: the torque jumps where h'' jumps, "
+                         f"at s = {breaks[0]:.6g} (of {breaks.size} such breaks), whatever the "
+                         "time law")
     for fam in families:
         fam.reset()
     return _Problem(robot, path, tuple(families), options, s_dot_start, s_dot_end)
@@ -507,14 +513,45 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction):
             values[name][seg] = getattr(exact, name)
     if friction:  # the Coulomb sign at the midpoint itself, not the mean of its neighbours'
         values["a4"] = values["gravity"] + robot.coulomb * np.sign(mid.dh)
-    return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=mid.ddh, **values)
+    # A zero-length segment at a break of h'' (a C1 path): its "midpoint" rows see the mean of
+    # the two sides, whose rows are convex combinations of the two grid points' rows (a1 and the
+    # Coulomb sign agree there): implied, harmless.
+    zero = np.flatnonzero(grid.ds == 0.0)
+    ddh = mid.ddh
+    if zero.size:
+        ddh = ddh.copy()
+        ddh[zero] = 0.5 * (dyn.ddh[zero] + dyn.ddh[zero + 1])
+        for name in values:
+            values[name][zero] = 0.5 * (getattr(dyn, name)[zero] + getattr(dyn, name)[zero + 1])
+    return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=ddh, **values)
+
+
+def initial_grid(num_points: int, path: JointPath) -> np.ndarray:
+    """``num_points`` uniform in s, plus two points at every break where h'' jumps (a C1 path):
+    the left one carries the path's left-side h'', the right one its right side, with a
+    segment of length zero between them (see :func:`_path_data`)."""
+    s = np.linspace(0.0, 1.0, num_points)
+    breaks = path.curvature_breaks()
+    if breaks.size == 0:
+        return s
+    near = np.min(np.abs(s[:, None] - breaks[None, :]), axis=1) < 1e-12
+    return np.sort(np.concatenate([s[~near], breaks, breaks]))
 
 
 def _path_data(problem: _Problem, grid: Grid) -> PathData:
-    """The path and the coefficients of (2) at the points of ``grid`` (any increasing s from 0 to
-    1) and the segment midpoints."""
+    """The path and the coefficients of (2) at the points of ``grid`` (any non-decreasing s from
+    0 to 1) and the segment midpoints.
+
+    Two equal grid points s_k = s_{k+1} stand at a break of a C1 path where h'' jumps: point k
+    gets the left side's h'', point k + 1 the right side's. The collocation (8) over the
+    zero-length segment makes b_k = b_{k+1} (s' is continuous) and leaves a_k, a_{k+1} free
+    (s'' may jump); every family's rows hold at both points, and the segment takes no time.
+    """
     robot, opts = problem.robot, problem.options
     samples = problem.path.evaluate(grid.s)
+    left = np.flatnonzero(np.diff(grid.s) == 0.0)
+    if left.size:
+        samples.ddh[left] = problem.path.left_limits(grid.s[left]).ddh
     _check_position_limits(robot, samples)
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
     mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
@@ -633,13 +670,18 @@ def _assemble(problem: _Problem, data: PathData, solution: _GridSolution) -> dic
     # reported for that motion. c differs from sqrt(b) only by the relaxation gap (verified).
     speed = np.sqrt(solution.b)
     tau = dyn.torque(solution.a, solution.b, speed)
+    # At a break of a C1 path two grid points share one time (the torque jumps there): the
+    # first-order hold takes the left value an instant (1e-9 of t_f) earlier.
+    t_hold = np.array(solution.t, float)
+    same = np.flatnonzero(np.diff(t_hold) <= 0.0)
+    t_hold[same] = t_hold[same + 1] - 1e-9 * max(float(t_hold[-1]), 1e-9)
     return {
         "trajectory": trajectory,
         "tau": tau,
         "qd": dyn.dh * speed[:, None],
         "qdd": dyn.joint_acceleration(solution.a, solution.b),
-        "torque": PiecewisePolynomial.FirstOrderHold(solution.t, tau.T),
-        "motor": (PiecewisePolynomial.FirstOrderHold(solution.t, (tau / robot.gear_ratio).T)
+        "torque": PiecewisePolynomial.FirstOrderHold(t_hold, tau.T),
+        "motor": (PiecewisePolynomial.FirstOrderHold(t_hold, (tau / robot.gear_ratio).T)
                   if robot.has_gears else None),
     }
 

@@ -136,17 +136,18 @@ def pieces(excess, tolerance: float, *, most: int = 8) -> np.ndarray:
 
 def refine_grid(s, pieces_per_segment) -> np.ndarray:
     """The grid ``s`` with segment j split into ``pieces_per_segment[j]`` equal pieces (a bool
-    array: True splits it in two)."""
+    array: True splits it in two). Zero-length segments (the two points at a break of a C1
+    path) stay as they are."""
     s = np.asarray(s, float)
-    k = np.asarray(pieces_per_segment).astype(int)
-    if k.dtype == bool or np.asarray(pieces_per_segment).dtype == bool:
-        k = np.where(np.asarray(pieces_per_segment, bool), 2, 1)
+    k = np.asarray(pieces_per_segment)
+    k = np.where(k, 2, 1) if k.dtype == bool else k.astype(int)
+    k = np.where(np.diff(s) > 0.0, k, 1)
     new = [s]
     for m in np.unique(k[k > 1]):
         j = np.flatnonzero(k == m)
         frac = np.arange(1, m) / m
         new.append((s[j, None] + np.diff(s)[j, None] * frac[None, :]).ravel())
-    return np.unique(np.concatenate(new))
+    return np.sort(np.concatenate(new))
 
 
 @dataclasses.dataclass

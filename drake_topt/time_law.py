@@ -64,12 +64,14 @@ def segment_durations(s, a, b) -> np.ndarray:
 
 
 def quintic_hermite(t, y, yd, ydd):
-    """Scalar C2 ``PiecewisePolynomial`` through values, first and second derivatives at ``t``."""
+    """Scalar ``PiecewisePolynomial`` through values, first and second derivatives at ``t``: C2,
+    except where ``t`` repeats (a zero-length segment), where the second derivative jumps from
+    the first value to the second."""
     from pydrake.polynomial import Polynomial
     from pydrake.trajectories import PiecewisePolynomial
 
+    t, (y0, y1, v0, v1, w0, w1) = _drop_zero_segments(np.asarray(t, float), y, yd, ydd)
     h = np.diff(t)
-    y0, y1, v0, v1, w0, w1 = y[:-1], y[1:], yd[:-1], yd[1:], ydd[:-1], ydd[1:]
     # p(x) = y0 + v0 x + w0/2 x^2 + c3 x^3 + c4 x^4 + c5 x^5 on x in [0, h]
     d0 = y1 - y0 - v0 * h - 0.5 * w0 * h**2
     d1 = v1 - v0 - w0 * h
@@ -109,3 +111,13 @@ def time_scaling(s, a, b, *, u0: float = 0.0, length: float = 1.0, rest_start: b
     t = np.concatenate([[0.0], np.cumsum(dt)])
     u = quintic_hermite(t, u0 + length * s, length * np.sqrt(b), length * a)
     return t, u
+
+
+def _drop_zero_segments(t, y, yd, ydd):
+    """Per-segment end values (y0, y1, v0, v1, w0, w1) and breaks without the zero-length
+    segments (two grid points at one break of a C1 path, where s'' jumps): the segment on the
+    left ends with the left point's s'', the one on the right starts with the right point's."""
+    keep = np.diff(t) > 0.0
+    j = np.flatnonzero(keep)
+    breaks = np.append(t[j], t[j[-1] + 1])
+    return breaks, (y[j], y[j + 1], yd[j], yd[j + 1], ydd[j], ydd[j + 1])

@@ -227,11 +227,11 @@ def test_nan_path_values_are_rejected(m16ib):
         plan(m16ib, JointPath(bad), num_points=10)
 
 
-def test_non_c2_path_is_rejected():
+def test_path_with_a_corner_is_rejected_naming_its_s():
     from pydrake.trajectories import PiecewisePolynomial
 
     kinked = PiecewisePolynomial.FirstOrderHold([0.0, 1.0, 2.0], np.array([[0.0, 1.0, 0.0]]))
-    with pytest.raises(ValueError, match="not C1"):
+    with pytest.raises(ValueError, match=r"corner .* at s = 0\.5"):
         JointPath(kinked)
 
 

@@ -242,3 +242,47 @@ def test_viscous_relaxation_gap_is_repaired_or_the_end_speed_is_named():
             continue
         assert result.verification.passed
         assert result.verification.relaxation_gap < 1e-3 or result.repair.relaxation_rounds > 0
+
+
+# ------------------------------------------------------------------------ kind 4: C1 paths
+@pytest.fixture(scope="module")
+def hermite_path():
+    """A CubicHermite spline through five postures of the m16ib: C1, h'' jumps at s = 1/4, 1/2,
+    3/4 (the slopes are finite differences, not the C2 spline's)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    Q = np.array([[-0.6, 0.1, -0.2, 0.3, -0.7, 0.2], [-0.2, 0.35, 0.0, 0.6, -0.9, 0.6],
+                  [0.3, 0.2, -0.3, 0.2, -0.6, 1.0], [0.7, 0.45, 0.1, -0.2, -0.8, 1.2],
+                  [0.9, 0.25, -0.1, -0.5, -0.5, 0.7]])
+    s = np.linspace(0.0, 1.0, 5)
+    return JointPath(PiecewisePolynomial.CubicHermite(s, Q.T, np.gradient(Q, s, axis=0).T))
+
+
+def test_c1_path_is_planned_with_both_sides_at_each_break(m16ib, hermite_path):
+    path = hermite_path
+    assert path.curvature_breaks() == pytest.approx([0.25, 0.5, 0.75])
+    left, right = path.left_limits([0.5]).ddh, path.evaluate([0.5]).ddh
+    assert np.abs(left - right).max() > 0.1  # h'' really jumps
+    result = plan(m16ib, path, num_points=300)
+    assert result.verification.passed
+    k = np.flatnonzero(np.diff(result.s) == 0.0)
+    assert result.s[k] == pytest.approx([0.25, 0.5, 0.75])
+    assert result.b[k] == pytest.approx(result.b[k + 1])  # s' continuous
+    assert np.all(np.abs(result.a[k] - result.a[k + 1]) > 1e-3)  # s'' jumps
+    assert result.t[k] == pytest.approx(result.t[k + 1])  # the zero-length segment takes no time
+    # The returned trajectory: q' continuous at the breaks, q'' jumps as h'' and s'' do.
+    t = result.t[k[1]]
+    qd = result.trajectory.MakeDerivative(1)
+    qdd = result.trajectory.MakeDerivative(2)
+    dt = 1e-7
+    assert np.abs(qd.value(t + dt) - qd.value(t - dt)).max() < 1e-4
+    assert np.abs(qdd.value(t + dt) - qdd.value(t - dt)).max() > 1e-2
+    # Both sides' torques hold, computed independently of the package.
+    ratio = independent_torque_ratio(m16ib, path, result, m16ib.torque_lower, m16ib.torque_upper,
+                                     np.arange(4) / 4)
+    assert ratio <= 1.0 + result.verification.tolerance
+
+
+def test_c1_path_with_torque_rate_limits_is_refused(m16ib, hermite_path):
+    with pytest.raises(ValueError, match=r"C2 path.*s = 0\.25"):
+        plan(m16ib, hermite_path, num_points=100, torque_rate_limits=1e4)
