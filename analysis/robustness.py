@@ -26,12 +26,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from drake_topt import (InfeasiblePathError, PlanVerificationError, PlanningError,  # noqa: E402
-                        Robot, plan)
+from drake_topt import (InfeasiblePathError, PlanOptions, PlanVerificationError,  # noqa: E402
+                        PlanningError, Robot, plan)
 from drake_topt.random_problems import random_problem  # noqa: E402
 
 
-def run_case(robot, seed, max_points):
+def run_case(robot, seed, max_points, local_repair="refine"):
     problem = random_problem(robot, seed, max_points=max_points)
     t0 = time.perf_counter()
     rec = {"robot": robot.name, "seed": seed, "case": problem.describe(),
@@ -39,7 +39,8 @@ def run_case(robot, seed, max_points):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = plan(robot, problem.path, **problem.keywords)
+            result = plan(robot, problem.path, options=PlanOptions(local_repair=local_repair),
+                          **problem.keywords)
         rep = result.repair
         rec.update(outcome="first" if rep.first_passed else "repaired",
                    worst=result.verification.worst.name,
@@ -71,7 +72,7 @@ def table(records) -> str:
     outcomes = ("first", "repaired", "infeasible", "unverified", "failed")
     lines = ["| robot | cases | " + " | ".join(outcomes) + " | repair rounds (median / max) "
              "| repair time s (median / max) | worst dense ratio of returned plans |",
-             "|" + "---|" * (8 + 0)]
+             "|" + "---|" * 10]
     for name in sorted({r["robot"] for r in records}) + ["all"]:
         rs = [r for r in records if name in ("all", r["robot"])]
         counts = [sum(r["outcome"] == o for r in rs) for o in outcomes]
@@ -93,6 +94,9 @@ def main(argv=None):
     p.add_argument("--max-points", type=int, default=2000, help="largest grid size drawn")
     p.add_argument("--out", default="out/robustness")
     p.add_argument("--time-limit", type=float, default=None, help="stop after this many s")
+    p.add_argument("--local-repair", default="refine", choices=("refine", "tighten"),
+                   help="PlanOptions.local_repair (compare the two on the same cases)")
+    p.add_argument("--first-seed", type=int, default=1000)
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -100,7 +104,7 @@ def main(argv=None):
     records, t0 = [], time.perf_counter()
     for i in range(args.cases):
         robot = robots[i % 2]
-        rec = run_case(robot, 1000 + i // 2, args.max_points)
+        rec = run_case(robot, args.first_seed + i // 2, args.max_points, args.local_repair)
         records.append(rec)
         print(f"[{i + 1}/{args.cases}] {time.perf_counter() - t0:7.1f} s  {rec['outcome']:10s} "
               f"{rec['time_s']:6.2f} s  {rec['case']}", file=sys.stderr, flush=True)

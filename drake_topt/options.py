@@ -59,6 +59,8 @@ class PlanOptions:
     relaxation_gap_tolerance: float = 1e-6  # relative gap (sqrt(b) - c) / sqrt(b) to repair
     repair_improvement: float = 1e-4  # relaxation rounds stop below this relative gain in t_f
     max_repair_rounds: int = 12  # most solves after the first (relaxation and refinement)
+    local_repair: str = "refine"  # limits exceeded between grid points: "refine" the grid there
+    #                               (tighten when that stalls) or "tighten" the bands there
 
     def __post_init__(self):
         self.validate()
@@ -73,6 +75,9 @@ class PlanOptions:
         for name in ("midpoint_rows", "friction", "fallback", "repair"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.local_repair not in ("refine", "tighten"):
+            raise ValueError(f"local_repair must be 'refine' or 'tighten', got "
+                             f"{self.local_repair!r}")
         if self.solver not in SOLVER_NAMES:
             raise ValueError(f"unknown solver {self.solver!r}; choose one of {list(SOLVER_NAMES)}")
         if self.objective not in OBJECTIVE_NAMES:

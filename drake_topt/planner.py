@@ -285,16 +285,18 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
             tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
                        else tangent.relinearized(sol.a, sol.b, points))
             data = dataclasses.replace(data, tangent=tangent)
-        elif not v.passed and stalled >= 2 and any(f.uses_relaxed_speed for f in failing):
-            # Refinement no longer shrinks the excess: narrow the failing bands locally by the
-            # measured excess (and a half more), on the same grid.
+        elif not v.passed and (stalled >= 2 or opts.local_repair == "tighten") and any(
+                f.accepts_margins for f in failing):
+            # Narrow the failing bands locally by the measured excess (and a half more), on the
+            # same grid: the choice of local_repair="tighten", and the fallback of refinement
+            # when it no longer shrinks the excess.
             kind = "tightening"
             excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance,
                                       opts.verify_samples)
             at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
             margins = dict(data.margins or {})
             for fam in failing:
-                if fam.uses_relaxed_speed:
+                if fam.accepts_margins:
                     margins[fam.name] = (margins.get(fam.name, 0.0)
                                          + np.minimum(1.5 * at_points, 0.5))
             data = dataclasses.replace(data, margins=margins)
@@ -347,29 +349,18 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
                 best is None or current.solution.traversal_time <= best.solution.traversal_time
                 or not best.verification.passed):
             best = current
-    if best is not None:
-        return best
-    if not current.verification.passed:
-        hidden = _boundary_cause(problem, current)
-        if hidden is not None:
-            raise hidden
-    return current
-
-
-def _boundary_cause(problem: _Problem, attempt: _Attempt):
-    """For an unrepaired failure of a family with a viscous term next to a path end with a fixed
-    nonzero speed: the :class:`InfeasiblePathError` naming the largest feasible speed there."""
-    worst = attempt.verification.worst
-    fam = next((f for f in problem.families if f.name == worst.name), None)
-    if fam is None or not fam.uses_relaxed_speed:
-        return None
-    return _hidden_infeasibility(problem, attempt, None)
+    return best if best is not None else current
 
 
 def _hidden_infeasibility(problem: _Problem, attempt: _Attempt, error):
-    """The relaxation hid an infeasible problem: find which boundary speed causes it and the
-    largest feasible one (bisection on that speed, each probe a repaired plan); without a nonzero
-    boundary speed near the failure, the infeasibility as the solver reported it."""
+    """A relaxation round was infeasible: the relaxed optimum broke the limits (its c below
+    sqrt(b)), and with sqrt(b) bounded by its tangent at that optimum no motion is left. The
+    tangent rows are conservative (far from the linearization point they exclude motions that
+    do meet the limits), so this alone proves nothing; it is the signature of the case where the
+    relaxation hides an infeasible boundary speed (seen: an end speed above what viscous friction
+    lets the torque band hold). Find which boundary speed it is and the largest one at which the
+    problem plans (bisection on that speed, each probe a repaired plan) and report both; without
+    a nonzero boundary speed near the failure, the infeasibility as the solver reported it."""
     worst = attempt.verification.worst
     s_bad = worst.s if error is None or error.s is None else error.s
     ends = [(name, v) for name, v, near in

@@ -40,7 +40,8 @@ import copy
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, band_ratios, joint_vector
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_vector,
+                                         margin_factors)
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp, ramp_from
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import PointwiseRows, pointwise_entries, segment_entries
@@ -72,6 +73,7 @@ class AccelerationLimits(ConstraintFamily):
     """
 
     name = "acceleration"
+    accepts_margins = True
 
     def __init__(self, robot, qdd_max, ramp=None, *, name: str = "acceleration"):
         self.joint_names = robot.joint_names
@@ -93,12 +95,15 @@ class AccelerationLimits(ConstraintFamily):
         N, n = dyn.dh.shape
         self.end_points = (float(dyn.s[1]), float(dyn.s[-2]))
         ca, cb, bound = self._scaled(dyn.s, dyn.dh, dyn.ddh)
+        g, gm = margin_factors(data, self.name)  # the repair's local tightening, else 1
+        bound = bound * g
         entries = pointwise_entries(tp, 0, ca, cb, None)
         lo, hi = [-bound.ravel()], [bound.ravel()]
         rows = N * n
         mid = None
         if data.midpoint_rows:
             ca_m, cb_m, bound_m = self._scaled(data.mid.s, data.mid.dh, data.mid.ddh)
+            bound_m = bound_m * gm
             mid = (ca_m, cb_m, None)
             seg = np.arange(N - 1)[:, None]
             r = rows + np.arange((N - 1) * n).reshape(N - 1, n)

@@ -29,7 +29,7 @@ import numbers
 import numpy as np
 
 __all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "band_ratios",
-           "joint_vector", "positive_number", "joint_band"]
+           "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -120,6 +120,16 @@ def band_check(name, values, lower, upper, s, t, labels) -> LimitCheck:
                       float(values[k, j]), float(limit))
 
 
+def margin_factors(data: PathData, name: str):
+    """Factors (g (N, 1), g_mid (N - 1, 1)) <= 1 by which a family named ``name`` narrows its band
+    (half-width) at the grid points and segment midpoints: 1 - the repair's local margins
+    (``data.margins``), 1 where there are none."""
+    N = data.grid.num_points
+    margin = (data.margins or {}).get(name)
+    margin = np.zeros(N) if margin is None else np.asarray(margin, float)
+    return (1.0 - margin)[:, None], (1.0 - np.maximum(margin[:-1], margin[1:]))[:, None]
+
+
 # ---------------------------------------------------------------------------------------------
 # Validation helpers for family constructors
 # ---------------------------------------------------------------------------------------------
@@ -202,6 +212,10 @@ class ConstraintFamily:
         shape (K,), or ``None`` when the family does not say (the repair then refines around the
         worst sample only)."""
         return None
+
+    #: Whether the family narrows its band by ``data.margins`` (:func:`margin_factors`), so that
+    #: the repair can tighten it locally where the dense check fails between grid points.
+    accepts_margins: bool = False
 
     #: Whether the family's rows contain the relaxed s' = c (a viscous term a3 c), so that the
     #: relaxation c^2 <= b can let its returned motion (which moves at sqrt(b)) break it.

@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, band_ratios, joint_band
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
+                                         margin_factors)
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import (PointwiseRows, lerp, pointwise_entries,
                                            segment_entries)
@@ -67,6 +68,7 @@ class TorqueLimits(ConstraintFamily):
 
     name = "torque"
     uses_relaxed_speed = True
+    accepts_margins = True
 
     def __init__(self, robot, lower=None, upper=None, *, name: str = "torque"):
         self.joint_names = robot.joint_names
@@ -91,10 +93,7 @@ class TorqueLimits(ConstraintFamily):
         ca, cb, cc, offset = self._coefficients(dyn)
         N, n = ca.shape
         entries = pointwise_entries(tp, 0, ca, cb, cc)
-        # The repair may tighten the band locally by a relative margin (data.margins).
-        margin = (data.margins or {}).get(self.name)
-        margin = np.zeros(N) if margin is None else np.asarray(margin, float)
-        g, gm = (1.0 - margin)[:, None], (1.0 - np.maximum(margin[:-1], margin[1:]))[:, None]
+        g, gm = margin_factors(data, self.name)  # the repair's local tightening, else 1
         lo, hi = [(-g - offset).ravel()], [(g - offset).ravel()]
         rows = N * n
         mid = None

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
-                                         joint_vector)
+                                         joint_vector, margin_factors)
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import pointwise_entries, segment_entries
 
@@ -58,6 +58,7 @@ class VelocityLimits(ConstraintFamily):
     """
 
     name = "velocity"
+    accepts_margins = True
 
     def __init__(self, robot, limits="model", *, name: str = "velocity"):
         self.joint_names = robot.joint_names
@@ -93,8 +94,9 @@ class VelocityLimits(ConstraintFamily):
         return (dh / limit) ** 2
 
     def add_to(self, tp, data) -> None:
-        add_b_rows(tp, self._weights(data.dyn.dh),
-                   self._weights(data.mid.dh) if data.midpoint_rows else None)
+        g, gm = margin_factors(data, self.name)  # the repair's local tightening: |q'| <= g v
+        add_b_rows(tp, self._weights(data.dyn.dh) / g**2,
+                   self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None)
 
     def check_boundary_speeds(self, data) -> None:
         for k, speed, what in data.boundaries():
