@@ -287,34 +287,13 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
             data = dataclasses.replace(data, tangent=tangent)
         elif not v.passed and (stalled >= 2 or opts.local_repair == "tighten") and any(
                 f.accepts_margins for f in failing):
-            # Narrow the failing bands locally by the measured excess (and a half more), on the
-            # same grid: the choice of local_repair="tighten", and the fallback of refinement
-            # when it no longer shrinks the excess.
-            kind = "tightening"
-            excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance,
-                                      opts.verify_samples)
-            at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
-            margins = dict(data.margins or {})
-            for fam in failing:
-                if fam.accepts_margins:
-                    margins[fam.name] = (margins.get(fam.name, 0.0)
-                                         + np.minimum(1.5 * at_points, 0.5))
-            data = dataclasses.replace(data, margins=margins)
+            kind, data = "tightening", _tightened(data, failing, current, opts)
         elif not v.passed and stalled < 2:
             kind = "refinement"
-            excess = failing_segments(current.motion, problem.families, sol.t,
-                                      opts.verify_tolerance, opts.verify_samples)
-            if not excess.any():
+            refined = _refined(problem, data, tangent, current)
+            if refined is None:
                 break
-            split = pieces(excess, opts.verify_tolerance)
-            refined = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
-            s_new = refine_grid(data.grid.s, split)
-            data = dataclasses.replace(_path_data(problem, Grid(s_new)), margins=None)
-            if tangent is not None:
-                tangent = tangent.on_grid(s_new)
-                data = dataclasses.replace(data, tangent=tangent)
-            for fam in problem.families:  # linearizations of the old grid do not carry over
-                fam.reset()
+            data, tangent, refined_spans = refined
         else:
             break
         previous_time = sol.traversal_time
@@ -322,26 +301,19 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         try:
             current = _attempt(problem, data, timings)
         except InfeasiblePathError as e:
+            if kind == "tightening":
+                break  # narrowed too far: what is left is reported as unverified
             if kind != "relaxation":
                 raise
             raise _hidden_infeasibility(problem, current, e) from None
-        elapsed = time.perf_counter() - t0
-        if kind == "relaxation":
-            record.relaxation_rounds += 1
-            record.relaxation_time += elapsed
-        elif kind == "tightening":
-            record.tightening_rounds += 1
-            record.refinement_time += elapsed
-        else:
-            record.refinement_rounds += 1
-            record.refinement_time += elapsed
+        record.count(kind, time.perf_counter() - t0)
         record.log(kind, data.grid.num_points, current.solution.traversal_time,
                    current.verification)
         if kind == "refinement":
             # Stalled: the worst sample stays inside the refined segments without shrinking (an
             # excess that moves elsewhere is a new one, and refined in its turn).
             new = current.verification.worst
-            inside = np.any((refined[:, 0] <= new.s) & (new.s <= refined[:, 1]))
+            inside = np.any((refined_spans[:, 0] <= new.s) & (new.s <= refined_spans[:, 1]))
             shrunk = new.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
             stalled = stalled + 1 if inside and not shrunk else 0
         last_kind = kind
@@ -350,6 +322,41 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
                 or not best.verification.passed):
             best = current
     return best if best is not None else current
+
+
+def _tightened(data: PathData, failing, current: _Attempt, opts) -> PathData:
+    """``data`` with the failing families' bands narrowed (``PathData.margins``) at the grid
+    points beside each failing segment by 1.5 times its measured excess (at most by half)."""
+    sol = current.solution
+    excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance,
+                              opts.verify_samples)
+    at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
+    margins = dict(data.margins or {})
+    for fam in failing:
+        if fam.accepts_margins:
+            margins[fam.name] = margins.get(fam.name, 0.0) + np.minimum(1.5 * at_points, 0.5)
+    return dataclasses.replace(data, margins=margins)
+
+
+def _refined(problem: _Problem, data: PathData, tangent, current: _Attempt):
+    """The path data on the grid with the failing segments split (:func:`pieces`), the
+    relaxation tangent carried over, and the spans (M, 2) of s that were split; ``None`` when no
+    segment fails. Resets the families (their linearizations belong to the old grid)."""
+    opts, sol = problem.options, current.solution
+    excess = failing_segments(current.motion, problem.families, sol.t, opts.verify_tolerance,
+                              opts.verify_samples)
+    if not excess.any():
+        return None
+    split = pieces(excess, opts.verify_tolerance)
+    spans = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
+    s_new = refine_grid(data.grid.s, split)
+    data = _path_data(problem, Grid(s_new))
+    if tangent is not None:
+        tangent = tangent.on_grid(s_new)
+        data = dataclasses.replace(data, tangent=tangent)
+    for fam in problem.families:
+        fam.reset()
+    return data, tangent, spans
 
 
 def _hidden_infeasibility(problem: _Problem, attempt: _Attempt, error):

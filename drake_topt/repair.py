@@ -189,6 +189,14 @@ class RepairRecord:
     def rounds(self) -> int:
         return self.relaxation_rounds + self.refinement_rounds + self.tightening_rounds
 
+    def count(self, kind: str, elapsed: float) -> None:
+        """One more round of ``kind`` that took ``elapsed`` s."""
+        setattr(self, f"{kind}_rounds", getattr(self, f"{kind}_rounds") + 1)
+        if kind == "relaxation":
+            self.relaxation_time += elapsed
+        else:
+            self.refinement_time += elapsed
+
     def log(self, kind, num_points, traversal_time, verification) -> None:
         worst = verification.worst if verification.checks else None
         self.history.append({

@@ -197,6 +197,17 @@ def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
     assert ratio <= 1.0 + result.verification.tolerance
 
 
+def test_local_tightening_repairs_on_the_same_grid(m16ib, m16ib_path):
+    """local_repair="tighten": the failing bands are narrowed by the measured excess where the
+    dense check fails, the grid stays as it is."""
+    result = plan(m16ib, m16ib_path, options=PlanOptions(num_points=40, local_repair="tighten"))
+    assert result.verification.passed
+    assert result.repair.tightening_rounds >= 1 and result.repair.refinement_rounds == 0
+    assert result.num_points == 40 and result.repair.points_added == 0
+    with pytest.raises(ValueError, match="local_repair"):
+        PlanOptions(local_repair="both")
+
+
 def test_non_uniform_grid_agrees_with_the_uniform_one(m16ib, m16ib_path):
     """The planner assumes nothing uniform: a grid refined everywhere by splitting gives the same
     traversal time as the uniform grid of the same size (within the discretization error)."""
