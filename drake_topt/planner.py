@@ -348,6 +348,12 @@ def _refined(problem: _Problem, data: PathData, tangent, current: _Attempt):
     if not excess.any():
         return None
     split = pieces(excess, opts.verify_tolerance)
+    # An end segment that leaves or reaches rest under an acceleration ramp is timed by the
+    # time law's own quintic (time_law.REST_END_KAPPA), not by the collocation: splitting it
+    # only moves its inner point towards the end, where the ramp's limit vanishes.
+    if any(getattr(f, "ramp", None) is not None for f in problem.families):
+        split[0] = 1 if problem.s_dot_start == 0.0 else split[0]
+        split[-1] = 1 if problem.s_dot_end == 0.0 else split[-1]
     spans = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
     s_new = refine_grid(data.grid.s, split)
     data = _path_data(problem, Grid(s_new))
