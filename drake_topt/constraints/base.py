@@ -11,7 +11,16 @@ frame names. It is validated in its own constructor and then, inside :func:`drak
 4. measures itself on dense samples of the returned trajectory (:meth:`ConstraintFamily.measure`,
    and :meth:`ConstraintFamily.figures` for further numbers), which is the plan's verification,
 5. says how Drake's Toppra states it, if it can (:meth:`ConstraintFamily.toppra_form`,
-   :meth:`ConstraintFamily.add_to_toppra`), so the Toppra cross-check compares like with like.
+   :meth:`ConstraintFamily.add_to_toppra`), so the Toppra cross-check compares like with like,
+6. takes part in the repair of a plan that fails the dense check (:mod:`drake_topt.repair`):
+   per-sample ratios (:meth:`ConstraintFamily.ratios`) say which segments to refine; a family
+   with a viscous term a3 c (:attr:`ConstraintFamily.uses_relaxed_speed`) adds the tangent rows
+   of ``PathData.tangent``; one that :attr:`ConstraintFamily.accepts_margins` narrows its band by
+   ``PathData.margins``. A family that does none of these is still verified, and refined around
+   its worst sample.
+
+The grid may be non-uniform (the repair refines it locally) and may repeat a point (the two
+sides of a break of a C1 path, a segment of length zero): use ``data.grid.ds`` per segment.
 
 A user-written family subclasses :class:`ConstraintFamily`, implements at least ``add_to`` and
 ``measure``, and is passed with ``plan(robot, path, constraints=[MyFamily(...)])``. Rows are added
