@@ -271,6 +271,7 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
     current, data, best = first, first.data, None
     tangent, last_kind, previous_time = None, "first", first.solution.traversal_time
     stalled = 0  # refinement rounds in a row that did not shrink the excess by a quarter
+    relax_stalled = 0  # relaxation rounds in a row that did not shrink it
     for _ in range(opts.max_repair_rounds):
         v, sol = current.verification, current.solution
         failing = [families[ch.name] for ch in v.failures() if ch.name in families]
@@ -280,7 +281,8 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         relaxed = any(f.uses_relaxed_speed for f in failing)
         improving = (last_kind == "relaxation" and previous_time - sol.traversal_time
                      > opts.repair_improvement * previous_time)
-        if (not v.passed and relaxed and points.any()) or (v.passed and improving):
+        if (not v.passed and relaxed and points.any() and relax_stalled < 2) or (
+                v.passed and improving):
             kind = "relaxation"
             tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
                        else tangent.relinearized(sol.a, sol.b, points))
@@ -288,12 +290,12 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         elif not v.passed and (stalled >= 2 or opts.local_repair == "tighten") and any(
                 f.accepts_margins for f in failing):
             kind, data = "tightening", _tightened(data, failing, current, opts)
-        elif not v.passed and stalled < 2:
+        elif not v.passed and stalled < 2 and (refined := _refined(problem, data, tangent,
+                                                                    current)) is not None:
             kind = "refinement"
-            refined = _refined(problem, data, tangent, current)
-            if refined is None:
-                break
             data, tangent, refined_spans = refined
+        elif not v.passed and any(f.accepts_margins for f in failing):
+            kind, data = "tightening", _tightened(data, failing, current, opts)  # nothing to split
         else:
             break
         previous_time = sol.traversal_time
@@ -309,6 +311,9 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         record.count(kind, time.perf_counter() - t0)
         record.log(kind, data.grid.num_points, current.solution.traversal_time,
                    current.verification)
+        if kind == "relaxation" and not v.passed:
+            shrunk = current.verification.worst.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
+            relax_stalled = 0 if shrunk or current.verification.passed else relax_stalled + 1
         if kind == "refinement":
             # Stalled: the worst sample stays inside the refined segments without shrinking (an
             # excess that moves elsewhere is a new one, and refined in its turn).
@@ -341,19 +346,29 @@ def _tightened(data: PathData, failing, current: _Attempt, opts) -> PathData:
 def _refined(problem: _Problem, data: PathData, tangent, current: _Attempt):
     """The path data on the grid with the failing segments split (:func:`pieces`), the
     relaxation tangent carried over, and the spans (M, 2) of s that were split; ``None`` when no
-    segment fails. Resets the families (their linearizations belong to the old grid)."""
+    segment is to be split. Resets the families (their linearizations belong to the old grid)."""
     opts, sol = problem.options, current.solution
     excess = failing_segments(current.motion, problem.families, sol.t, opts.verify_tolerance,
                               opts.verify_samples)
     if not excess.any():
         return None
     split = pieces(excess, opts.verify_tolerance)
-    # An end segment that leaves or reaches rest under an acceleration ramp is timed by the
-    # time law's own quintic (time_law.REST_END_KAPPA), not by the collocation: splitting it
-    # only moves its inner point towards the end, where the ramp's limit vanishes.
-    if any(getattr(f, "ramp", None) is not None for f in problem.families):
-        split[0] = 1 if problem.s_dot_start == 0.0 else split[0]
-        split[-1] = 1 if problem.s_dot_end == 0.0 else split[-1]
+    # Inside the window where an acceleration ramp falls to zero at a rest end, s' decays
+    # towards the end (exponentially under the linear ramp) and the end segment is timed by the
+    # time law's quintic (time_law.REST_END_KAPPA): split segments there carry b near the
+    # solver's tolerance (b ~ 0 inside the path: "the path speed vanishes") and their excess
+    # grows instead of shrinking. There the repair tightens instead.
+    s_grid = data.grid.s
+    for fam in problem.families:
+        ramp = getattr(fam, "ramp", None)
+        if ramp is None:
+            continue
+        if problem.s_dot_start == 0.0:
+            split[s_grid[1:] <= ramp.s_lo] = 1
+        if problem.s_dot_end == 0.0:
+            split[s_grid[:-1] >= ramp.s_hi] = 1
+    if not np.any(split > 1):
+        return None
     spans = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
     s_new = refine_grid(data.grid.s, split)
     data = _path_data(problem, Grid(s_new))
