@@ -7,7 +7,7 @@ tree and round, alternating, so that both see the same machine load. Only proble
 trees verify on the first solve count.
 
     git archive 4b82cf0 | tar -x -C /tmp/base
-    python analysis/bench_repair_overhead.py --other /tmp/base [--rounds 5] [--paths 6]
+    python analysis/bench_repair_overhead.py --other /tmp/base [--rounds 5] [--paths 6] [--repeat 3]
 """
 
 import argparse
@@ -21,7 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parents[1]
 
 
-def child(num_paths, num_points):
+def child(num_paths, num_points, repeat=1):
     import time
     import warnings
 
@@ -42,9 +42,15 @@ def child(num_paths, num_points):
     out = {}
     plan(robot, paths[0][1], num_points=num_points)  # warm-up
     for name, path in paths:
-        t0 = time.perf_counter()
-        r = plan(robot, path, num_points=num_points)
-        dt = time.perf_counter() - t0
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            r = plan(robot, path, num_points=num_points)
+            times.append(time.perf_counter() - t0)
+            if not r.verification.passed or (getattr(r, "repair", None) is not None
+                                             and not r.repair.first_passed):
+                break  # not a first-verified problem: one run says enough
+        dt = float(np.median(times))
         first = r.verification.passed and (getattr(r, "repair", None) is None
                                            or r.repair.first_passed)
         out[name] = {"time_s": dt, "first_verified": bool(first)}
@@ -57,10 +63,11 @@ def main(argv=None):
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--paths", type=int, default=6)
     p.add_argument("--num-points", type=int, default=1200)
+    p.add_argument("--repeat", type=int, default=1, help="plans per path and process (median)")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.child:
-        return child(args.paths, args.num_points)
+        return child(args.paths, args.num_points, args.repeat)
     trees = {"this": str(HERE), "other": str(Path(args.other).resolve())}
     runs = {k: [] for k in trees}
     for r in range(args.rounds):
@@ -68,7 +75,7 @@ def main(argv=None):
             env = dict(os.environ, PYTHONPATH=tree)
             res = subprocess.run([sys.executable, __file__, "--child", "--other", tree,
                                   "--paths", str(args.paths), "--num-points",
-                                  str(args.num_points)], env=env, cwd=tree, capture_output=True,
+                                  str(args.num_points), "--repeat", str(args.repeat)], env=env, cwd=tree, capture_output=True,
                                  text=True, check=True)
             runs[label].append(json.loads(res.stdout.strip().splitlines()[-1]))
             print(f"round {r + 1}/{args.rounds} {label} done", file=sys.stderr, flush=True)
