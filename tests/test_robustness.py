@@ -234,6 +234,26 @@ def test_gap_points_and_the_tangent_bound():
     assert moved.points.sum() > pts.sum() and moved.b0[1] == pytest.approx(0.02)
 
 
+def test_relaxation_gap_is_closed_by_tangent_rounds():
+    """PUMA 560 (large published viscous friction), boundary speeds (0.12, 0.14), acceleration
+    limits and a jerk weight: the single solve leaves c up to 4 % below sqrt(b) where the torque
+    limit is active, and the returned motion needs more torque than allowed; the convex-concave
+    rounds close the gap and the plan verifies."""
+    robot = Robot.bundled("puma560")
+    problem = random_problem(robot, 1051)
+    with pytest.warns(PlanVerificationWarning):
+        single = plan(robot, problem.path, **problem.keywords, repair=False)
+    assert single.verification.relaxation_gap > 1e-2
+    assert single.verification.checks["torque"].max_ratio > 1.0 + single.verification.tolerance
+    result = plan(robot, problem.path, **problem.keywords)
+    assert result.verification.passed
+    assert result.repair.relaxation_rounds >= 1
+    assert result.verification.relaxation_gap < 1e-6
+    lower, upper = problem.keywords["torque_lower"], problem.keywords["torque_upper"]
+    ratio = independent_torque_ratio(robot, problem.path, result, lower, upper, np.arange(4) / 4)
+    assert ratio <= 1.0 + result.verification.tolerance
+
+
 def test_viscous_relaxation_gap_is_repaired_or_the_end_speed_is_named():
     """A fast one-joint move ending at a fixed speed under strong viscous friction: at the end the
     torque limit is active on the side where a larger c makes the row harder (a3 c with a3 > 0),
@@ -297,3 +317,19 @@ def test_c1_path_is_planned_with_both_sides_at_each_break(m16ib, hermite_path):
 def test_c1_path_with_torque_rate_limits_is_refused(m16ib, hermite_path):
     with pytest.raises(ValueError, match=r"C2 path.*s = 0\.25"):
         plan(m16ib, hermite_path, num_points=100, torque_rate_limits=1e4)
+
+
+# ------------------------------------------------------------------------ kind 3: b ~ 0 near a ramp
+def test_no_refinement_inside_a_ramp_window_at_a_rest_end(m16ib):
+    """Under the linear ramp s' decays exponentially towards a rest end; segments split there
+    carried b at the solver's tolerance, and the plan failed with "the planned path speed
+    vanishes inside segment [0.9987, 0.9991]" (a SolverFailedError on a feasible problem). The
+    repair now leaves the ramp windows' grid alone and tightens there instead."""
+    problem = random_problem(m16ib, 1124)  # 3 waypoints, N = 796, LinearRamp, jerk 0.01
+    assert problem.keywords["num_points"] == 796
+    ramp = problem.keywords["acceleration_ramp"]
+    result = plan(m16ib, problem.path, **problem.keywords)
+    assert result.verification.passed and not result.repair.first_passed
+    uniform = np.linspace(0.0, 1.0, 796)
+    added = result.s[~np.isin(result.s, uniform)]
+    assert np.all((added > ramp.s_lo) & (added < ramp.s_hi))
