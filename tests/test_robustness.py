@@ -83,11 +83,11 @@ def independent_torque_ratio(robot, path, result, lower, upper, fractions):
     # Direction of motion: sgn(q') = sgn(h'(u)) along the path (also at the resting ends).
     u = values(result.time_scaling)[:, 0]
     dh = np.array([path.trajectory.EvalDerivative(x, 1)[:, 0] for x in u])
-    order = [model.index[name] for name in robot.joint_names]
-    perm = np.argsort(order)  # robot order -> plant order
-    to_plant = lambda x: x[:, perm] if False else x  # noqa: E731  (same order on bundled arms)
-    assert order == sorted(order), "bundled arms list joints in the plant's velocity order"
-    tau = model.torque(to_plant(q), to_plant(v), to_plant(vdot), np.sign(dh))
+    # robot.joint_names order -> the independent plant's velocity order
+    order = np.array([model.index[name] for name in robot.joint_names])
+    to_plant = lambda x: x[:, np.argsort(order)]  # noqa: E731
+    tau = model.torque(to_plant(q), to_plant(v), to_plant(vdot), to_plant(np.sign(dh)))
+    tau = tau[:, order]  # back to the robot's order (the limits' order)
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
     return float(np.max(np.abs(tau - centre) / half))
 
