@@ -6,8 +6,9 @@ relaxation by cubic collocation at Lobatto points, acceleration ramps and a tota
 a closed-loop simulation of the planned motion on a flexible-joint robot.
 """
 
-from drake_topt.errors import (InfeasiblePathError, PlanningError, SimulationDivergedError,
-                               SimulationError, SimulationTimeoutError, SolverFailedError)
+from drake_topt.errors import (InfeasiblePathError, PlanningError, PlanVerificationError,
+                               SimulationDivergedError, SimulationError,
+                               SimulationTimeoutError, SolverFailedError)
 from drake_topt.cartesian_path import CartesianPath, IkOptions, IkReport
 from drake_topt.drive import DriveParameters, load_drive_parameters
 from drake_topt.path import JointPath
@@ -53,6 +54,7 @@ __all__ = [
     "InfeasiblePathError",
     "SolverFailedError",
     "SimulationError",
+    "PlanVerificationError",
     "SimulationDivergedError",
     "SimulationTimeoutError",
 ]

@@ -5,7 +5,9 @@ compute the :func:`_path_data` (coefficients of (2) at the grid points and segme
 in rounds (one, unless a family linearizes a non-convex limit and asks for more):
 :func:`_transcribe` the SOCP, :func:`_solve` it through the attempt chain, and turn the grid
 solution into time with :func:`_time_law`; finally :func:`_assemble` the trajectories and
-:func:`_verify` them densely against the complete model (1).
+:func:`_verify` them densely against the complete model (1) (one :func:`_attempt`). When the
+check fails, :func:`_repair` runs further attempts (:mod:`drake_topt.repair`) and :func:`plan`
+returns only a verified plan or raises ``PlanVerificationError``.
 """
 
 from __future__ import annotations
@@ -20,10 +22,12 @@ import numpy as np
 from drake_topt.constraints import (AccelerationLimits, ConstraintFamily, PathData,
                                     families_from_keywords)
 from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
-from drake_topt.errors import InfeasiblePathError, SolverFailedError
+from drake_topt.errors import InfeasiblePathError, PlanVerificationError, SolverFailedError
 from drake_topt.options import PlanOptions
 from drake_topt.path import JointPath, PathSamples
 from drake_topt.path_dynamics import compute_path_dynamics
+from drake_topt.repair import (RelaxationTangent, RepairRecord, failing_segments, gap_points,
+                               pieces, refine_grid)
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.solve import SolveStatus, attempts_for, solve_with_attempts
@@ -35,6 +39,9 @@ __all__ = ["plan", "OBJECTIVES", "PAPER_SMOOTH"]
 
 #: Objective discretizations by name.
 OBJECTIVES = {"segment": SegmentObjective, "paper": PaperObjective}
+
+#: Bisection steps on a boundary speed when the relaxation hid an infeasible problem.
+BISECTION_STEPS = 7
 
 #: Relative size of ||h'|| below which a grid point counts as stationary (h' = 0).
 STATIONARY_TOLERANCE = 1e-8
@@ -74,6 +81,7 @@ class _Problem:
     options: PlanOptions
     s_dot_start: float
     s_dot_end: float
+    bisect: bool = True  # search the largest feasible boundary speed (not inside that search)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -100,7 +108,8 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          alpha: float | None = None, friction: bool | None = None,
          torque_midpoints: bool | None = None, s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
-         verify_tolerance: float | None = None, max_rounds: int | None = None) -> PlanResult:
+         verify_tolerance: float | None = None, max_rounds: int | None = None,
+         repair: bool | None = None) -> PlanResult:
     """Plan the time-optimal motion of ``robot`` along ``path`` under the complete model (1).
 
     Args:
@@ -133,14 +142,26 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
     ``solver``, ``objective``, ``alpha``, ``friction``, ``torque_midpoints`` (the field
     ``midpoint_rows``), ``s_ddot_regularization``, ``fallback``, ``verify_samples``,
-    ``verify_tolerance``, ``max_rounds``.
+    ``verify_tolerance``, ``max_rounds``, ``repair``.
+
+    The guarantee (``repair=True``, the default): the result is returned only when its dense
+    verification against the complete model (1) passes for every family at ``verify_tolerance``.
+    A first solve that fails it is repaired (:mod:`drake_topt.repair`: convex-concave rounds where
+    the relaxation c^2 <= b is not tight, local grid refinement where limits are exceeded between
+    grid points, local tightening where refinement stops helping); ``result.repair`` records what
+    was done. ``repair=False`` is the single solve of the paper's scheme, returned with a
+    ``PlanVerificationWarning`` when it fails the check (for studies of the scheme itself).
 
     Returns:
         a :class:`~drake_topt.result.PlanResult`.
 
     Raises:
         ValueError: bad input (named in the message).
-        InfeasiblePathError: no motion satisfies the limits (with s, joint and family when found).
+        InfeasiblePathError: no motion satisfies the limits (with s, joint and family when found;
+            where a boundary speed is the cause, ``.boundary`` and the largest feasible speed
+            found, ``.feasible_speed``).
+        PlanVerificationError: the repaired plan still breaks a limit (family, joint, s and
+            excess in the message; the best plan in ``.result``).
         SolverFailedError: the solver(s) failed, with their status.
     """
     t_start = time.perf_counter()
@@ -148,15 +169,70 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
         torque_midpoints=torque_midpoints, s_ddot_regularization=s_ddot_regularization,
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
-        max_rounds=max_rounds)
+        max_rounds=max_rounds, repair=repair)
     limits = dict(torque_lower=torque_lower, torque_upper=torque_upper,
                   velocity_limits=velocity_limits, acceleration_limits=acceleration_limits,
                   acceleration_ramp=acceleration_ramp, jerk_weight=jerk_weight,
                   cartesian_speed_limit=cartesian_speed_limit, cartesian_frame=cartesian_frame,
                   motor_torque_limits=motor_torque_limits, torque_rate_limits=torque_rate_limits)
     problem = _validate(robot, path, s_dot_start, s_dot_end, opts, limits, constraints)
-    data = _path_data(problem)
-    timings = {"coefficients": time.perf_counter() - t_start, "build": 0.0, "solve": 0.0}
+    result = _plan(problem, t_start)
+    if opts.repair and not result.verification.passed:
+        raise _verification_error(problem, result)
+    return result
+
+
+def _plan(problem: _Problem, t_start: float) -> PlanResult:
+    """The first solve and, with ``options.repair``, the repair rounds; never raises for a failed
+    verification (the caller decides)."""
+    opts = problem.options
+    data = _path_data(problem, Grid(initial_grid(opts.num_points, problem.path)))
+    timings = {"coefficients": time.perf_counter() - t_start, "build": 0.0, "solve": 0.0,
+               "result": 0.0, "verification": 0.0}
+    attempt = _attempt(problem, data, timings)
+    record = RepairRecord(enabled=opts.repair, first_passed=attempt.verification.passed,
+                          initial_gap=attempt.verification.relaxation_gap)
+    record.log("first", data.grid.num_points, attempt.solution.traversal_time,
+               attempt.verification)
+    if opts.repair and not attempt.verification.passed:
+        t_repair = time.perf_counter()
+        attempt = _repair(problem, attempt, record, timings)
+        timings["repair"] = time.perf_counter() - t_repair
+    record.passed = attempt.verification.passed
+    record.final_gap = attempt.verification.relaxation_gap
+    record.points_added = attempt.data.grid.num_points - opts.num_points
+    timings["plan"] = timings["coefficients"] + timings["build"] + timings["solve"]
+    timings["total"] = time.perf_counter() - t_start
+    solution, parts = attempt.solution, attempt.parts
+    return PlanResult(
+        robot_name=problem.robot.name, joint_names=problem.robot.joint_names, s=solution.s,
+        a=solution.a, b=solution.b, c=solution.c, t=solution.t, tau=parts["tau"],
+        qd=parts["qd"], qdd=parts["qdd"], traversal_time=solution.traversal_time,
+        trajectory=parts["trajectory"], torque=parts["torque"], motor_torque=parts["motor"],
+        time_scaling=solution.time_scaling, objective_time=solution.objective_time,
+        verification=attempt.verification, solver=attempt.stats, timings=timings,
+        options=_options_record(problem, attempt.data), paper_time=solution.paper_time,
+        constraints=problem.families, attempts=tuple(attempt.tried), rounds=attempt.rounds,
+        repair=record)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Attempt:
+    """One transcribe-solve-verify pass on one grid (with the families' rounds)."""
+
+    data: PathData
+    solution: _GridSolution
+    stats: object
+    tried: list
+    rounds: int
+    parts: dict
+    motion: object
+    verification: object
+
+
+def _attempt(problem: _Problem, data: PathData, timings: dict) -> _Attempt:
+    """The rounds that the families ask for, then the result and its dense verification."""
+    opts = problem.options
     rounds, tried = 0, []
     while True:
         t0 = time.perf_counter()
@@ -172,23 +248,191 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
                 if f.wants_another_round(data, solution, opts.verify_tolerance)]
         if not more or rounds >= opts.max_rounds:
             break
-    timings["plan"] = timings["coefficients"] + timings["build"] + timings["solve"]
     t_result = time.perf_counter()
     parts = _assemble(problem, data, solution)
-    timings["result"] = time.perf_counter() - t_result
+    timings["result"] += time.perf_counter() - t_result
     t_verify = time.perf_counter()
-    verification = _verify(problem, data, solution, parts, stats)
-    timings["verification"] = time.perf_counter() - t_verify
-    timings["total"] = time.perf_counter() - t_start
-    return PlanResult(
-        robot_name=robot.name, joint_names=robot.joint_names, s=solution.s, a=solution.a,
-        b=solution.b, c=solution.c, t=solution.t, tau=parts["tau"], qd=parts["qd"],
-        qdd=parts["qdd"], traversal_time=solution.traversal_time,
-        trajectory=parts["trajectory"], torque=parts["torque"], motor_torque=parts["motor"],
-        time_scaling=solution.time_scaling, objective_time=solution.objective_time,
-        verification=verification, solver=stats, timings=timings,
-        options=_options_record(problem, data), paper_time=solution.paper_time,
-        constraints=problem.families, attempts=tuple(tried), rounds=rounds)
+    motion, verification = _verify(problem, data, solution, parts, stats)
+    timings["verification"] += time.perf_counter() - t_verify
+    return _Attempt(data, solution, stats, tried, rounds, parts, motion, verification)
+
+
+# ------------------------------------------------------------------------------------ repair
+def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: dict) -> _Attempt:
+    """Relaxation and refinement rounds (:mod:`drake_topt.repair`) until the dense check passes
+    (and the relaxation rounds stop improving t_f); returns the best verified attempt, else the
+    last one."""
+    opts = problem.options
+    if not opts.friction:
+        # A rigid-body plan breaks the complete model's limits by its model error, which no
+        # repair of the scheme removes: it is returned with repair=False only.
+        return first
+    families = {f.name: f for f in problem.families}
+    current, data, best = first, first.data, None
+    tangent, last_kind, previous_time = None, "first", first.solution.traversal_time
+    stalled = 0  # refinement rounds in a row that did not shrink the excess by a quarter
+    relax_stalled = 0  # relaxation rounds in a row that did not shrink it
+    for _ in range(opts.max_repair_rounds):
+        v, sol = current.verification, current.solution
+        failing = [families[ch.name] for ch in v.failures() if ch.name in families]
+        fixed = np.zeros(sol.s.size, dtype=bool)
+        fixed[[0, -1]] = True  # fixed speeds, or free stationary ends (a3 = 0 there)
+        points = gap_points(sol.b, sol.c, opts.relaxation_gap_tolerance, fixed=fixed)
+        relaxed = any(f.uses_relaxed_speed for f in failing)
+        improving = (last_kind == "relaxation" and previous_time - sol.traversal_time
+                     > opts.repair_improvement * previous_time)
+        if (not v.passed and relaxed and points.any() and relax_stalled < 2) or (
+                v.passed and improving):
+            kind = "relaxation"
+            tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
+                       else tangent.relinearized(sol.a, sol.b, points))
+            data = dataclasses.replace(data, tangent=tangent)
+        elif not v.passed and (stalled >= 2 or opts.local_repair == "tighten") and any(
+                f.accepts_margins for f in failing):
+            kind, data = "tightening", _tightened(data, failing, current, opts)
+        elif not v.passed and stalled < 2 and (refined := _refined(problem, data, tangent,
+                                                                    current)) is not None:
+            kind = "refinement"
+            data, tangent, refined_spans = refined
+        elif not v.passed and any(f.accepts_margins for f in failing):
+            kind, data = "tightening", _tightened(data, failing, current, opts)  # nothing to split
+        else:
+            break
+        previous_time = sol.traversal_time
+        t0 = time.perf_counter()
+        try:
+            current = _attempt(problem, data, timings)
+        except InfeasiblePathError as e:
+            if kind == "tightening":
+                break  # narrowed too far: what is left is reported as unverified
+            if kind != "relaxation":
+                raise
+            raise _hidden_infeasibility(problem, current, e) from None
+        record.count(kind, time.perf_counter() - t0)
+        record.log(kind, data.grid.num_points, current.solution.traversal_time,
+                   current.verification)
+        if kind == "relaxation" and not v.passed:
+            shrunk = current.verification.worst.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
+            relax_stalled = 0 if shrunk or current.verification.passed else relax_stalled + 1
+        if kind == "refinement":
+            # Stalled: the worst sample stays inside the refined segments without shrinking (an
+            # excess that moves elsewhere is a new one, and refined in its turn).
+            new = current.verification.worst
+            inside = np.any((refined_spans[:, 0] <= new.s) & (new.s <= refined_spans[:, 1]))
+            shrunk = new.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
+            stalled = stalled + 1 if inside and not shrunk else 0
+        last_kind = kind
+        if current.verification.passed and (
+                best is None or current.solution.traversal_time <= best.solution.traversal_time
+                or not best.verification.passed):
+            best = current
+    return best if best is not None else current
+
+
+def _tightened(data: PathData, failing, current: _Attempt, opts) -> PathData:
+    """``data`` with the failing families' bands narrowed (``PathData.margins``) at the grid
+    points beside each failing segment by 1.5 times its measured excess (at most by half)."""
+    sol = current.solution
+    excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance,
+                              opts.verify_samples)
+    at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
+    margins = dict(data.margins or {})
+    for fam in failing:
+        if fam.accepts_margins:
+            margins[fam.name] = margins.get(fam.name, 0.0) + np.minimum(1.5 * at_points, 0.5)
+    return dataclasses.replace(data, margins=margins)
+
+
+def _refined(problem: _Problem, data: PathData, tangent, current: _Attempt):
+    """The path data on the grid with the failing segments split (:func:`pieces`), the
+    relaxation tangent carried over, and the spans (M, 2) of s that were split; ``None`` when no
+    segment is to be split. Resets the families (their linearizations belong to the old grid)."""
+    opts, sol = problem.options, current.solution
+    excess = failing_segments(current.motion, problem.families, sol.t, opts.verify_tolerance,
+                              opts.verify_samples)
+    if not excess.any():
+        return None
+    split = pieces(excess, opts.verify_tolerance)
+    # Inside the window where an acceleration ramp falls to zero at a rest end, s' decays
+    # towards the end (exponentially under the linear ramp) and the end segment is timed by the
+    # time law's quintic (time_law.REST_END_KAPPA): split segments there carry b near the
+    # solver's tolerance (b ~ 0 inside the path: "the path speed vanishes") and their excess
+    # grows instead of shrinking. There the repair tightens instead.
+    s_grid = data.grid.s
+    for fam in problem.families:
+        ramp = getattr(fam, "ramp", None)
+        if ramp is None:
+            continue
+        if problem.s_dot_start == 0.0:
+            split[s_grid[1:] <= ramp.s_lo] = 1
+        if problem.s_dot_end == 0.0:
+            split[s_grid[:-1] >= ramp.s_hi] = 1
+    if not np.any(split > 1):
+        return None
+    spans = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
+    s_new = refine_grid(data.grid.s, split)
+    data = _path_data(problem, Grid(s_new))
+    if tangent is not None:
+        tangent = tangent.on_grid(s_new)
+        data = dataclasses.replace(data, tangent=tangent)
+    for fam in problem.families:
+        fam.reset()
+    return data, tangent, spans
+
+
+def _hidden_infeasibility(problem: _Problem, attempt: _Attempt, error):
+    """A relaxation round was infeasible: the relaxed optimum broke the limits (its c below
+    sqrt(b)), and with sqrt(b) bounded by its tangent at that optimum no motion is left. The
+    tangent rows are conservative (far from the linearization point they exclude motions that
+    do meet the limits), so this alone proves nothing; it is the signature of the case where the
+    relaxation hides an infeasible boundary speed (seen: an end speed above what viscous friction
+    lets the torque band hold). Find which boundary speed it is and the largest one at which the
+    problem plans (bisection on that speed, each probe a repaired plan) and report both; without
+    a nonzero boundary speed near the failure, the infeasibility as the solver reported it."""
+    worst = attempt.verification.worst
+    s_bad = worst.s if error is None or error.s is None else error.s
+    ends = [(name, v) for name, v, near in
+            (("s_dot_start", problem.s_dot_start, s_bad <= 0.5),
+             ("s_dot_end", problem.s_dot_end, s_bad > 0.5)) if v > 0.0 and near]
+    if not ends:
+        return error
+    if not problem.bisect:  # a probe of the search itself: infeasible at this speed
+        return error if error is not None else InfeasiblePathError(
+            "infeasible at this boundary speed", s=float(s_bad), joint=worst.joint,
+            constraint=worst.name)
+    which, speed = ends[0]
+    lo, hi = 0.0, speed
+    for _ in range(BISECTION_STEPS):
+        trial = 0.5 * (lo + hi)
+        probe = dataclasses.replace(problem, **{which: trial}, bisect=False,
+                                    options=problem.options.replace(repair=True))
+        try:
+            ok = _plan(probe, time.perf_counter()).verification.passed
+        except InfeasiblePathError:
+            ok = False
+        lo, hi = (trial, hi) if ok else (lo, trial)
+    cause = (f"the {worst.name} limit of joint {worst.joint!r} ({worst.value:.4g} against "
+             f"{worst.limit:.4g}) at s = {worst.s:.4g}" if error is None else str(error))
+    return InfeasiblePathError(
+        f"infeasible: with {which} = {speed:.6g} 1/s no motion meets the limits near that end "
+        f"under viscous friction (the relaxation c^2 <= b hid it; {cause}); the largest feasible "
+        f"{which} found is {lo:.4g} 1/s (bisection to {speed / 2**BISECTION_STEPS:.2g} 1/s)",
+        s=float(s_bad), joint=worst.joint, constraint=worst.name, boundary=which,
+        feasible_speed=float(lo))
+
+
+def _verification_error(problem: _Problem, result: PlanResult) -> PlanVerificationError:
+    failures = result.verification.failures()
+    worst = failures[0]
+    more = "; ".join(repr(ch) for ch in failures[1:])
+    return PlanVerificationError(
+        f"the planned motion breaks the {worst.name} limit of {worst.joint!r} at s = "
+        f"{worst.s:.6g} by {100 * (worst.max_ratio - 1):.3g} % ({worst.value:.6g} against "
+        f"{worst.limit:.6g}) beyond the tolerance {problem.options.verify_tolerance:g}, after "
+        f"{result.repair.relaxation_rounds} relaxation, {result.repair.refinement_rounds} "
+        f"refinement and {result.repair.tightening_rounds} tightening rounds" + (f"; also {more}" if more else "") + " (the best plan found is "
+        "in .result)", result=result, constraint=worst.name, joint=worst.joint, s=worst.s,
+        excess=worst.max_ratio - 1.0)
 
 
 # ------------------------------------------------------------------------------------ validate
@@ -233,6 +477,12 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"constraint family names must be unique within a plan; repeated: {dup}")
+    breaks = path.curvature_breaks()
+    rate = [f.name for f in families if hasattr(f, "grid_rates")]
+    if breaks.size and rate:
+        raise ValueError(f"torque_rate_limits need a C2 path: the torque jumps where h'' jumps, "
+                         f"at s = {breaks[0]:.6g} (of {breaks.size} such breaks), whatever the "
+                         "time law")
     for fam in families:
         fam.reset()
     return _Problem(robot, path, tuple(families), options, s_dot_start, s_dot_end)
@@ -282,14 +532,45 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction):
             values[name][seg] = getattr(exact, name)
     if friction:  # the Coulomb sign at the midpoint itself, not the mean of its neighbours'
         values["a4"] = values["gravity"] + robot.coulomb * np.sign(mid.dh)
-    return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=mid.ddh, **values)
+    # A zero-length segment at a break of h'' (a C1 path): its "midpoint" rows see the mean of
+    # the two sides, whose rows are convex combinations of the two grid points' rows (a1 and the
+    # Coulomb sign agree there): implied, harmless.
+    zero = np.flatnonzero(grid.ds == 0.0)
+    ddh = mid.ddh
+    if zero.size:
+        ddh = ddh.copy()
+        ddh[zero] = 0.5 * (dyn.ddh[zero] + dyn.ddh[zero + 1])
+        for name in values:
+            values[name][zero] = 0.5 * (getattr(dyn, name)[zero] + getattr(dyn, name)[zero + 1])
+    return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=ddh, **values)
 
 
-def _path_data(problem: _Problem) -> PathData:
-    """The path and the coefficients of (2) at the grid points and the segment midpoints."""
+def initial_grid(num_points: int, path: JointPath) -> np.ndarray:
+    """``num_points`` uniform in s, plus two points at every break where h'' jumps (a C1 path):
+    the left one carries the path's left-side h'', the right one its right side, with a
+    segment of length zero between them (see :func:`_path_data`)."""
+    s = np.linspace(0.0, 1.0, num_points)
+    breaks = path.curvature_breaks()
+    if breaks.size == 0:
+        return s
+    near = np.min(np.abs(s[:, None] - breaks[None, :]), axis=1) < 1e-12
+    return np.sort(np.concatenate([s[~near], breaks, breaks]))
+
+
+def _path_data(problem: _Problem, grid: Grid) -> PathData:
+    """The path and the coefficients of (2) at the points of ``grid`` (any non-decreasing s from
+    0 to 1) and the segment midpoints.
+
+    Two equal grid points s_k = s_{k+1} stand at a break of a C1 path where h'' jumps: point k
+    gets the left side's h'', point k + 1 the right side's. The collocation (8) over the
+    zero-length segment makes b_k = b_{k+1} (s' is continuous) and leaves a_k, a_{k+1} free
+    (s'' may jump); every family's rows hold at both points, and the segment takes no time.
+    """
     robot, opts = problem.robot, problem.options
-    grid = Grid(np.linspace(0.0, 1.0, opts.num_points))
     samples = problem.path.evaluate(grid.s)
+    left = np.flatnonzero(np.diff(grid.s) == 0.0)
+    if left.size:
+        samples.ddh[left] = problem.path.left_limits(grid.s[left]).ddh
     _check_position_limits(robot, samples)
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
     mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
@@ -408,13 +689,18 @@ def _assemble(problem: _Problem, data: PathData, solution: _GridSolution) -> dic
     # reported for that motion. c differs from sqrt(b) only by the relaxation gap (verified).
     speed = np.sqrt(solution.b)
     tau = dyn.torque(solution.a, solution.b, speed)
+    # At a break of a C1 path two grid points share one time (the torque jumps there): the
+    # first-order hold takes the left value an instant (1e-9 of t_f) earlier.
+    t_hold = np.array(solution.t, float)
+    same = np.flatnonzero(np.diff(t_hold) <= 0.0)
+    t_hold[same] = t_hold[same + 1] - 1e-9 * max(float(t_hold[-1]), 1e-9)
     return {
         "trajectory": trajectory,
         "tau": tau,
         "qd": dyn.dh * speed[:, None],
         "qdd": dyn.joint_acceleration(solution.a, solution.b),
-        "torque": PiecewisePolynomial.FirstOrderHold(solution.t, tau.T),
-        "motor": (PiecewisePolynomial.FirstOrderHold(solution.t, (tau / robot.gear_ratio).T)
+        "torque": PiecewisePolynomial.FirstOrderHold(t_hold, tau.T),
+        "motor": (PiecewisePolynomial.FirstOrderHold(t_hold, (tau / robot.gear_ratio).T)
                   if robot.has_gears else None),
     }
 
@@ -444,11 +730,12 @@ def _verify(problem: _Problem, data: PathData, solution: _GridSolution, parts: d
     verification = verify(problem.robot, motion, families=problem.families, b=solution.b,
                           c=solution.c, tau_plan=parts["tau"], t_grid=solution.t,
                           tolerance=opts.verify_tolerance, extra_figures=figures,
-                          warn=stats.outcome is SolveStatus.SOLVED)
-    if not verification.passed and stats.outcome is not SolveStatus.SOLVED:
-        # An inaccurate solve whose trajectory fails the check is a failure, not a result.
+                          warn=stats.outcome is SolveStatus.SOLVED and not opts.repair)
+    if not verification.passed and stats.outcome is not SolveStatus.SOLVED and not opts.repair:
+        # An inaccurate solve whose trajectory fails the check is a failure, not a result (with
+        # the repair, one more attempt to repair; an unrepaired one raises PlanVerificationError).
         raise SolverFailedError(f"{stats.solver} stopped with {stats.status} after "
                                 f"{stats.iterations} iterations and its trajectory fails the "
                                 f"verification ({verification!r})", solver=stats.solver,
                                 status=stats.status)
-    return verification
+    return motion, verification

@@ -58,18 +58,25 @@ def test_closed_form_traversal_time_converges_with_n(one_joint):
 @pytest.mark.parametrize("solver", ["clarabel", "scs"])
 def test_closed_form_on_both_solvers(one_joint, solver):
     robot, path, exact = one_joint
-    # SCS (first order) needs ~30k iterations here already: a small grid keeps it fast.
-    result = plan(robot, path, num_points=40, solver=solver, fallback=False)
+    # SCS (first order) needs ~30k iterations here already: a small grid keeps it fast. Both
+    # solvers see the same single solve (repair off: N = 40 leaves the torque 0.3 % above its
+    # limit between grid points, which the repair would refine away on different grids).
+    with pytest.warns(PlanVerificationWarning):
+        result = plan(robot, path, num_points=40, solver=solver, fallback=False, repair=False)
     assert result.solver.solver == solver
     assert result.traversal_time == pytest.approx(exact, rel=5e-3)
-    reference = plan(robot, path, num_points=40)
+    with pytest.warns(PlanVerificationWarning):
+        reference = plan(robot, path, num_points=40, repair=False)
     assert result.traversal_time == pytest.approx(reference.traversal_time, rel=1e-5)
     assert result.verification.relaxation_gap < 1e-3
 
 
 def test_friction_slows_the_one_joint_motion(one_joint):
     robot, path, exact = one_joint
-    rigid = plan(robot, path, num_points=200, friction=False)
+    # The rigid-body plan breaks the complete model's limits by the friction it leaves out: it is
+    # returned only as the paper's single solve (repair=False), with the warning.
+    with pytest.warns(PlanVerificationWarning):
+        rigid = plan(robot, path, num_points=200, friction=False, repair=False)
     J = robot.plant.CalcMassMatrix(robot.plant.CreateDefaultContext())[0, 0]
     # Without friction the answer is 2 sqrt(L J / tau_max).
     assert rigid.traversal_time == pytest.approx(2 * np.sqrt(2.0 * J / 20.0), rel=2e-3)
@@ -100,7 +107,10 @@ def test_result_trajectory_matches_the_plan(m16ib, m16ib_path):
     assert np.abs(qd - result.qd).max() < 1e-6 * scale_v
     assert np.abs(qdd - result.qdd).max() < 1e-6 * scale_a
     assert np.asarray(result.torque.vector_values(result.t)).T == pytest.approx(result.tau)
-    assert result.tau.shape == (300, 6) and result.s.shape == (300,)
+    # The repair may refine the grid (N >= 300, the points added are recorded).
+    N = result.num_points
+    assert N == 300 + result.repair.points_added
+    assert result.tau.shape == (N, 6) and result.s.shape == (N,)
     motor = np.asarray(result.motor_torque.vector_values(result.t)).T
     assert motor == pytest.approx(result.tau / m16ib.gear_ratio)
     # Section IV: tau_d - tau_feas = 0 at the grid points.
@@ -155,7 +165,8 @@ def test_stationary_ends_give_a_smooth_feasible_answer(m16ib):
 
 # ---------------------------------------------------------------------------- Drake Toppra
 def test_agrees_with_drake_toppra_without_friction(m16ib, m16ib_path):
-    ours = plan(m16ib, m16ib_path, num_points=800, friction=False)
+    with pytest.warns(PlanVerificationWarning):
+        ours = plan(m16ib, m16ib_path, num_points=800, friction=False, repair=False)
     theirs = solve_with_drake_toppra(m16ib, m16ib_path, num_points=800,
                                      velocity_limits=m16ib.velocity_upper)
     assert ours.traversal_time == pytest.approx(theirs.traversal_time, rel=5e-3)
@@ -218,11 +229,11 @@ def test_nan_path_values_are_rejected(m16ib):
         plan(m16ib, JointPath(bad), num_points=10)
 
 
-def test_non_c2_path_is_rejected():
+def test_path_with_a_corner_is_rejected_naming_its_s():
     from pydrake.trajectories import PiecewisePolynomial
 
     kinked = PiecewisePolynomial.FirstOrderHold([0.0, 1.0, 2.0], np.array([[0.0, 1.0, 0.0]]))
-    with pytest.raises(ValueError, match="not C1"):
+    with pytest.raises(ValueError, match=r"corner .* at s = 0\.5"):
         JointPath(kinked)
 
 

@@ -11,7 +11,16 @@ frame names. It is validated in its own constructor and then, inside :func:`drak
 4. measures itself on dense samples of the returned trajectory (:meth:`ConstraintFamily.measure`,
    and :meth:`ConstraintFamily.figures` for further numbers), which is the plan's verification,
 5. says how Drake's Toppra states it, if it can (:meth:`ConstraintFamily.toppra_form`,
-   :meth:`ConstraintFamily.add_to_toppra`), so the Toppra cross-check compares like with like.
+   :meth:`ConstraintFamily.add_to_toppra`), so the Toppra cross-check compares like with like,
+6. takes part in the repair of a plan that fails the dense check (:mod:`drake_topt.repair`):
+   per-sample ratios (:meth:`ConstraintFamily.ratios`) say which segments to refine; a family
+   with a viscous term a3 c (:attr:`ConstraintFamily.uses_relaxed_speed`) adds the tangent rows
+   of ``PathData.tangent``; one that :attr:`ConstraintFamily.accepts_margins` narrows its band by
+   ``PathData.margins``. A family that does none of these is still verified, and refined around
+   its worst sample.
+
+The grid may be non-uniform (the repair refines it locally) and may repeat a point (the two
+sides of a break of a C1 path, a segment of length zero): use ``data.grid.ds`` per segment.
 
 A user-written family subclasses :class:`ConstraintFamily`, implements at least ``add_to`` and
 ``measure``, and is passed with ``plan(robot, path, constraints=[MyFamily(...)])``. Rows are added
@@ -28,8 +37,8 @@ import numbers
 
 import numpy as np
 
-__all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "joint_vector",
-           "positive_number", "joint_band"]
+__all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "band_ratios",
+           "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -48,6 +57,9 @@ class PathData:
         s_dot_start, s_dot_end: boundary path speeds s'(0), s'(1), 1/s.
         midpoint_rows: whether families also enforce their limits at segment midpoints
             (``PlanOptions.midpoint_rows``).
+        tangent: ``None``, or in the relaxation repair of ``plan()`` the
+            :class:`~drake_topt.repair.RelaxationTangent` (the previous solution's a, b at the grid
+            and the points where families with a c term bound s' = sqrt(b) by its tangent).
     """
 
     robot: object
@@ -58,6 +70,8 @@ class PathData:
     s_dot_start: float
     s_dot_end: float
     midpoint_rows: bool = True
+    tangent: object = None
+    margins: dict | None = None
 
     def boundaries(self):
         """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""
@@ -98,20 +112,39 @@ class LimitCheck:
                 f"t={self.t:.4f} s, {self.joint})")
 
 
-def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> LimitCheck:
-    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or
-    (K, m), in ``unit``."""
+def band_ratios(values, lower, upper) -> np.ndarray:
+    """|value - centre| / half-width of the band, shape (K, m), for ``values`` (K, m) against
+    per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit)."""
     lower = np.broadcast_to(np.asarray(lower, float), values.shape)
     upper = np.broadcast_to(np.asarray(upper, float), values.shape)
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.abs(values - centre) / half
     # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
-    ratio = np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
+    return np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
+
+
+def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> LimitCheck:
+    """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or
+    (K, m), in ``unit``."""
+    lower = np.broadcast_to(np.asarray(lower, float), values.shape)
+    upper = np.broadcast_to(np.asarray(upper, float), values.shape)
+    centre = 0.5 * (upper + lower)
+    ratio = band_ratios(values, lower, upper)
     k, j = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
     limit = upper[k, j] if values[k, j] >= centre[k, j] else lower[k, j]
     return LimitCheck(name, float(ratio[k, j]), float(s[k]), float(t[k]), str(labels[j]),
                       float(values[k, j]), float(limit), unit)
+
+
+def margin_factors(data: PathData, name: str):
+    """Factors (g (N, 1), g_mid (N - 1, 1)) <= 1 by which a family named ``name`` narrows its band
+    (half-width) at the grid points and segment midpoints: 1 - the repair's local margins
+    (``data.margins``), 1 where there are none."""
+    N = data.grid.num_points
+    margin = (data.margins or {}).get(name)
+    margin = np.zeros(N) if margin is None else np.asarray(margin, float)
+    return (1.0 - margin)[:, None], (1.0 - np.maximum(margin[:-1], margin[1:]))[:, None]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,6 +223,20 @@ class ConstraintFamily:
         (:class:`~drake_topt.verification.DenseMotion`), or ``None`` for a family that only adds
         a cost."""
         raise NotImplementedError(f"{type(self).__name__}.measure")
+
+    def ratios(self, motion):
+        """Per dense sample, the largest ratio of this family's limit (as in :meth:`measure`),
+        shape (K,), or ``None`` when the family does not say (the repair then refines around the
+        worst sample only)."""
+        return None
+
+    #: Whether the family narrows its band by ``data.margins`` (:func:`margin_factors`), so that
+    #: the repair can tighten it locally where the dense check fails between grid points.
+    accepts_margins: bool = False
+
+    #: Whether the family's rows contain the relaxed s' = c (a viscous term a3 c), so that the
+    #: relaxation c^2 <= b can let its returned motion (which moves at sqrt(b)) break it.
+    uses_relaxed_speed: bool = False
 
     def figures(self, motion) -> dict:
         """Further numbers of the dense samples for the verification record (name -> value)."""

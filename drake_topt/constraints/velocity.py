@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, joint_band, joint_vector
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
+                                         joint_vector, margin_factors)
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import pointwise_entries, segment_entries
 
@@ -57,6 +58,7 @@ class VelocityLimits(ConstraintFamily):
     """
 
     name = "velocity"
+    accepts_margins = True
 
     def __init__(self, robot, limits="model", *, name: str = "velocity"):
         self.joint_names = robot.joint_names
@@ -92,8 +94,9 @@ class VelocityLimits(ConstraintFamily):
         return (dh / limit) ** 2
 
     def add_to(self, tp, data) -> None:
-        add_b_rows(tp, self._weights(data.dyn.dh),
-                   self._weights(data.mid.dh) if data.midpoint_rows else None)
+        g, gm = margin_factors(data, self.name)  # the repair's local tightening: |q'| <= g v
+        add_b_rows(tp, self._weights(data.dyn.dh) / g**2,
+                   self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None)
 
     def check_boundary_speeds(self, data) -> None:
         for k, speed, what in data.boundaries():
@@ -110,6 +113,9 @@ class VelocityLimits(ConstraintFamily):
     def measure(self, motion):
         return band_check(self.name, motion.v, self.lower, self.upper, motion.s, motion.t,
                           self.joint_names, "rad/s")
+
+    def ratios(self, motion):
+        return band_ratios(motion.v, self.lower, self.upper).max(axis=1)
 
     def describe(self) -> dict:
         return {"lower_rad_per_s": self.lower.tolist(), "upper_rad_per_s": self.upper.tolist()}
