@@ -257,10 +257,23 @@ def test_plan_many_reissues_worker_warnings(client, m16ib):
     from drake_topt.verification import PlanVerificationWarning
 
     # A loose grid and a strict tolerance: the plan exceeds its limits between grid points.
+    # repair=False is the paper's single solve, which returns the plan with a warning.
     with pytest.warns(PlanVerificationWarning, match="strict"):
         (o,) = plan_many(m16ib, tasks=[PlanTask(_paths()[0], name="strict")], client=client,
-                         num_points=8, verify_tolerance=1e-9)
+                         num_points=8, verify_tolerance=1e-9, repair=False)
     assert o.status == "failed" and o.result is not None and o.error is None and o.warnings
+
+
+def test_plan_many_returns_an_unverified_plan_with_its_error(client, m16ib):
+    from drake_topt import PlanOptions, PlanVerificationError
+
+    # With the repair on but no repair rounds allowed, a plan that fails its check raises
+    # PlanVerificationError: the batch keeps going, and the plan comes back for inspection.
+    (o,) = plan_many(m16ib, tasks=[PlanTask(_paths()[0], name="strict")], client=client,
+                     options=PlanOptions(num_points=8, verify_tolerance=1e-9,
+                                         max_repair_rounds=0))
+    assert o.status == "failed" and isinstance(o.error, PlanVerificationError)
+    assert o.result is not None and not o.result.verification.passed
 
 
 # ---------------------------------------------------------------------------- CLI
