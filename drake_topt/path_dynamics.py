@@ -109,11 +109,15 @@ def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=N
     forces = MultibodyForces(plant)
     q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
     out = np.empty_like(q)
+    # Drake has no batched inverse dynamics: one call per sample, with the per-call overhead kept
+    # small (one state write, bound methods).
+    state = np.hstack([q, v])
+    set_state = plant.SetPositionsAndVelocities
+    calc_forces, calc_id = plant.CalcForceElementsContribution, plant.CalcInverseDynamics
     for k in range(q.shape[0]):
-        plant.SetPositions(context, q[k])
-        plant.SetVelocities(context, v[k])
-        plant.CalcForceElementsContribution(context, forces)
-        out[k] = plant.CalcInverseDynamics(context, vdot[k], forces)
+        set_state(context, state[k])
+        calc_forces(context, forces)
+        out[k] = calc_id(context, vdot[k], forces)
     if friction:
         out += robot.coulomb * (np.sign(v) if coulomb_sign is None else coulomb_sign)
     else:

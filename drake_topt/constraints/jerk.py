@@ -84,7 +84,8 @@ class JerkPenalty(ConstraintFamily):
 def jerk_figures(trajectory, motion) -> dict:
     """Jerk and end accelerations of the returned trajectory at the dense samples (see module doc)."""
     t = motion.t
-    jerk = np.asarray(trajectory.MakeDerivative(3).vector_values(t)).T
+    jerk = (motion.jerk if motion.jerk is not None
+            else np.asarray(trajectory.MakeDerivative(3).vector_values(t)).T)
     qdd = motion.vdot
     peak = np.max(np.abs(jerk), axis=0)
     total = np.sum(np.abs(np.diff(qdd, axis=0)), axis=0)
