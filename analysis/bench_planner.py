@@ -1,96 +1,184 @@
-"""Benchmark: drake_topt's planner against Drake's Toppra on the same grid (not a timed test).
+"""Benchmark: the whole ``plan()`` call against Drake's Toppra, phase by phase (not a timed test).
 
-For N in (300, 1200, 4800) on the bundled m16ib and its default Cartesian path: time of the
-coefficients, the build and the solve, iterations, and the ratio of the total plan time to Drake's
-Toppra (torque and velocity limits, friction off, the same uniform grid), median of several runs.
-Both the friction-aware plan (the paper) and the rigid one (the same problem as Toppra) are timed,
-and the smooth plan (the paper's Section V options) at N = 1200.
+Cases: the bundled default Cartesian path of each bundled arm and ``--random`` random
+5-waypoint joint paths on each (not-a-knot splines through waypoints drawn uniformly in the middle
+half of the joint ranges, kept inside the position limits). For every case and grid size N,
+interleaved in rounds (other processes share the cores; medians over ``--runs`` rounds):
 
-    python analysis/bench_planner.py [--runs 5] [--sizes 300 1200 4800] [--out bench.json]
+* the pure plan (torque and velocity limits, friction on) and the smooth plan (the robot's
+  Section V settings from ``models/<name>/planning.yaml``), each phase of ``result.timings``,
+  solver iterations, rows solved / rows of the complete program, screening rounds;
+* Drake's Toppra on the same path, grid, torque and velocity limits (friction off: it cannot
+  model it), construction + constraints + solve.
+
+Once per case, both plans are also made without the row screen (``row_screening=False``): the
+traversal times must agree to 1e-5 relative and the dense verifications must agree.
+
+Reported: whole plan() / Toppra per case and its median, the growth N = 4800 / N = 1200 of the
+whole call, smooth / pure, and the load average while it ran. Ratios are more robust than absolute
+times on a shared machine.
+
+    python analysis/bench_planner.py [--runs 3] [--sizes 1200 4800] [--random 5] [--out b.json]
 """
 
 import argparse
 import json
+import os
 import statistics
 import sys
+import time
 import warnings
 
+import numpy as np
+
+PHASES = ("coefficients", "build", "solve", "result", "verification", "total")
+
+
+def random_paths(robot, count, seed, *, waypoints=5, fraction=0.5):
+    """``count`` random joint paths through ``waypoints`` postures inside the position limits."""
+    from drake_topt import JointPath
+
+    rng = np.random.default_rng(seed)
+    lo = np.maximum(robot.position_lower, -np.pi)
+    hi = np.minimum(robot.position_upper, np.pi)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * fraction
+    out = []
+    while len(out) < count:
+        path = JointPath.from_waypoints(mid + half * rng.uniform(-1, 1, (waypoints, robot.num_joints)))
+        h = path.evaluate(np.linspace(0.0, 1.0, 2001)).h
+        if np.all(h > robot.position_lower) and np.all(h < robot.position_upper):
+            out.append(path)
+    return out
+
+
+def cases(robots, num_random, seed):
+    from drake_topt import CartesianPath, Robot
+
+    out = []
+    for name in robots:
+        robot = Robot.bundled(name)
+        cartesian, q_seed = CartesianPath.default_for(name)
+        out.append((f"{name} default", robot, cartesian.to_joint_path(robot, q_seed=q_seed)[0]))
+        for i, path in enumerate(random_paths(robot, num_random, seed)):
+            out.append((f"{name} random {i}", robot, path))
+    return out
+
+
+def _median(values):
+    return statistics.median(values)
+
+
+def run_case(robot, path, N, runs):
+    """Medians of the pure and smooth plans and of Toppra, interleaved; and the screen's check."""
+    from drake_topt import plan
+    from drake_topt.options import PlanOptions
+    from drake_topt.robot_data import bundled_robot_data
+    from drake_topt.toppra_check import solve_with_drake_toppra
+
+    smooth_kw = bundled_robot_data(robot.name).smooth.plan_keywords()
+    pure, smooth, toppra = [], [], []
+    for _ in range(runs):
+        pure.append(plan(robot, path, num_points=N))
+        smooth.append(plan(robot, path, num_points=N, **smooth_kw))
+        toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
+                                              velocity_limits=robot.velocity_upper, replay=False))
+    unscreened = PlanOptions(row_screening=False)
+    ref_pure = plan(robot, path, num_points=N, options=unscreened)
+    ref_smooth = plan(robot, path, num_points=N, options=unscreened, **smooth_kw)
+    rec = {}
+    for label, rs, ref in (("pure", pure, ref_pure), ("smooth", smooth, ref_smooth)):
+        for key in PHASES:
+            rec[f"{label}_{key}"] = _median(r.timings[key] for r in rs)
+        st = rs[0].solver
+        rec[f"{label}_iterations"] = st.iterations
+        rec[f"{label}_rows"] = st.num_constraint_rows
+        rec[f"{label}_complete_rows"] = st.complete_rows
+        rec[f"{label}_screening_rounds"] = st.screening_rounds
+        rec[f"{label}_predictor_iterations"] = st.predictor_iterations
+        rec[f"{label}_status"] = st.status
+        rec[f"{label}_rounds"] = rs[0].rounds
+        rec[f"{label}_traversal_time"] = rs[0].traversal_time
+        rec[f"{label}_passed"] = rs[0].verification.passed
+        rec[f"{label}_unscreened_solve"] = ref.timings["solve"]
+        rec[f"{label}_unscreened_iterations"] = ref.solver.iterations
+        rec[f"{label}_unscreened_total"] = ref.timings["total"]
+        rec[f"{label}_dtf_vs_unscreened"] = abs(rs[0].traversal_time / ref.traversal_time - 1.0)
+        rec[f"{label}_same_verification"] = (rs[0].verification.passed == ref.verification.passed)
+    rec["toppra_time"] = _median(t.wall_time for t in toppra)
+    rec["toppra_traversal_time"] = toppra[0].traversal_time
+    rec["ratio_vs_toppra"] = rec["pure_total"] / rec["toppra_time"]
+    rec["ratio_plan_vs_toppra"] = (rec["pure_coefficients"] + rec["pure_build"]
+                                   + rec["pure_solve"]) / rec["toppra_time"]
+    rec["ratio_smooth_vs_pure"] = rec["smooth_total"] / rec["pure_total"]
+    return rec
+
+
+def print_tables(rows, sizes):
+    head = ("case", "N", "coef", "build", "solve", "result", "verif", "total", "it", "rows",
+            "scr", "toppra", "total/toppra", "smooth", "it", "smooth/pure", "|dt_f|")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        print(f"| {r['case']} | {r['N']} | {r['pure_coefficients']:.3f} | {r['pure_build']:.3f} | "
+              f"{r['pure_solve']:.3f} | {r['pure_result']:.3f} | {r['pure_verification']:.3f} | "
+              f"{r['pure_total']:.3f} | {r['pure_iterations']} | "
+              f"{r['pure_rows']}/{r['pure_complete_rows']} | {r['pure_screening_rounds']} | "
+              f"{r['toppra_time']:.3f} | {r['ratio_vs_toppra']:.2f} | {r['smooth_total']:.3f} | "
+              f"{r['smooth_iterations']} | {r['ratio_smooth_vs_pure']:.2f} | "
+              f"{max(r['pure_dtf_vs_unscreened'], r['smooth_dtf_vs_unscreened']):.1e} |")
+    print()
+    for N in sizes:
+        sel = [r for r in rows if r["N"] == N]
+        if not sel:
+            continue
+        print(f"N = {N}: median whole plan() / Toppra {_median(r['ratio_vs_toppra'] for r in sel):.2f}"
+              f" (coefficients + build + solve / Toppra "
+              f"{_median(r['ratio_plan_vs_toppra'] for r in sel):.2f}); smooth / pure "
+              f"{_median(r['ratio_smooth_vs_pure'] for r in sel):.2f}; solve with / without the "
+              f"screen {_median(r['pure_solve'] / r['pure_unscreened_solve'] for r in sel):.2f} "
+              f"(pure), {_median(r['smooth_solve'] / r['smooth_unscreened_solve'] for r in sel):.2f}"
+              f" (smooth); max |dt_f| vs unscreened "
+              f"{max(max(r['pure_dtf_vs_unscreened'], r['smooth_dtf_vs_unscreened']) for r in sel):.1e};"
+              f" verification outcomes equal: "
+              f"{all(r['pure_same_verification'] and r['smooth_same_verification'] for r in sel)}")
+    if len(sizes) >= 2:
+        lo, hi = min(sizes), max(sizes)
+        by = {(r["case"], r["N"]): r for r in rows}
+        growth = [by[(c, hi)]["pure_total"] / by[(c, lo)]["pure_total"]
+                  for c in {r["case"] for r in rows} if (c, lo) in by and (c, hi) in by]
+        if growth:
+            print(f"growth of the whole call N = {hi} / N = {lo}: median {_median(growth):.2f} "
+                  f"(range {min(growth):.2f}-{max(growth):.2f})")
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=7)
-    parser.add_argument("--sizes", type=int, nargs="+", default=[300, 1200, 4800])
-    parser.add_argument("--out", default=None, help="write the table as JSON here")
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1200, 4800])
+    parser.add_argument("--random", type=int, default=5, help="random paths per arm")
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--robots", nargs="+", default=["m16ib", "puma560"])
+    parser.add_argument("--out", default=None, help="write the records as JSON here")
     args = parser.parse_args(argv)
 
-    from drake_topt import CartesianPath, Robot, plan
-    from drake_topt.planner import PAPER_SMOOTH
-    from drake_topt.toppra_check import solve_with_drake_toppra
+    from drake_topt import plan
 
-    robot = Robot.bundled("m16ib")
-    cartesian, q_seed = CartesianPath.default_for("m16ib")
-    path, _ = cartesian.to_joint_path(robot, q_seed=q_seed)
-    rows = []
     warnings.simplefilter("ignore")
+    all_cases = cases(args.robots, args.random, args.seed)
+    load0 = os.getloadavg()
+    t0 = time.perf_counter()
+    label0, robot0, path0 = all_cases[0]
+    plan(robot0, path0, num_points=min(args.sizes))  # warm-up (imports, first Drake calls)
+    rows = []
     for N in args.sizes:
-        print(f"N = {N}: {args.runs} runs ...", file=sys.stderr, flush=True)
-        rec = {"N": N}
-        # Interleaved (other processes share the cores): one of each per round, medians over rounds.
-        plan(robot, path, num_points=N)  # warm-up
-        by_label = {"friction": [], "rigid": []}
-        toppra = []
-        for i in range(args.runs):
-            by_label["friction"].append(plan(robot, path, num_points=N))
-            by_label["rigid"].append(plan(robot, path, num_points=N, friction=False))
-            toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
-                                                  velocity_limits=robot.velocity_upper,
-                                                  replay=(i == 0)))
-        for label, runs in by_label.items():
-            for key in ("coefficients", "build", "solve", "plan", "result", "verification", "total"):
-                rec[f"{label}_{key}"] = statistics.median(r.timings[key] for r in runs)
-            rec[f"{label}_iterations"] = statistics.median(r.solver.iterations for r in runs)
-            rec[f"{label}_traversal_time"] = runs[0].traversal_time
-            rec[f"{label}_max_torque_ratio"] = runs[0].verification.max_torque_ratio
-        rec["toppra_time"] = statistics.median(t.wall_time for t in toppra)
-        rec["toppra_traversal_time"] = toppra[0].traversal_time
-        rec["toppra_ratio_full_model"] = toppra[0].max_torque_ratio_full
-        rec["toppra_ratio_rigid_model"] = toppra[0].max_torque_ratio_rigid
-        rec["ratio_friction_vs_toppra"] = rec["friction_plan"] / rec["toppra_time"]
-        rec["ratio_rigid_vs_toppra"] = rec["rigid_plan"] / rec["toppra_time"]
-        if N == 1200:
-            # Smooth against pure, interleaved in pairs; "plan" is coefficients + build + solve,
-            # "total" the whole plan() call (result construction and verification included).
-            pure, smooth = [], []
-            for _ in range(args.runs):
-                pure.append(plan(robot, path, num_points=N))
-                smooth.append(plan(robot, path, num_points=N, **PAPER_SMOOTH))
-            for key in ("plan", "total"):
-                p = statistics.median(r.timings[key] for r in pure)
-                q = statistics.median(r.timings[key] for r in smooth)
-                rec[f"smooth_{key}"], rec[f"pure_{key}"] = q, p
-                rec[f"ratio_smooth_vs_pure_{key}"] = q / p
-            rec["smooth_iterations"] = statistics.median(r.solver.iterations for r in smooth)
-            rec["smooth_traversal_time"] = smooth[0].traversal_time
-        rows.append(rec)
-
-    head = ("N", "coef", "build", "solve", "plan", "it", "toppra", "ratio", "rigid ratio",
-            "t_f ours", "t_f rigid", "t_f toppra")
-    print("| " + " | ".join(head) + " |")
-    print("|" + "---|" * len(head))
-    for r in rows:
-        print(f"| {r['N']} | {r['friction_coefficients']:.3f} | {r['friction_build']:.3f} | "
-              f"{r['friction_solve']:.3f} | {r['friction_plan']:.3f} | {r['friction_iterations']:.0f} | "
-              f"{r['toppra_time']:.3f} | {r['ratio_friction_vs_toppra']:.2f} | "
-              f"{r['ratio_rigid_vs_toppra']:.2f} | {r['friction_traversal_time']:.4f} | "
-              f"{r['rigid_traversal_time']:.4f} | {r['toppra_traversal_time']:.4f} |")
-    for r in rows:
-        if "smooth_plan" in r:
-            print(f"smooth plan at N = {r['N']}: plan {r['smooth_plan']:.3f} s against "
-                  f"{r['pure_plan']:.3f} s pure ({r['ratio_smooth_vs_pure_plan']:.2f} x); whole "
-                  f"plan() call {r['smooth_total']:.3f} s against {r['pure_total']:.3f} s "
-                  f"({r['ratio_smooth_vs_pure_total']:.2f} x); {r['smooth_iterations']:.0f} "
-                  f"iterations; t_f = {r['smooth_traversal_time']:.4f} s")
+        for label, robot, path in all_cases:
+            print(f"N = {N}, {label}: {args.runs} rounds ... ({time.perf_counter() - t0:.0f} s)",
+                  file=sys.stderr, flush=True)
+            rows.append({"case": label, "N": N, **run_case(robot, path, N, args.runs)})
+    load1 = os.getloadavg()
+    print_tables(rows, args.sizes)
+    print(f"load average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; "
+          f"{os.cpu_count()} cores; {time.perf_counter() - t0:.0f} s")
     if args.out:
         with open(args.out, "w") as f:
             json.dump(rows, f, indent=2, default=float)

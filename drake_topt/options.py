@@ -50,6 +50,7 @@ class PlanOptions:
     solver: str = "clarabel"  # "clarabel" or "scs"
     fallback: bool = True  # after a failed Clarabel solve (not infeasible), try SCS
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
+    row_screening: bool = True  # solve with the rows that can bind, put back violated ones (exact)
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
     verify_tolerance: float = 1e-3  # relative excess over a limit that still passes
@@ -61,7 +62,7 @@ class PlanOptions:
         _check_int(self.num_points, "num_points", 4)
         _check_int(self.verify_samples, "verify_samples", 1)
         _check_int(self.max_rounds, "max_rounds", 1)
-        for name in ("midpoint_rows", "friction", "fallback"):
+        for name in ("midpoint_rows", "friction", "fallback", "row_screening"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.solver not in SOLVER_NAMES:
@@ -88,8 +89,9 @@ class PlanOptions:
         if unknown:
             raise ValueError(f"unknown plan options {unknown}; PlanOptions has "
                              f"{list(self.field_names())}")
-        for name in ("midpoint_rows", "friction", "fallback"):  # numpy bools read as bools
-            if name in changes and type(changes[name]).__name__ == "bool_":
+        for name in ("midpoint_rows", "friction", "fallback", "row_screening"):  # numpy bools
+            if name in changes and type(changes[name]).__module__ == "numpy" \
+                    and type(changes[name]).__name__ in ("bool_", "bool"):  # numpy 1 and 2
                 changes[name] = bool(changes[name])
         return dataclasses.replace(self, **changes)
 

@@ -26,7 +26,7 @@ from drake_topt.path import JointPath, PathSamples
 from drake_topt.path_dynamics import compute_path_dynamics
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
-from drake_topt.solve import SolveStatus, attempts_for, solve_with_attempts
+from drake_topt.solve import SolveStatus, attempts_for, solve_transcription
 from drake_topt.time_law import time_scaling
 from drake_topt.transcription import Grid, PaperObjective, SegmentObjective, TranscriptionProgram
 from drake_topt.verification import sample_motion, verify
@@ -338,8 +338,8 @@ def _transcribe(problem: _Problem, data: PathData) -> TranscriptionProgram:
 def _solve(problem: _Problem, data: PathData, tp):
     """Run the attempt chain; raise where no usable solution comes out."""
     opts = problem.options
-    result, stats, tried = solve_with_attempts(
-        tp.prog, attempts_for(opts.solver, fallback=opts.fallback), num_cones=tp.num_cones)
+    result, stats, tried = solve_transcription(
+        tp, attempts_for(opts.solver, fallback=opts.fallback), screening=opts.row_screening)
     if stats.outcome is SolveStatus.INFEASIBLE:
         raise _locate_infeasibility(problem, data, stats)
     if not stats.outcome.usable:

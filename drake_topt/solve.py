@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 import time
 
 __all__ = ["SolveStatus", "SolverStats", "SolveAttempt", "SOLVERS", "solve_program",
-           "attempts_for", "solve_with_attempts"]
+           "attempts_for", "solve_with_attempts", "solve_transcription"]
 
 
 class SolveStatus(enum.Enum):
@@ -52,6 +53,12 @@ class SolverStats:
         num_variables, num_constraint_rows, num_cones: size of the program.
         settings: ``"fast"`` or ``"careful"`` (see :data:`CLARABEL_FAST`).
         fallback_from: the solver that failed first when a fallback was used, else ``None``.
+        screening_rounds: solves of the screened program (:func:`solve_transcription`; 0: the
+            complete program was solved). ``iterations``, ``solve_time`` and ``wall_time`` are
+            then the sums over those solves and ``num_constraint_rows`` the rows of the last one.
+        complete_rows: rows of the complete program (equal to ``num_constraint_rows`` unless
+            screened).
+        predictor_iterations, predictor_wall_time: the screen's coarse predictor solve (s).
     """
 
     solver: str
@@ -65,11 +72,16 @@ class SolverStats:
     num_cones: int
     settings: str = "fast"
     fallback_from: str | None = None
+    screening_rounds: int = 0
+    complete_rows: int = 0
+    predictor_iterations: int = 0
+    predictor_wall_time: float = 0.0
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["outcome"] = self.outcome.value
         d["solve_time_s"], d["wall_time_s"] = d.pop("solve_time"), d.pop("wall_time")
+        d["predictor_wall_time_s"] = d.pop("predictor_wall_time")
         return d
 
 
@@ -97,8 +109,11 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #: about half of each iteration on this problem and changes the solution by ~1e-10 (measured on a
 #: 6-joint arm, N = 1200); a solve that does not reach "Solved" is repeated with Clarabel's defaults.
 #: A step fraction of 0.99 took 2-5 fewer iterations than 0.995 on the m16ib at N = 1200 and 4800
-#: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved").
-CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.99,
+#: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved"); 0.95 took
+#: 1-7 fewer than 0.99 on the default and two random paths of each bundled arm at N = 1200 (pure:
+#: 22 +- 1 against 23-29), 5 and 3 fewer at N = 4800 (m16ib default, PUMA random), and 1, 5 and 6
+#: fewer on three smooth plans; 0.9 and 0.85 took more again.
+CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.95,
                  "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
 
 
@@ -141,6 +156,11 @@ def _details(name, result):
     return status, int(d.iter), float(d.scs_solve_time) * 1e-3
 
 
+def _num_rows(prog) -> int:
+    return sum(b.evaluator().num_constraints()
+               for b in [*prog.linear_constraints(), *prog.linear_equality_constraints()])
+
+
 def solve_program(prog, attempt: SolveAttempt, *, num_cones: int = 0):
     """Solve ``prog`` with one attempt's solver and settings.
 
@@ -159,10 +179,10 @@ def solve_program(prog, attempt: SolveAttempt, *, num_cones: int = 0):
     outcome = _STATUS[name].get(status, SolveStatus.FAILED)
     if outcome.usable and not result.is_success():
         outcome = SolveStatus.FAILED
-    rows = sum(b.evaluator().num_constraints()
-               for b in [*prog.linear_constraints(), *prog.linear_equality_constraints()])
+    rows = _num_rows(prog)
     stats = SolverStats(name, status, outcome, iterations, solve_time, wall, prog.num_vars(), rows,
-                        num_cones, "careful" if attempt.careful else "fast", attempt.fallback_from)
+                        num_cones, "careful" if attempt.careful else "fast", attempt.fallback_from,
+                        complete_rows=rows)
     return result, stats
 
 
@@ -178,4 +198,76 @@ def solve_with_attempts(prog, attempts, *, num_cones: int = 0):
         tried.append(stats)
         if stats.outcome is not SolveStatus.FAILED:
             break
+    return result, stats, tried
+
+
+#: Below this many grid points the row screen does not pay (its predictor costs about as much as
+#: the rows it removes; measured on the bundled arms).
+SCREENING_MIN_POINTS = 400
+#: Most screened solves before the complete program is solved instead.
+SCREENING_MAX_ROUNDS = 4
+
+
+def predictor_points(num_points: int) -> int:
+    """Grid points of the screen's coarse predictor for a grid of ``num_points``."""
+    return int(min(max(num_points // 8, 100), 400))
+
+
+def solve_transcription(tp, attempts, *, screening: bool = False):
+    """Solve a finalized :class:`~drake_topt.transcription.program.TranscriptionProgram`.
+
+    With ``screening`` (and at least :data:`SCREENING_MIN_POINTS` grid points), the inequality rows
+    over (a, b, c) that cannot bind are left out and checked on the solution, and the violated
+    ones are put back until none is (:mod:`drake_topt.transcription.screening`); the answer is the
+    optimum of the complete program. Where the screen cannot help (its predictor fails, or a
+    screened solve fails, or it needs more than :data:`SCREENING_MAX_ROUNDS` solves) the complete
+    program is solved. A screened program that is infeasible proves the complete one infeasible
+    (it has fewer rows). The program's rows are the complete ones again on return.
+
+    Returns:
+        (result, stats, tried) as :func:`solve_with_attempts`.
+    """
+    if not screening or tp.N < SCREENING_MIN_POINTS or not attempts:
+        return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
+    from drake_topt.transcription import screening as scr
+
+    complete_rows = _num_rows(tp.prog)
+    screened = scr.screenable_bindings(tp)
+    idx = scr.coarse_indices(tp, predictor_points(tp.N))
+    t0 = time.perf_counter()
+    abc, pred = scr.coarse_prediction(tp, idx, lambda prog: solve_program(prog, attempts[0]))
+    pred_wall = time.perf_counter() - t0
+    if abc is None:
+        result, stats, tried = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
+        return result, dataclasses.replace(stats, predictor_iterations=pred.iterations,
+                                           predictor_wall_time=pred_wall), tried
+    tried, rounds, complete = [], 0, False
+    try:
+        scr.select_rows(screened, abc, tp.N, math.ceil(tp.N / idx.size))
+        while True:
+            rounds += 1
+            result, stats, att = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
+            tried += att
+            if stats.outcome is SolveStatus.INFEASIBLE:
+                break
+            solved = stats.outcome.usable
+            if solved and not scr.add_violated(screened, result.GetSolution(tp.x)[:3 * tp.N]):
+                break
+            if not solved or rounds >= SCREENING_MAX_ROUNDS:
+                for rows in screened:
+                    rows.restore()
+                complete = True
+                result, stats, att = solve_with_attempts(tp.prog, attempts,
+                                                         num_cones=tp.num_cones)
+                tried += att
+                break
+    finally:
+        for rows in screened:
+            rows.restore()
+    fine = tried if not complete else tried[-len(att):]
+    stats = dataclasses.replace(
+        stats, iterations=sum(t.iterations for t in fine),
+        solve_time=sum(t.solve_time for t in fine), wall_time=sum(t.wall_time for t in fine),
+        screening_rounds=0 if complete else rounds, complete_rows=complete_rows,
+        predictor_iterations=pred.iterations, predictor_wall_time=pred_wall)
     return result, stats, tried

@@ -22,6 +22,9 @@ import scipy.sparse as sp
 
 __all__ = ["Grid", "TranscriptionProgram"]
 
+#: Segments per binding of the s'' regularization (see add_s_ddot_regularization).
+REGULARIZATION_CHUNK = 64
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Grid:
@@ -61,7 +64,10 @@ class TranscriptionProgram:
         from pydrake.solvers import MathematicalProgram
 
         self.grid = grid
+        self.s_dot_start, self.s_dot_end = float(s_dot_start), float(s_dot_end)
         self.free_start, self.free_end = free_start, free_end
+        self.stationary = np.asarray(stationary, dtype=bool)
+        self.s_ddot_weight = 0.0  # s^5, see add_s_ddot_regularization
         self.rest_start = s_dot_start == 0.0 and not free_start
         self.rest_end = s_dot_end == 0.0 and not free_end
         N = grid.num_points
@@ -79,9 +85,10 @@ class TranscriptionProgram:
         self.b_upper = np.full(N, np.inf)
         self.b_upper_mid = np.full(N - 1, np.inf)
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
+        self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
-        self._tie_stationary_points(np.asarray(stationary, dtype=bool))
+        self._tie_stationary_points(self.stationary)
 
     # ------------------------------------------------------------------ layout
     A, B, C = 0, 1, 2  # block numbers of a, b, c
@@ -190,7 +197,7 @@ class TranscriptionProgram:
 
         members, self._pointwise = self._pointwise, []
         reduce_pointwise(self, members)
-
+        self.pointwise += members
 
     def limit_b(self, grid=None, mid=None) -> None:
         """Record that the constraints imply b_k <= grid[k] and b(midpoint_j) <= mid[j]."""
@@ -232,19 +239,21 @@ class TranscriptionProgram:
         """
         if weight <= 0.0:
             return
-        from pydrake.solvers import QuadraticCost
-
-        ds = self.grid.ds
-        add = self.prog.AddCost
-        # One shared cost object per distinct ds keeps the build cheap (uniform grids: one).
-        costs = {}
-        for j in range(self.N - 1):
-            w = float(weight * ds[j])
-            cost = costs.get(w)
-            if cost is None:
-                cost = costs[w] = QuadraticCost(2.0 * w * np.array([[1.0, -1.0], [-1.0, 1.0]]),
-                                                np.zeros(2), 0.0)
-            add(cost, [self.a[j], self.a[j + 1]])
+        self.s_ddot_weight += float(weight)
+        # Bindings over chunks of consecutive a's, each with its (tridiagonal) Hessian as a dense
+        # block: Drake's conic interfaces take only the nonzero entries, so the solver sees the
+        # same sparse P as with one binding per segment, built with ~N / 64 bindings instead of N.
+        w = weight * self.grid.ds
+        chunk = REGULARIZATION_CHUNK
+        for j0 in range(0, self.N - 1, chunk):
+            wj = w[j0:j0 + chunk]
+            L = wj.size
+            Q = np.zeros((L + 1, L + 1))
+            i = np.arange(L)
+            np.add.at(Q, (i, i), 2.0 * wj)
+            np.add.at(Q, (i + 1, i + 1), 2.0 * wj)
+            Q[i, i + 1] = Q[i + 1, i] = -2.0 * wj
+            self.prog.AddQuadraticCost(Q, np.zeros(L + 1), self.a[j0:j0 + L + 1], is_convex=True)
 
     def add_relaxation_cones(self, points: np.ndarray) -> None:
         """c_k^2 <= b_k (the convex relaxation of c = sqrt(b)) at grid indices ``points``."""

@@ -1,0 +1,185 @@
+"""Row screening: solve with the rows that can bind, check the others, add the violated ones.
+
+Most inequality rows of the transcription (torque, acceleration, speed limits at the grid points,
+the segment midpoints and the Coulomb reversals) are slack at the optimum: a time-optimal motion
+rides one limit at a time. Each interior-point iteration factors every row, so leaving out the
+slack ones makes every iteration cheaper. The screen is exact by construction:
+
+1. a *predictor*: the same problem on a coarse subset of the grid points (the pointwise rows of the
+   families there and the speed bounds on b = s'^2 that the program records; no Drake calls), whose
+   solution is interpolated onto the fine grid;
+2. the fine program keeps, of every linear inequality binding over a, b, c only, the rows whose
+   slack at the prediction (or at the prediction shifted by one coarse segment either way, which
+   covers misplaced switching points) is below a margin;
+3. after each solve every dropped row is evaluated at the solution; violated rows (and the
+   dropped rows close to binding there) are put back and the program is solved again. When no dropped row is
+   violated, the solution is feasible for the complete program and optimal for a relaxation of
+   it, hence optimal for the complete program.
+
+The bindings are restored to their complete rows at the end, so the program is unchanged for its
+caller. Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
+half-width, acceleration rows by the limit, speed rows as w b <= 1), so one margin fits all.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["ScreenedRows", "coarse_prediction", "screenable_bindings"]
+
+#: Rows with slack below this (in the rows' O(1) scaled units) at the prediction are kept; after
+#: a solve that violates dropped rows, also the dropped rows this close to binding at that
+#: solution are put back (they would likely bind once the violated rows move it). Measured on the
+#: bundled m16ib path at N = 800: 0.2 needed one solve, 0.05 three and 0 four.
+PREDICTION_MARGIN = 0.2
+#: A dropped row counts as violated above this (scaled units; Clarabel's feasibility tolerance is
+#: 1e-7 relative).
+VIOLATION_TOLERANCE = 1e-6
+
+
+@dataclasses.dataclass(eq=False)
+class ScreenedRows:
+    """One linear inequality binding whose rows are screened.
+
+    Attributes:
+        binding: the ``LinearConstraint`` binding.
+        A: its complete rows, sparse (rows, 3N) over (a, b, c).
+        lo, hi: their bounds.
+        keep: bool (rows,), the rows currently in the binding.
+        cols: program columns of the binding's variables (to restore ``A`` over them).
+        A_binding: the complete rows over the binding's own variables.
+    """
+
+    binding: object
+    A: sp.csr_matrix
+    lo: np.ndarray
+    hi: np.ndarray
+    keep: np.ndarray
+    A_binding: sp.csr_matrix
+
+    def slack(self, abc: np.ndarray) -> np.ndarray:
+        """Signed slack min(A x - lo, hi - A x) of every row at the stacked (a, b, c)."""
+        y = self.A @ abc
+        with np.errstate(invalid="ignore"):
+            return np.minimum(y - self.lo, self.hi - y)
+
+    def apply(self) -> None:
+        k = self.keep
+        self.binding.evaluator().UpdateCoefficients(self.A_binding[k], self.lo[k], self.hi[k])
+
+    def restore(self) -> None:
+        self.binding.evaluator().UpdateCoefficients(self.A_binding, self.lo, self.hi)
+
+
+def screenable_bindings(tp) -> list:
+    """The linear inequality bindings of ``tp`` whose rows involve a, b, c only (others, such as
+    rows with the jerk or torque-rate slacks, are never screened)."""
+    prog, N = tp.prog, tp.N
+    out = []
+    for binding in prog.linear_constraints():
+        ev = binding.evaluator()
+        if ev.num_constraints() == 0:
+            continue
+        idx = np.asarray(prog.FindDecisionVariableIndices(binding.variables()))
+        A = sp.csr_matrix(ev.get_sparse_A())
+        used = np.unique(A.indices)
+        if used.size and idx[used].max() >= 3 * N:
+            continue
+        lo, hi = np.asarray(ev.lower_bound(), float), np.asarray(ev.upper_bound(), float)
+        # Over (a, b, c) of the program: columns idx[j] < 3N.
+        sel = np.flatnonzero(idx < 3 * N)
+        P = sp.csr_matrix((np.ones(sel.size), (sel, idx[sel])), shape=(idx.size, 3 * N))
+        out.append(ScreenedRows(binding, sp.csr_matrix(A @ P), lo, hi,
+                                np.ones(lo.size, dtype=bool), A))
+    return out
+
+
+def coarse_indices(tp, num_coarse: int) -> np.ndarray:
+    """Grid indices of the predictor: about ``num_coarse`` evenly spaced points, the ends and every
+    stationary point (h' = 0) included."""
+    N = tp.N
+    idx = np.round(np.linspace(0, N - 1, num_coarse)).astype(int)
+    return np.unique(np.concatenate([idx, np.flatnonzero(tp.stationary), [0, N - 1]]))
+
+
+def coarse_prediction(tp, idx, solve):
+    """Solve the predictor on grid indices ``idx`` and interpolate its (a, b, c) onto the grid.
+
+    The predictor keeps the families' pointwise rows at those points (torque, acceleration, ...,
+    after the pooled reduction), the speed bounds on b and the s'' regularization; it leaves out the
+    midpoint and reversal rows and the families without pointwise rows.
+
+    Args:
+        tp: the complete, finalized :class:`~drake_topt.transcription.program.TranscriptionProgram`.
+        idx: increasing grid indices, ends included.
+        solve: ``solve(prog) -> (result, stats)`` (the attempt chain's first, fast attempt).
+
+    Returns:
+        (abc, stats): stacked (a, b, c) of shape (3N,) on the fine grid (``None`` when the predictor
+        did not solve) and the predictor's solver stats.
+    """
+    from drake_topt.transcription.objective import SegmentObjective
+    from drake_topt.transcription.program import Grid, TranscriptionProgram
+    from drake_topt.transcription.rows import pointwise_entries
+
+    N = tp.N
+    s = tp.grid.s
+    ctp = TranscriptionProgram(Grid(s[idx]), s_dot_start=tp.s_dot_start, s_dot_end=tp.s_dot_end,
+                               stationary=tp.stationary[idx], free_start=tp.free_start,
+                               free_end=tp.free_end)
+    SegmentObjective().add_to(ctp)
+    b_hi = tp.b_upper[idx]
+    finite = np.isfinite(b_hi)
+    if np.any(finite):
+        ctp.prog.AddBoundingBoxConstraint(np.zeros(int(finite.sum())), b_hi[finite],
+                                          ctp.b[finite])
+    for mem in tp.pointwise:
+        ca, cb, cc = mem.grid
+        m = ca.shape[1]
+        lo = np.asarray(mem.lo[:N * m]).reshape(N, m)[idx]
+        hi = np.asarray(mem.hi[:N * m]).reshape(N, m)[idx]
+        A = ctp.sparse_rows(idx.size * m, pointwise_entries(ctp, 0, ca[idx], cb[idx],
+                                                            None if cc is None else cc[idx]))
+        rows = (np.isfinite(lo) | np.isfinite(hi)).ravel()
+        if np.any(rows):
+            ctp.add_linear(sp.csr_matrix(A)[rows], lo.ravel()[rows], hi.ravel()[rows])
+    ctp.add_s_ddot_regularization(tp.s_ddot_weight)
+    result, stats = solve(ctp.prog)
+    if not stats.outcome.usable:
+        return None, stats
+    sc = s[idx]
+    abc = np.concatenate([np.interp(s, sc, result.GetSolution(v)) for v in (ctp.a, ctp.b, ctp.c)])
+    return abc, stats
+
+
+def shifted(abc: np.ndarray, N: int, shift: int) -> np.ndarray:
+    """(a, b, c) moved by ``shift`` grid points along the path (edge values repeated)."""
+    idx = np.clip(np.arange(N) - shift, 0, N - 1)
+    return abc.reshape(3, N)[:, idx].ravel()
+
+
+def select_rows(screened, abc: np.ndarray, N: int, shift: int) -> None:
+    """Keep the rows whose slack at the prediction, or at the prediction moved ``shift`` points
+    either way, is below :data:`PREDICTION_MARGIN` (two-sided equalities are always kept)."""
+    preds = [abc] if shift == 0 else [abc, shifted(abc, N, shift), shifted(abc, N, -shift)]
+    for rows in screened:
+        slack = np.min([rows.slack(x) for x in preds], axis=0)
+        rows.keep = (slack < PREDICTION_MARGIN) | (rows.lo == rows.hi)
+        rows.apply()
+
+
+def add_violated(screened, abc: np.ndarray) -> int:
+    """Count the dropped rows that the solution ``abc`` violates; when there are any, put them
+    back together with every dropped row within :data:`PREDICTION_MARGIN` of binding at ``abc``.
+    Returns the number violated."""
+    slacks = [rows.slack(abc) for rows in screened]
+    violated = sum(int(np.sum(~rows.keep & (sl < -VIOLATION_TOLERANCE)))
+                   for rows, sl in zip(screened, slacks))
+    if violated:
+        for rows, sl in zip(screened, slacks):
+            rows.keep = rows.keep | (sl < PREDICTION_MARGIN)
+            rows.apply()
+    return violated

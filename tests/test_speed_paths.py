@@ -1,0 +1,107 @@
+"""The fast paths of the planner give the answers of the plain ones: the row screen against the
+complete program, the chunked s'' regularization against its closed form, the chain-rule dense
+samples against the trajectory's own derivatives."""
+
+import numpy as np
+import pytest
+
+from drake_topt import CartesianPath, InfeasiblePathError, JointPath, Robot, plan
+from drake_topt.options import PlanOptions
+from drake_topt.transcription import Grid, TranscriptionProgram
+from drake_topt.verification import sample_motion
+
+from conftest import one_joint_urdf
+
+
+@pytest.fixture(scope="module")
+def default_path(m16ib):
+    cartesian, q_seed = CartesianPath.default_for("m16ib")
+    return cartesian.to_joint_path(m16ib, q_seed=q_seed)[0]
+
+
+# ---------------------------------------------------------------------------- row screening
+@pytest.mark.parametrize("smooth", [False, True])
+def test_screened_plan_is_the_complete_programs_optimum(m16ib, m16ib_path, smooth):
+    from drake_topt.planner import PAPER_SMOOTH
+
+    kw = PAPER_SMOOTH if smooth else {}
+    full = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=False), **kw)
+    screened = plan(m16ib, m16ib_path, num_points=600, **kw)
+    st = screened.solver
+    assert st.screening_rounds >= 1
+    assert st.num_constraint_rows < 0.8 * st.complete_rows
+    assert st.complete_rows == full.solver.num_constraint_rows
+    assert full.solver.screening_rounds == 0
+    assert screened.traversal_time == pytest.approx(full.traversal_time, rel=1e-5)
+    assert screened.verification.passed == full.verification.passed
+    assert screened.verification.max_torque_ratio == pytest.approx(
+        full.verification.max_torque_ratio, abs=1e-4)
+
+
+def test_a_poor_prediction_is_repaired_by_putting_violated_rows_back(m16ib, default_path,
+                                                                       monkeypatch):
+    # With a zero margin almost every binding row is left out of the first solve; the check on
+    # the solution must find the violated ones and the rounds must reach the same optimum.
+    import drake_topt.transcription.screening as screening
+
+    full = plan(m16ib, default_path, num_points=800, options=PlanOptions(row_screening=False))
+    monkeypatch.setattr(screening, "PREDICTION_MARGIN", -1.0)  # keep nothing predicted
+    screened = plan(m16ib, default_path, num_points=800)
+    assert screened.solver.screening_rounds >= 2
+    assert screened.traversal_time == pytest.approx(full.traversal_time, rel=1e-5)
+    assert screened.verification.passed
+
+
+def test_screened_program_is_restored_and_infeasibility_still_located():
+    urdf = one_joint_urdf(effort=3.0, axis="0 1 0", coulomb=0.0, viscous=0.0).replace(
+        '<origin xyz="0 0 0"/>', '<origin xyz="0.5 0 0"/>')
+    robot = Robot.from_urdf(urdf)
+    path = JointPath.from_waypoints(np.array([[-0.5], [0.5]]))
+    with pytest.raises(InfeasiblePathError) as err:
+        plan(robot, path, num_points=500)
+    assert err.value.constraint == "torque"
+
+
+def test_row_screening_option_is_validated():
+    with pytest.raises(ValueError, match="row_screening"):
+        PlanOptions(row_screening="yes")
+    assert PlanOptions().replace(row_screening=np.bool_(False)).row_screening is False
+
+
+# ---------------------------------------------------------------------------- regularization
+def test_chunked_regularization_is_the_closed_form_sum():
+    s = np.sort(np.concatenate([[0.0, 1.0], np.random.default_rng(0).uniform(0, 1, 198)]))
+    tp = TranscriptionProgram(Grid(s), s_dot_start=0.0, s_dot_end=0.0,
+                              stationary=np.zeros(s.size, bool))
+    weight = 0.37
+    tp.add_s_ddot_regularization(weight)
+    a = np.random.default_rng(1).normal(size=s.size)
+    x = np.zeros(tp.prog.num_vars())
+    x[:s.size] = a
+    total = sum(float(np.asarray(b.evaluator().Eval(
+        x[tp.prog.FindDecisionVariableIndices(b.variables())]))[0])
+        for b in tp.prog.quadratic_costs())
+    assert total == pytest.approx(weight * np.sum(np.diff(s) * np.diff(a) ** 2), rel=1e-12)
+    assert len(tp.prog.quadratic_costs()) < s.size / 32
+
+
+# ---------------------------------------------------------------------------- dense samples
+def test_composed_samples_equal_the_trajectorys_own_derivatives(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=200)
+    traj = result.trajectory
+    motion = sample_motion(m16ib, traj, result.time_scaling, m16ib_path, result.t)
+    t = motion.t
+    for k, values in enumerate((motion.q, motion.v, motion.vdot, motion.jerk)):
+        own = np.asarray((traj if k == 0 else traj.MakeDerivative(k)).vector_values(t)).T
+        np.testing.assert_allclose(values, own, rtol=1e-9, atol=1e-9 * np.abs(own).max())
+
+
+def test_samples_fall_back_to_the_trajectory_when_it_is_not_the_composition(m16ib, m16ib_path):
+    from pydrake.trajectories import PathParameterizedTrajectory
+
+    result = plan(m16ib, m16ib_path, num_points=200)
+    other = JointPath.from_waypoints(np.array([[0.1] * 6, [0.3] * 6, [0.2] * 6]))
+    traj = PathParameterizedTrajectory(other.trajectory, result.time_scaling)
+    motion = sample_motion(m16ib, traj, result.time_scaling, m16ib_path, result.t)
+    np.testing.assert_allclose(motion.q, np.asarray(traj.vector_values(motion.t)).T)
+    assert motion.jerk is None
