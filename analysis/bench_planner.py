@@ -11,8 +11,9 @@ interleaved in rounds (other processes share the cores; medians over ``--runs`` 
 * Drake's Toppra on the same path, grid, torque and velocity limits (friction off: it cannot
   model it), construction + constraints + solve.
 
-Once per case, both plans are also made without the row screen (``row_screening=False``): the
-traversal times must agree to 1e-5 relative and the dense verifications must agree.
+Once per case, both plans are also made with the row screen (``row_screening=True``, off by
+default): its solve time and rounds, and its traversal times and dense verifications against the
+default plans (they must agree to 1e-5 relative, and in outcome).
 
 Reported: whole plan() / Toppra per case and its median, the growth N = 4800 / N = 1200 of the
 whole call, smooth / pure, and the load average while it ran. Ratios are more robust than absolute
@@ -82,9 +83,9 @@ def run_case(robot, path, N, runs):
         smooth.append(plan(robot, path, num_points=N, **smooth_kw))
         toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
                                               velocity_limits=robot.velocity_upper, replay=False))
-    unscreened = PlanOptions(row_screening=False)
-    ref_pure = plan(robot, path, num_points=N, options=unscreened)
-    ref_smooth = plan(robot, path, num_points=N, options=unscreened, **smooth_kw)
+    screen = PlanOptions(row_screening=True)
+    ref_pure = plan(robot, path, num_points=N, options=screen)
+    ref_smooth = plan(robot, path, num_points=N, options=screen, **smooth_kw)
     rec = {}
     for label, rs, ref in (("pure", pure, ref_pure), ("smooth", smooth, ref_smooth)):
         for key in PHASES:
@@ -92,18 +93,17 @@ def run_case(robot, path, N, runs):
         st = rs[0].solver
         rec[f"{label}_iterations"] = st.iterations
         rec[f"{label}_rows"] = st.num_constraint_rows
-        rec[f"{label}_complete_rows"] = st.complete_rows
-        rec[f"{label}_screening_rounds"] = st.screening_rounds
-        rec[f"{label}_predictor_iterations"] = st.predictor_iterations
         rec[f"{label}_status"] = st.status
         rec[f"{label}_rounds"] = rs[0].rounds
         rec[f"{label}_traversal_time"] = rs[0].traversal_time
         rec[f"{label}_passed"] = rs[0].verification.passed
-        rec[f"{label}_unscreened_solve"] = ref.timings["solve"]
-        rec[f"{label}_unscreened_iterations"] = ref.solver.iterations
-        rec[f"{label}_unscreened_total"] = ref.timings["total"]
-        rec[f"{label}_dtf_vs_unscreened"] = abs(rs[0].traversal_time / ref.traversal_time - 1.0)
-        rec[f"{label}_same_verification"] = (rs[0].verification.passed == ref.verification.passed)
+        rec[f"{label}_screened_solve"] = ref.timings["solve"]
+        rec[f"{label}_screened_iterations"] = ref.solver.iterations
+        rec[f"{label}_screened_rows"] = ref.solver.num_constraint_rows
+        rec[f"{label}_screening_rounds"] = ref.solver.screening_rounds
+        rec[f"{label}_screened_dtf"] = abs(ref.traversal_time / rs[0].traversal_time - 1.0)
+        rec[f"{label}_screened_same_verification"] = (rs[0].verification.passed
+                                                      == ref.verification.passed)
     rec["toppra_time"] = _median(t.wall_time for t in toppra)
     rec["toppra_traversal_time"] = toppra[0].traversal_time
     rec["ratio_vs_toppra"] = rec["pure_total"] / rec["toppra_time"]
@@ -115,17 +115,19 @@ def run_case(robot, path, N, runs):
 
 def print_tables(rows, sizes):
     head = ("case", "N", "coef", "build", "solve", "result", "verif", "total", "it", "rows",
-            "scr", "toppra", "total/toppra", "smooth", "it", "smooth/pure", "|dt_f|")
+            "toppra", "total/toppra", "smooth", "it", "smooth/pure", "screen: solve", "it", "rows",
+            "rounds", "|dt_f|")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
         print(f"| {r['case']} | {r['N']} | {r['pure_coefficients']:.3f} | {r['pure_build']:.3f} | "
               f"{r['pure_solve']:.3f} | {r['pure_result']:.3f} | {r['pure_verification']:.3f} | "
-              f"{r['pure_total']:.3f} | {r['pure_iterations']} | "
-              f"{r['pure_rows']}/{r['pure_complete_rows']} | {r['pure_screening_rounds']} | "
+              f"{r['pure_total']:.3f} | {r['pure_iterations']} | {r['pure_rows']} | "
               f"{r['toppra_time']:.3f} | {r['ratio_vs_toppra']:.2f} | {r['smooth_total']:.3f} | "
               f"{r['smooth_iterations']} | {r['ratio_smooth_vs_pure']:.2f} | "
-              f"{max(r['pure_dtf_vs_unscreened'], r['smooth_dtf_vs_unscreened']):.1e} |")
+              f"{r['pure_screened_solve']:.3f} | {r['pure_screened_iterations']} | "
+              f"{r['pure_screened_rows']} | {r['pure_screening_rounds']} | "
+              f"{r['pure_screened_dtf']:.1e} |")
     print()
     for N in sizes:
         sel = [r for r in rows if r["N"] == N]
@@ -134,13 +136,14 @@ def print_tables(rows, sizes):
         print(f"N = {N}: median whole plan() / Toppra {_median(r['ratio_vs_toppra'] for r in sel):.2f}"
               f" (coefficients + build + solve / Toppra "
               f"{_median(r['ratio_plan_vs_toppra'] for r in sel):.2f}); smooth / pure "
-              f"{_median(r['ratio_smooth_vs_pure'] for r in sel):.2f}; solve with / without the "
-              f"screen {_median(r['pure_solve'] / r['pure_unscreened_solve'] for r in sel):.2f} "
-              f"(pure), {_median(r['smooth_solve'] / r['smooth_unscreened_solve'] for r in sel):.2f}"
-              f" (smooth); max |dt_f| vs unscreened "
-              f"{max(max(r['pure_dtf_vs_unscreened'], r['smooth_dtf_vs_unscreened']) for r in sel):.1e};"
-              f" verification outcomes equal: "
-              f"{all(r['pure_same_verification'] and r['smooth_same_verification'] for r in sel)}")
+              f"{_median(r['ratio_smooth_vs_pure'] for r in sel):.2f}")
+        for label in ("pure", "smooth"):
+            print(f"  row screen, {label}: solve with / without "
+                  f"{_median(r[f'{label}_screened_solve'] / r[f'{label}_solve'] for r in sel):.2f}"
+                  f" (median); screened solves per case "
+                  f"{sorted(r[f'{label}_screening_rounds'] for r in sel)}; max |dt_f| "
+                  f"{max(r[f'{label}_screened_dtf'] for r in sel):.1e}; verification outcomes "
+                  f"equal: {all(r[f'{label}_screened_same_verification'] for r in sel)}")
     if len(sizes) >= 2:
         lo, hi = min(sizes), max(sizes)
         by = {(r["case"], r["N"]): r for r in rows}

@@ -115,7 +115,7 @@ options:
   solver: clarabel            # clarabel or scs
   fallback: true              # after a failed Clarabel solve, try SCS
   max_rounds: 8               # most solves for families that linearize (torque rate)
-  row_screening: true         # solve with the rows that can bind, re-add violated ones (exact)
+  row_screening: false        # solve with the rows that can bind, re-add violated ones (exact)
   verify_samples: 4           # dense verification samples per segment
   verify_tolerance: 0.001     # relative excess over a limit that still passes
 toppra_check: true            # cross-check with Drake's Toppra

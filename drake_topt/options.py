@@ -50,7 +50,8 @@ class PlanOptions:
     solver: str = "clarabel"  # "clarabel" or "scs"
     fallback: bool = True  # after a failed Clarabel solve (not infeasible), try SCS
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
-    row_screening: bool = True  # solve with the rows that can bind, put back violated ones (exact)
+    row_screening: bool = False  # solve with the rows that can bind, re-add violated ones (exact;
+    # measured not to pay on the bundled arms at N = 1200: see drake_topt.transcription.screening)
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
     verify_tolerance: float = 1e-3  # relative excess over a limit that still passes

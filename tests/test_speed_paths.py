@@ -25,8 +25,9 @@ def test_screened_plan_is_the_complete_programs_optimum(m16ib, m16ib_path, smoot
     from drake_topt.planner import PAPER_SMOOTH
 
     kw = PAPER_SMOOTH if smooth else {}
-    full = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=False), **kw)
-    screened = plan(m16ib, m16ib_path, num_points=600, **kw)
+    full = plan(m16ib, m16ib_path, num_points=600, **kw)
+    screened = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=True),
+                    **kw)
     st = screened.solver
     assert st.screening_rounds >= 1
     assert st.num_constraint_rows < 0.8 * st.complete_rows
@@ -44,9 +45,9 @@ def test_a_poor_prediction_is_repaired_by_putting_violated_rows_back(m16ib, defa
     # the solution must find the violated ones and the rounds must reach the same optimum.
     import drake_topt.transcription.screening as screening
 
-    full = plan(m16ib, default_path, num_points=800, options=PlanOptions(row_screening=False))
+    full = plan(m16ib, default_path, num_points=800)
     monkeypatch.setattr(screening, "PREDICTION_MARGIN", -1.0)  # keep nothing predicted
-    screened = plan(m16ib, default_path, num_points=800)
+    screened = plan(m16ib, default_path, num_points=800, options=PlanOptions(row_screening=True))
     assert screened.solver.screening_rounds >= 2
     assert screened.traversal_time == pytest.approx(full.traversal_time, rel=1e-5)
     assert screened.verification.passed
@@ -58,14 +59,14 @@ def test_screened_program_is_restored_and_infeasibility_still_located():
     robot = Robot.from_urdf(urdf)
     path = JointPath.from_waypoints(np.array([[-0.5], [0.5]]))
     with pytest.raises(InfeasiblePathError) as err:
-        plan(robot, path, num_points=500)
+        plan(robot, path, num_points=500, options=PlanOptions(row_screening=True))
     assert err.value.constraint == "torque"
 
 
 def test_row_screening_option_is_validated():
     with pytest.raises(ValueError, match="row_screening"):
         PlanOptions(row_screening="yes")
-    assert PlanOptions().replace(row_screening=np.bool_(False)).row_screening is False
+    assert PlanOptions().replace(row_screening=np.bool_(True)).row_screening is True
 
 
 # ---------------------------------------------------------------------------- regularization

@@ -86,6 +86,7 @@ class TranscriptionProgram:
         self.b_upper_mid = np.full(N - 1, np.inf)
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
+        self.linear_bindings = []  # bindings of add_linear, over the first columns of x in order
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
         self._tie_stationary_points(self.stationary)
@@ -131,7 +132,10 @@ class TranscriptionProgram:
         A = sp.csc_matrix(A)
         if A.shape[1] < self.num_vars:
             A = sp.hstack([A, sp.csc_matrix((A.shape[0], self.num_vars - A.shape[1]))]).tocsc()
-        return self.prog.AddLinearConstraint(A, np.asarray(lb, float), np.asarray(ub, float), self.x)
+        binding = self.prog.AddLinearConstraint(A, np.asarray(lb, float), np.asarray(ub, float),
+                                                self.x)
+        self.linear_bindings.append(binding)
+        return binding
 
     def add_linear_equality(self, A: sp.spmatrix, beq):
         A = sp.csc_matrix(A)

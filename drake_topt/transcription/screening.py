@@ -17,7 +17,14 @@ slack ones makes every iteration cheaper. The screen is exact by construction:
    it, hence optimal for the complete program.
 
 The bindings are restored to their complete rows at the end, so the program is unchanged for its
-caller. Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
+caller.
+
+Measured (``analysis/bench_planner.py``, 2 cores shared with other jobs, N = 1200, the default and
+five random paths on each bundled arm): the screen halves the rows (about 4.3k of 8.5k) and keeps
+the iteration count (21-23), but each iteration costs only 20-25 % less (the cones c^2 <= b and
+e (c_j + c_{j+1}) >= 2 and the collocation stay), which the predictor (about 0.06 s) eats; three
+paths in twelve needed two or three screened solves. Hence ``PlanOptions.row_screening`` is off by
+default: it pays where the inequality rows dominate the program (many families, many joints). Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
 half-width, acceleration rows by the limit, speed rows as w b <= 1), so one margin fits all.
 """
 
@@ -49,7 +56,6 @@ class ScreenedRows:
         A: its complete rows, sparse (rows, 3N) over (a, b, c).
         lo, hi: their bounds.
         keep: bool (rows,), the rows currently in the binding.
-        cols: program columns of the binding's variables (to restore ``A`` over them).
         A_binding: the complete rows over the binding's own variables.
     """
 
@@ -75,24 +81,20 @@ class ScreenedRows:
 
 
 def screenable_bindings(tp) -> list:
-    """The linear inequality bindings of ``tp`` whose rows involve a, b, c only (others, such as
-    rows with the jerk or torque-rate slacks, are never screened)."""
-    prog, N = tp.prog, tp.N
+    """The bindings of ``tp.add_linear`` whose rows involve a, b, c only (others, such as rows
+    with the jerk or torque-rate slacks, are never screened). Such a binding's variables are the
+    first columns of the stacked x, in order, so its columns are the program's."""
+    N = tp.N
     out = []
-    for binding in prog.linear_constraints():
+    for binding in tp.linear_bindings:
         ev = binding.evaluator()
         if ev.num_constraints() == 0:
             continue
-        idx = np.asarray(prog.FindDecisionVariableIndices(binding.variables()))
         A = sp.csr_matrix(ev.get_sparse_A())
-        used = np.unique(A.indices)
-        if used.size and idx[used].max() >= 3 * N:
+        if A.indices.size and A.indices.max() >= 3 * N:
             continue
         lo, hi = np.asarray(ev.lower_bound(), float), np.asarray(ev.upper_bound(), float)
-        # Over (a, b, c) of the program: columns idx[j] < 3N.
-        sel = np.flatnonzero(idx < 3 * N)
-        P = sp.csr_matrix((np.ones(sel.size), (sel, idx[sel])), shape=(idx.size, 3 * N))
-        out.append(ScreenedRows(binding, sp.csr_matrix(A @ P), lo, hi,
+        out.append(ScreenedRows(binding, sp.csr_matrix(A[:, :3 * N]), lo, hi,
                                 np.ones(lo.size, dtype=bool), A))
     return out
 
