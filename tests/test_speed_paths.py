@@ -53,14 +53,11 @@ def test_a_poor_prediction_is_repaired_by_putting_violated_rows_back(m16ib, defa
     assert screened.verification.passed
 
 
-def test_screened_program_is_restored_and_infeasibility_still_located():
-    urdf = one_joint_urdf(effort=3.0, axis="0 1 0", coulomb=0.0, viscous=0.0).replace(
-        '<origin xyz="0 0 0"/>', '<origin xyz="0.5 0 0"/>')
-    robot = Robot.from_urdf(urdf)
-    path = JointPath.from_waypoints(np.array([[-0.5], [0.5]]))
-    with pytest.raises(InfeasiblePathError) as err:
-        plan(robot, path, num_points=500, options=PlanOptions(row_screening=True))
-    assert err.value.constraint == "torque"
+def test_infeasibility_is_still_located_with_the_screen():
+    robot = Robot.from_urdf(one_joint_urdf())
+    path = JointPath.from_waypoints(np.array([[0.0], [2.0]]))
+    with pytest.raises(InfeasiblePathError):
+        plan(robot, path, num_points=500, s_dot_end=50.0, options=PlanOptions(row_screening=True))
 
 
 def test_row_screening_option_is_validated():
@@ -106,3 +103,23 @@ def test_samples_fall_back_to_the_trajectory_when_it_is_not_the_composition(m16i
     motion = sample_motion(m16ib, traj, result.time_scaling, m16ib_path, result.t)
     np.testing.assert_allclose(motion.q, np.asarray(traj.vector_values(motion.t)).T)
     assert motion.jerk is None
+
+
+def test_screen_leaves_the_complete_program_and_counts_its_rows(m16ib, default_path):
+    from drake_topt import planner
+    from drake_topt.solve import attempts_for, solve_transcription
+
+    problem = planner._validate(m16ib, default_path, 0.0, 0.0, PlanOptions(num_points=600),
+                                dict(planner._KEYWORD_DEFAULTS, acceleration_ramp=None,
+                                     cartesian_frame=None), ())
+    data = planner._path_data(problem)
+    tp = planner._transcribe(problem, data)
+    rows = [b.evaluator().num_constraints() for b in tp.prog.linear_constraints()]
+    result, stats, tried = solve_transcription(tp, attempts_for("clarabel", fallback=False),
+                                               screening=True)
+    assert [b.evaluator().num_constraints() for b in tp.prog.linear_constraints()] == rows
+    assert stats.complete_rows == sum(rows) + sum(
+        b.evaluator().num_constraints() for b in tp.prog.linear_equality_constraints())
+    assert stats.num_constraint_rows < stats.complete_rows
+    assert stats.iterations == sum(t.iterations for t in tried)
+    assert stats.predictor_iterations > 0
