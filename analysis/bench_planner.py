@@ -66,7 +66,8 @@ def cases(robots, num_random, seed):
 
 
 def _median(values):
-    return statistics.median(values)
+    values = [v for v in values if v == v]  # cases where Toppra failed carry NaN ratios
+    return statistics.median(values) if values else float("nan")
 
 
 def run_case(robot, path, N, runs):
@@ -76,13 +77,19 @@ def run_case(robot, path, N, runs):
     from drake_topt.robot_data import bundled_robot_data
     from drake_topt.toppra_check import solve_with_drake_toppra
 
+    from drake_topt.errors import PlanningError
+
     smooth_kw = bundled_robot_data(robot.name).smooth.plan_keywords()
     pure, smooth, toppra = [], [], []
     for _ in range(runs):
         pure.append(plan(robot, path, num_points=N))
         smooth.append(plan(robot, path, num_points=N, **smooth_kw))
-        toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
-                                              velocity_limits=robot.velocity_upper, replay=False))
+        try:
+            toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
+                                                  velocity_limits=robot.velocity_upper,
+                                                  replay=False))
+        except PlanningError:  # Toppra's own failure: the case has no ratio
+            pass
     screen = PlanOptions(row_screening=True)
     ref_pure = plan(robot, path, num_points=N, options=screen)
     ref_smooth = plan(robot, path, num_points=N, options=screen, **smooth_kw)
@@ -104,8 +111,9 @@ def run_case(robot, path, N, runs):
         rec[f"{label}_screened_dtf"] = abs(ref.traversal_time / rs[0].traversal_time - 1.0)
         rec[f"{label}_screened_same_verification"] = (rs[0].verification.passed
                                                       == ref.verification.passed)
-    rec["toppra_time"] = _median(t.wall_time for t in toppra)
-    rec["toppra_traversal_time"] = toppra[0].traversal_time
+    nan = float("nan")
+    rec["toppra_time"] = _median(t.wall_time for t in toppra) if toppra else nan
+    rec["toppra_traversal_time"] = toppra[0].traversal_time if toppra else nan
     rec["ratio_vs_toppra"] = rec["pure_total"] / rec["toppra_time"]
     rec["ratio_plan_vs_toppra"] = (rec["pure_coefficients"] + rec["pure_build"]
                                    + rec["pure_solve"]) / rec["toppra_time"]
@@ -178,13 +186,16 @@ def main(argv=None):
             print(f"N = {N}, {label}: {args.runs} rounds ... ({time.perf_counter() - t0:.0f} s)",
                   file=sys.stderr, flush=True)
             rows.append({"case": label, "N": N, **run_case(robot, path, N, args.runs)})
+            if args.out:  # after every case: a long run that stops early keeps what it measured
+                with open(args.out, "w") as f:
+                    json.dump(rows, f, indent=2, default=float)
     load1 = os.getloadavg()
     print_tables(rows, args.sizes)
+    failed = [f"{r['case']} (N = {r['N']})" for r in rows if r["toppra_time"] != r["toppra_time"]]
+    if failed:
+        print(f"Drake's Toppra found no solution on: {', '.join(failed)} (left out of the ratios)")
     print(f"load average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; "
           f"{os.cpu_count()} cores; {time.perf_counter() - t0:.0f} s")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(rows, f, indent=2, default=float)
     return rows
 
 
