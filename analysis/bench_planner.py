@@ -91,10 +91,14 @@ def run_case(robot, path, N, runs):
         except PlanningError:  # Toppra's own failure: the case has no ratio
             pass
     screen = PlanOptions(row_screening=True)
-    ref_pure = plan(robot, path, num_points=N, options=screen)
-    ref_smooth = plan(robot, path, num_points=N, options=screen, **smooth_kw)
+    refs = []
+    for kw in ({}, smooth_kw):
+        try:
+            refs.append(plan(robot, path, num_points=N, options=screen, **kw))
+        except PlanningError as e:  # recorded: the screen must not fail where the default works
+            refs.append(e)
     rec = {}
-    for label, rs, ref in (("pure", pure, ref_pure), ("smooth", smooth, ref_smooth)):
+    for label, rs, ref in (("pure", pure, refs[0]), ("smooth", smooth, refs[1])):
         for key in PHASES:
             rec[f"{label}_{key}"] = _median(r.timings[key] for r in rs)
         st = rs[0].solver
@@ -104,6 +108,9 @@ def run_case(robot, path, N, runs):
         rec[f"{label}_rounds"] = rs[0].rounds
         rec[f"{label}_traversal_time"] = rs[0].traversal_time
         rec[f"{label}_passed"] = rs[0].verification.passed
+        if isinstance(ref, Exception):
+            rec[f"{label}_screen_error"] = f"{type(ref).__name__}: {ref}"
+            ref = rs[0]  # no screened numbers for this case
         rec[f"{label}_screened_solve"] = ref.timings["solve"]
         rec[f"{label}_screened_iterations"] = ref.solver.iterations
         rec[f"{label}_screened_rows"] = ref.solver.num_constraint_rows
@@ -173,8 +180,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     from drake_topt import plan
+    from drake_topt.errors import PlanningError
 
     warnings.simplefilter("ignore")
+    failures = []
     all_cases = cases(args.robots, args.random, args.seed)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
@@ -185,12 +194,23 @@ def main(argv=None):
         for label, robot, path in all_cases:
             print(f"N = {N}, {label}: {args.runs} rounds ... ({time.perf_counter() - t0:.0f} s)",
                   file=sys.stderr, flush=True)
-            rows.append({"case": label, "N": N, **run_case(robot, path, N, args.runs)})
+            try:
+                rows.append({"case": label, "N": N, **run_case(robot, path, N, args.runs)})
+            except PlanningError as e:  # the default plan itself failed: recorded, not timed
+                failures.append({"case": label, "N": N, "error": f"{type(e).__name__}: {e}"})
+                print(f"  plan() failed: {failures[-1]['error']}", file=sys.stderr, flush=True)
             if args.out:  # after every case: a long run that stops early keeps what it measured
                 with open(args.out, "w") as f:
-                    json.dump(rows, f, indent=2, default=float)
+                    json.dump(rows + failures, f, indent=2, default=float)
     load1 = os.getloadavg()
     print_tables(rows, args.sizes)
+    for r in rows:
+        for label in ("pure", "smooth"):
+            if f"{label}_screen_error" in r:
+                print(f"row screen FAILED on {r['case']} (N = {r['N']}, {label}): "
+                      f"{r[f'{label}_screen_error']}")
+    for r in failures:
+        print(f"plan() FAILED on {r['case']} (N = {r['N']}): {r['error']}")
     failed = [f"{r['case']} (N = {r['N']})" for r in rows if r["toppra_time"] != r["toppra_time"]]
     if failed:
         print(f"Drake's Toppra found no solution on: {', '.join(failed)} (left out of the ratios)")
