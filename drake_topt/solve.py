@@ -109,11 +109,10 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #: about half of each iteration on this problem and changes the solution by ~1e-10 (measured on a
 #: 6-joint arm, N = 1200); a solve that does not reach "Solved" is repeated with Clarabel's defaults.
 #: A step fraction of 0.99 took 2-5 fewer iterations than 0.995 on the m16ib at N = 1200 and 4800
-#: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved"); 0.95 took
-#: 1-7 fewer than 0.99 on the default and two random paths of each bundled arm at N = 1200 (pure:
-#: 22 +- 1 against 23-29), 5 and 3 fewer at N = 4800 (m16ib default, PUMA random), and 1, 5 and 6
-#: fewer on three smooth plans; 0.9 and 0.85 took more again.
-CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.95,
+#: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved"). 0.95 took 1-7
+#: fewer still on the default and random paths of both arms at N = 1200, but stopped at
+#: "AlmostSolved" on two smooth PUMA 560 plans at N = 4800 where 0.99 reaches "Solved"; kept 0.99.
+CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.99,
                  "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
 
 
