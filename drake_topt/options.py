@@ -50,6 +50,8 @@ class PlanOptions:
     solver: str = "clarabel"  # "clarabel" or "scs"
     fallback: bool = True  # after a failed Clarabel solve (not infeasible), try SCS
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
+    row_screening: bool = False  # solve with the rows that can bind, re-add violated ones (exact;
+    # measured not to pay on the bundled arms at N = 1200: see drake_topt.transcription.screening)
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
     verify_tolerance: float = 1e-3  # relative excess over a limit that still passes
@@ -72,7 +74,7 @@ class PlanOptions:
         _check_int(self.max_repair_rounds, "max_repair_rounds", 0)
         _check_real(self.relaxation_gap_tolerance, "relaxation_gap_tolerance", positive=True)
         _check_real(self.repair_improvement, "repair_improvement", positive=True)
-        for name in ("midpoint_rows", "friction", "fallback", "repair"):
+        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.local_repair not in ("refine", "tighten"):
@@ -102,8 +104,9 @@ class PlanOptions:
         if unknown:
             raise ValueError(f"unknown plan options {unknown}; PlanOptions has "
                              f"{list(self.field_names())}")
-        for name in ("midpoint_rows", "friction", "fallback", "repair"):  # numpy bools as bools
-            if name in changes and type(changes[name]).__name__ == "bool_":
+        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening"):
+            if name in changes and type(changes[name]).__module__ == "numpy" \
+                    and type(changes[name]).__name__ in ("bool_", "bool"):  # numpy 1 and 2
                 changes[name] = bool(changes[name])
         return dataclasses.replace(self, **changes)
 

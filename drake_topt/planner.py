@@ -30,7 +30,7 @@ from drake_topt.repair import (RelaxationTangent, RepairRecord, failing_segments
                                pieces, refine_grid)
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
-from drake_topt.solve import SolveStatus, attempts_for, solve_with_attempts
+from drake_topt.solve import SolveStatus, attempts_for, solve_transcription
 from drake_topt.time_law import time_scaling
 from drake_topt.transcription import Grid, PaperObjective, SegmentObjective, TranscriptionProgram
 from drake_topt.verification import sample_motion, verify
@@ -619,8 +619,8 @@ def _transcribe(problem: _Problem, data: PathData) -> TranscriptionProgram:
 def _solve(problem: _Problem, data: PathData, tp):
     """Run the attempt chain; raise where no usable solution comes out."""
     opts = problem.options
-    result, stats, tried = solve_with_attempts(
-        tp.prog, attempts_for(opts.solver, fallback=opts.fallback), num_cones=tp.num_cones)
+    result, stats, tried = solve_transcription(
+        tp, attempts_for(opts.solver, fallback=opts.fallback), screening=opts.row_screening)
     if stats.outcome is SolveStatus.INFEASIBLE:
         raise _locate_infeasibility(problem, data, stats)
     if not stats.outcome.usable:
