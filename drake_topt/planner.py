@@ -576,7 +576,7 @@ def _path_data(problem: _Problem, grid: Grid) -> PathData:
     mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
     return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
-                    midpoint_rows=opts.midpoint_rows)
+                    midpoint_rows=opts.midpoint_rows, path=problem.path)
 
 
 def _free_ends(problem, data):

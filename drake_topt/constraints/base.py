@@ -57,6 +57,8 @@ class PathData:
         s_dot_start, s_dot_end: boundary path speeds s'(0), s'(1), 1/s.
         midpoint_rows: whether families also enforce their limits at segment midpoints
             (``PlanOptions.midpoint_rows``).
+        path: the :class:`~drake_topt.path.JointPath` (for families that evaluate it elsewhere,
+            e.g. at its breaks), or ``None``.
         tangent: ``None``, or in the relaxation repair of ``plan()`` the
             :class:`~drake_topt.repair.RelaxationTangent` (the previous solution's a, b at the grid
             and the points where families with a c term bound s' = sqrt(b) by its tangent).
@@ -71,6 +73,7 @@ class PathData:
     s_dot_end: float
     midpoint_rows: bool = True
     tangent: object = None
+    path: object = None
     margins: dict | None = None
 
     def boundaries(self):

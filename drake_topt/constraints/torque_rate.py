@@ -56,6 +56,7 @@ class TorqueRateLimits(ConstraintFamily):
         self.joint_names = robot.joint_names
         self.coulomb = np.asarray(robot.coulomb, float)
         self.rate = joint_vector(robot, rate, "torque_rate_limits", positive=True)
+        self._robot = robot
         self.name = name
         self.linearization = None  # b of the previous round, or None for the optimistic round
         self.rounds = 0
@@ -66,35 +67,63 @@ class TorqueRateLimits(ConstraintFamily):
     @staticmethod
     def _end_slope_weights(ds):
         """Weights of (tau_j, tau_mid, tau_{j+1}) in the slope d tau / ds at the start (k = 0) and
-        the end (k = 1) of each segment, from the quadratic through the three: shape (N-1, 3)."""
+        the end (k = 1) of each segment, from the quadratic through the three: shape (N-1, 3).
+        Zero-length segments (the two sides of a C1 break) get finite dummy weights; their rows
+        are left out."""
+        ds = np.where(ds > 0.0, ds, 1.0)
         w0 = np.stack([-3.0 / ds, 4.0 / ds, -1.0 / ds], axis=1)
         w1 = np.stack([1.0 / ds, -4.0 / ds, 3.0 / ds], axis=1)
         return w0, w1
 
-    def _slope_entries(self, tp, data, rows, w):
-        """Entries of (d tau / ds) / r at one end of every segment (rows (N-1, n)), and the
+    def _break_sites(self, data):
+        """Interior breaks of a piecewise-polynomial path (where the third derivative jumps, so
+        tau(s) has a kink) inside grid segments: (seg, theta, dynamics there), or None. The
+        quadratic through a segment's ends and midpoint misses such a kink by O(1) however fine
+        the grid; chords to the break itself converge as the segment shrinks."""
+        path = getattr(data, "path", None)
+        breaks = None if path is None else path.breaks()
+        if breaks is None or not len(breaks):
+            return None
+        s = data.grid.s
+        seg = np.clip(np.searchsorted(s, breaks, side="right") - 1, 0, s.size - 2)
+        ds = s[seg + 1] - s[seg]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            theta = (breaks - s[seg]) / ds
+        inner = (ds > 0) & (theta > 1e-6) & (theta < 1.0 - 1e-6)
+        if not np.any(inner):
+            return None
+        seg, theta = seg[inner], theta[inner]
+        from drake_topt.path_dynamics import compute_path_dynamics
+
+        point = compute_path_dynamics(self._robot, path.evaluate(breaks[inner]),
+                                      friction=data.friction)
+        return seg, theta, point
+
+    def _slope_entries(self, tp, data, rows, w, seg, theta, point):
+        """Entries of (d tau / ds) / r at rows (S, n) of segments ``seg`` (S,), as weights
+        w (S, 3) of (tau_j, tau(theta), tau_{j+1}), with ``point`` the dynamics at theta, and the
         constant part.
 
         In the conservative rounds the viscous term a3 s' is written with the tangent of sqrt(b)
         at the previous b instead of c: c may sit below sqrt(b) (the relaxation c^2 <= b), and a
         smaller c would make the viscous share of the slope look smaller than the motion, which
         moves at sqrt(b), really has."""
-        dyn, mid = data.dyn, data.mid
-        N = dyn.s.size
-        j = np.arange(N - 1)[:, None]
+        dyn = data.dyn
+        j = seg[:, None]
+        th = theta[:, None]
         inv_r = 1.0 / self.rate[None, :]
         w0, wm, w1 = w[:, :1] * inv_r, w[:, 1:2] * inv_r, w[:, 2:] * inv_r
         entries = []
-        const = w0 * dyn.gravity[:-1] + wm * mid.gravity + w1 * dyn.gravity[1:]
+        const = w0 * dyn.gravity[seg] + wm * point.gravity + w1 * dyn.gravity[seg + 1]
         for block, name in ((tp.A, "a1"), (tp.B, "a2")):
             coef = getattr(dyn, name)
-            entries.append((rows, np.broadcast_to(tp.col(block, j), rows.shape), w0 * coef[:-1]))
+            entries.append((rows, np.broadcast_to(tp.col(block, j), rows.shape), w0 * coef[seg]))
             entries.append((rows, np.broadcast_to(tp.col(block, j + 1), rows.shape),
-                            w1 * coef[1:]))
-        entries += segment_entries(tp, rows, j, 0.5, wm * mid.a1, wm * mid.a2, None)
-        # viscous: a3_j c_j, a3_mid (c_j + c_{j+1}) / 2, a3_{j+1} c_{j+1}
-        c_lo = w0 * dyn.a3[:-1] + 0.5 * wm * mid.a3
-        c_hi = w1 * dyn.a3[1:] + 0.5 * wm * mid.a3
+                            w1 * coef[seg + 1]))
+        entries += segment_entries(tp, rows, j, th, wm * point.a1, wm * point.a2, None)
+        # viscous: a3_j c_j, a3(theta) ((1 - theta) c_j + theta c_{j+1}), a3_{j+1} c_{j+1}
+        c_lo = w0 * dyn.a3[seg] + (1.0 - th) * wm * point.a3
+        c_hi = w1 * dyn.a3[seg + 1] + th * wm * point.a3
         if self.linearization is None:
             entries.append((rows, np.broadcast_to(tp.col(tp.C, j), rows.shape), c_lo))
             entries.append((rows, np.broadcast_to(tp.col(tp.C, j + 1), rows.shape), c_hi))
@@ -102,16 +131,16 @@ class TorqueRateLimits(ConstraintFamily):
             b0 = np.maximum(self.linearization, 0.0)
             root = np.sqrt(np.maximum(b0, 1e-12 * max(float(b0.max()), 1e-300)))
             # sqrt(b) ~ root / 2 + b / (2 root)
-            for coef, k in ((c_lo, j[:, 0]), (c_hi, j[:, 0] + 1)):
+            for coef, k in ((c_lo, seg), (c_hi, seg + 1)):
                 entries.append((rows, np.broadcast_to(tp.col(tp.B, k[:, None]), rows.shape),
                                 coef / (2.0 * root[k, None])))
                 const = const + coef * 0.5 * root[k, None]
         return entries, const
 
-    def _speed_bound(self, tp, rows, N, k):
-        """Entries and constant of the bound g on 1 / s' at end k of every segment: the segment
-        slack e_j (optimistic round) or the tangent of 1 / sqrt(b) at the previous b."""
-        j = np.arange(N - 1)[:, None]
+    def _speed_bound(self, tp, rows, seg, k):
+        """Entries and constant of the bound g on 1 / s' at end k of the segments ``seg``: the
+        segment slack e_j (optimistic round) or the tangent of 1 / sqrt(b) at the previous b."""
+        j = seg[:, None]
         if self.linearization is None:
             block = getattr(tp, "segment_time_block", None)
             if block is None:
@@ -121,35 +150,54 @@ class TorqueRateLimits(ConstraintFamily):
                     np.zeros(rows.shape))
         b0 = np.maximum(self.linearization, 0.0)
         b0 = np.maximum(b0, 1e-12 * max(float(b0.max()), 1e-300))
-        idx = np.arange(N - 1) + k
+        idx = seg + k
         g0, slope = b0[idx] ** -0.5, -0.5 * b0[idx] ** -1.5
         return ([(rows, np.broadcast_to(tp.col(tp.B, idx[:, None]), rows.shape),
                   np.broadcast_to(slope[:, None], rows.shape))],
                 np.broadcast_to((g0 - slope * b0[idx])[:, None], rows.shape))
 
+    def _row_groups(self, data):
+        """(seg, theta, point, weights for k = 0 and 1) of every group of slope rows: the
+        quadratic end slopes of every segment, and the chords to each path break inside one."""
+        N = data.dyn.s.size
+        ds = np.diff(data.dyn.s)
+        seg = np.arange(N - 1)
+        groups = [(seg, np.full(N - 1, 0.5), data.mid, self._end_slope_weights(ds))]
+        sites = self._break_sites(data)
+        if sites is not None:
+            bseg, theta, point = sites
+            left = theta * ds[bseg]
+            right = (1.0 - theta) * ds[bseg]
+            zero = np.zeros_like(left)
+            w_left = np.stack([-1.0 / left, 1.0 / left, zero], axis=1)  # chord j -> break
+            w_right = np.stack([zero, -1.0 / right, 1.0 / right], axis=1)  # chord break -> j+1
+            for w in (w_left, w_right):
+                groups.append((bseg, theta, point, (w, w)))
+        return groups
+
     def add_to(self, tp, data) -> None:
-        dyn = data.dyn
-        N, n = dyn.a1.shape
-        cells = np.arange((N - 1) * n).reshape(N - 1, n)
-        m = cells.size
+        n = data.dyn.a1.shape[1]
+        ds = np.diff(data.dyn.s)
         entries, ub, keep, row0 = [], [], [], 0
-        for k, w in enumerate(self._end_slope_weights(np.diff(dyn.s))):
-            for sign in (1.0, -1.0):
-                rows = row0 + cells
-                slope, const = self._slope_entries(tp, data, rows, sign * w)
-                bound, g_const = self._speed_bound(tp, rows, N, k)
-                # sign * slope / r - g <= g_const - sign * const
-                entries += slope + [(r, c, -v) for r, c, v in bound]
-                ub.append((g_const - const).ravel())
-                mask = np.ones((N - 1, n), dtype=bool)
-                if self.linearization is not None:
-                    # An end fixed at rest has s' = 0 and no rate: no row there.
-                    if k == 0 and tp.rest_start:
-                        mask[0] = False
-                    if k == 1 and tp.rest_end:
-                        mask[-1] = False
-                keep.append(mask.ravel())
-                row0 += m
+        for seg, theta, point, weights in self._row_groups(data):
+            cells = np.arange(seg.size * n).reshape(seg.size, n)
+            for k, w in enumerate(weights):
+                for sign in (1.0, -1.0):
+                    rows = row0 + cells
+                    slope, const = self._slope_entries(tp, data, rows, sign * w, seg, theta, point)
+                    bound, g_const = self._speed_bound(tp, rows, seg, k)
+                    # sign * slope / r - g <= g_const - sign * const
+                    entries += slope + [(r, c, -v) for r, c, v in bound]
+                    ub.append((g_const - const).ravel())
+                    mask = np.broadcast_to((ds[seg] > 0.0)[:, None], (seg.size, n)).copy()
+                    if self.linearization is not None:
+                        # An end fixed at rest has s' = 0 and no rate: no row there.
+                        if k == 0 and tp.rest_start:
+                            mask[seg == 0] = False
+                        if k == 1 and tp.rest_end:
+                            mask[seg == ds.size - 1] = False
+                    keep.append(mask.ravel())
+                    row0 += cells.size
         A = tp.sparse_rows(row0, entries)
         keep = np.concatenate(keep)
         ub = np.concatenate(ub)[keep]
@@ -158,20 +206,25 @@ class TorqueRateLimits(ConstraintFamily):
 
     # ------------------------------------------------------------------ rounds
     def grid_rates(self, data, a, b) -> np.ndarray:
-        """Largest |d tau_i / dt| at the two ends of each segment of a grid solution moving at
+        """Largest |d tau_i / dt| the rows see in each segment of a grid solution moving at
         s' = sqrt(b), shape (N-1, n), N m/s (Coulomb jumps excluded)."""
-        dyn, mid = data.dyn, data.mid
+        dyn = data.dyn
         ds = np.diff(dyn.s)
         root = np.sqrt(np.maximum(b, 0.0))
-        a_m = 0.5 * (a[:-1] + a[1:])
-        b_m = np.maximum(b[:-1] + ds * (0.75 * a[:-1] + 0.25 * a[1:]), 0.0)
-        c_m = 0.5 * (root[:-1] + root[1:])
         tau = dyn.a1 * a[:, None] + dyn.a2 * b[:, None] + dyn.a3 * root[:, None] + dyn.gravity
-        tau_m = mid.a1 * a_m[:, None] + mid.a2 * b_m[:, None] + mid.a3 * c_m[:, None] + mid.gravity
-        out = np.zeros_like(tau_m)
-        for k, w in enumerate(self._end_slope_weights(ds)):
-            slope = w[:, :1] * tau[:-1] + w[:, 1:2] * tau_m + w[:, 2:] * tau[1:]
-            out = np.maximum(out, np.abs(slope) * root[k:root.size - 1 + k, None])
+        out = np.zeros((ds.size, dyn.a1.shape[1]))
+        for seg, theta, point, weights in self._row_groups(data):
+            th = theta
+            a_p = (1.0 - th) * a[seg] + th * a[seg + 1]
+            b_p = np.maximum(b[seg] + ds[seg] * ((2 * th - th**2) * a[seg] + th**2 * a[seg + 1]),
+                             0.0)
+            c_p = (1.0 - th) * root[seg] + th * root[seg + 1]
+            tau_p = (point.a1 * a_p[:, None] + point.a2 * b_p[:, None] + point.a3 * c_p[:, None]
+                     + point.gravity)
+            for k, w in enumerate(weights):
+                slope = w[:, :1] * tau[seg] + w[:, 1:2] * tau_p + w[:, 2:] * tau[seg + 1]
+                rate = np.where((ds[seg] > 0)[:, None], np.abs(slope) * root[seg + k, None], 0.0)
+                np.maximum.at(out, seg, rate)
         return out
 
     def reset(self) -> None:
