@@ -125,8 +125,16 @@ def _clarabel(settings=CLARABEL_FAST):
     return ClarabelSolver(), options
 
 
+#: Clarabel settings of the careful retry after a failed fast attempt: its defaults (iterative
+#: refinement on) with shorter steps. The smooth plan of a random PUMA 560 path at N = 1200 stopped
+#: with "InsufficientProgress" after 37 iterations both with the fast settings and with Clarabel's
+#: defaults (step fraction 0.99), and solved with step fraction 0.95 (so SCS, 91,000 iterations on
+#: the bundled default, was not needed).
+CLARABEL_CAREFUL = {"max_step_fraction": 0.95}
+
+
 def _clarabel_careful():
-    return _clarabel({})
+    return _clarabel(CLARABEL_CAREFUL)
 
 
 def _scs():
