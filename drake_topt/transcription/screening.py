@@ -23,8 +23,13 @@ Measured (``analysis/bench_planner.py``, 2 cores shared with other jobs, N = 120
 five random paths on each bundled arm): the screen halves the rows (about 4.3k of 8.5k) and keeps
 the iteration count (21-23), but each iteration costs only 20-25 % less (the cones c^2 <= b and
 e (c_j + c_{j+1}) >= 2 and the collocation stay), which the predictor (about 0.06 s) eats; three
-paths in twelve needed two or three screened solves. Hence ``PlanOptions.row_screening`` is off by
-default: it pays where the inequality rows dominate the program (many families, many joints). Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
+paths in twelve needed two or three screened solves. At N = 4800 the screened pure plan failed
+on five paths in twelve where the complete program solves (the screened solution ends with
+b_N = -1e-6 at the resting end, inside the solver's tolerance, and the time law then stops in the
+last segment), and one smooth plan moved by 2 % in t_f. Smooth plans gained most (solve 0.80-0.84
+of the complete program's). Hence ``PlanOptions.row_screening`` is off by default and
+experimental: it may pay where the inequality rows dominate the program (many families, many
+joints), once the resting-end fragility is repaired. Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
 half-width, acceleration rows by the limit, speed rows as w b <= 1), so one margin fits all.
 """
 
