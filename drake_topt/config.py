@@ -121,7 +121,7 @@ options:
   relaxation_gap_tolerance: 1.0e-6  # relative gap (sqrt(b) - c) / sqrt(b) that is repaired
   repair_improvement: 1.0e-4  # relaxation rounds stop below this relative gain in t_f
   max_repair_rounds: 12       # most solves after the first
-  local_repair: refine        # between grid points: refine the grid there, or tighten the bands
+  local_repair: tighten       # between grid points: tighten the bands there, or refine the grid
 toppra_check: true            # cross-check with Drake's Toppra
 """
 

@@ -59,8 +59,9 @@ class PlanOptions:
     relaxation_gap_tolerance: float = 1e-6  # relative gap (sqrt(b) - c) / sqrt(b) to repair
     repair_improvement: float = 1e-4  # relaxation rounds stop below this relative gain in t_f
     max_repair_rounds: int = 12  # most solves after the first (relaxation and refinement)
-    local_repair: str = "refine"  # limits exceeded between grid points: "refine" the grid there
-    #                               (tighten when that stalls) or "tighten" the bands there
+    local_repair: str = "tighten"  # limits exceeded between grid points: "tighten" the bands
+    #   there by the measured excess (fewer solves: analysis/robustness.py) or "refine" the grid
+    #   there; either falls back to the other when it stops shrinking the excess
 
     def __post_init__(self):
         self.validate()

@@ -272,6 +272,7 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
     tangent, last_kind, previous_time = None, "first", first.solution.traversal_time
     stalled = 0  # refinement rounds in a row that did not shrink the excess by a quarter
     relax_stalled = 0  # relaxation rounds in a row that did not shrink it
+    tight_stalled = 0  # tightening rounds in a row that did not shrink it
     for _ in range(opts.max_repair_rounds):
         v, sol = current.verification, current.solution
         failing = [families[ch.name] for ch in v.failures() if ch.name in families]
@@ -287,14 +288,14 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
             tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
                        else tangent.relinearized(sol.a, sol.b, points))
             data = dataclasses.replace(data, tangent=tangent)
-        elif not v.passed and (stalled >= 2 or opts.local_repair == "tighten") and any(
-                f.accepts_margins for f in failing):
+        elif not v.passed and tight_stalled < 2 and any(f.accepts_margins for f in failing) and (
+                opts.local_repair == "tighten" or stalled >= 2):
             kind, data = "tightening", _tightened(data, failing, current, opts)
         elif not v.passed and stalled < 2 and (refined := _refined(problem, data, tangent,
                                                                     current)) is not None:
             kind = "refinement"
             data, tangent, refined_spans = refined
-        elif not v.passed and any(f.accepts_margins for f in failing):
+        elif not v.passed and tight_stalled < 2 and any(f.accepts_margins for f in failing):
             kind, data = "tightening", _tightened(data, failing, current, opts)  # nothing to split
         else:
             break
@@ -311,15 +312,17 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         record.count(kind, time.perf_counter() - t0)
         record.log(kind, data.grid.num_points, current.solution.traversal_time,
                    current.verification)
+        shrunk = (current.verification.passed or current.verification.worst.max_ratio - 1.0
+                  <= 0.75 * (v.worst.max_ratio - 1.0))
         if kind == "relaxation" and not v.passed:
-            shrunk = current.verification.worst.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
-            relax_stalled = 0 if shrunk or current.verification.passed else relax_stalled + 1
+            relax_stalled = 0 if shrunk else relax_stalled + 1
+        if kind == "tightening":
+            tight_stalled = 0 if shrunk else tight_stalled + 1
         if kind == "refinement":
             # Stalled: the worst sample stays inside the refined segments without shrinking (an
             # excess that moves elsewhere is a new one, and refined in its turn).
             new = current.verification.worst
             inside = np.any((refined_spans[:, 0] <= new.s) & (new.s <= refined_spans[:, 1]))
-            shrunk = new.max_ratio - 1.0 <= 0.75 * (v.worst.max_ratio - 1.0)
             stalled = stalled + 1 if inside and not shrunk else 0
         last_kind = kind
         if current.verification.passed and (

@@ -14,11 +14,16 @@ the planner can repair (with ``PlanOptions.repair``, the default):
   limit with s' = sqrt(b) at those points. Rounds re-linearize at the new solution until the
   dense check passes and the traversal time improves by less than
   ``PlanOptions.repair_improvement`` (relative).
-* **Between grid points.** Where the dense samples still exceed a limit, the segments around them
-  are split (:func:`pieces`, :func:`refine_grid`; the grid becomes non-uniform) and the problem
-  solved again, until the check passes. Where two refinements in a row leave the excess inside
-  the refined segments unshrunk (seen next to Coulomb reversals), the failing torque bands are
-  narrowed locally by 1.5 times the measured excess instead (``PathData.margins``).
+* **Between grid points.** Where the dense samples still exceed a limit, the failing families'
+  bands (torque, velocity, acceleration) are narrowed at the grid points beside the failing
+  segments by 1.5 times the measured excess (``PathData.margins``; ``local_repair="tighten"``,
+  the default), or the segments around them are split (:func:`pieces`, :func:`refine_grid`; the
+  grid becomes non-uniform; ``local_repair="refine"``), and the problem solved again, until the
+  check passes. Either falls back to the other when two rounds in a row leave the excess
+  unshrunk (refinement stalls next to Coulomb reversals and inside a ramp's window at a rest end;
+  families without margins, e.g. the Cartesian speed, are always refined). On 100 random cases
+  (``analysis/robustness.py``) tightening needed 1.21 solves on average against 2.03 for
+  refinement, for a traversal time 0.03 % longer (median; at most 0.36 %).
 
 What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``).
 """

@@ -185,7 +185,7 @@ def test_plan_prints_the_repair_line(tmp_path, capsys):
     problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12"))
     assert main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"]) == 0
     err = capsys.readouterr().err
-    assert "repair: verified after" in err and "refinement" in err
+    assert "repair: verified after" in err and "rounds" in err
 
 
 def test_plan_prints_the_toppra_line(tmp_path, capsys):

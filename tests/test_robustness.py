@@ -157,7 +157,7 @@ def test_a_plan_the_repair_cannot_fix_raises_with_the_best_result(m16ib, m16ib_p
 
 
 def test_repair_record_in_result_json(m16ib, m16ib_path, tmp_path):
-    result = plan(m16ib, m16ib_path, num_points=12)
+    result = plan(m16ib, m16ib_path, num_points=12, options=PlanOptions(local_repair="refine"))
     import json
 
     data = json.loads(result.write_json(tmp_path / "r.json").read_text())["repair"]
@@ -184,7 +184,7 @@ def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
     with pytest.warns(PlanVerificationWarning):
         single = plan(m16ib, m16ib_path, num_points=12, repair=False)
     assert single.verification.worst.max_ratio > 1.01
-    result = plan(m16ib, m16ib_path, num_points=12)
+    result = plan(m16ib, m16ib_path, options=PlanOptions(num_points=12, local_repair="refine"))
     assert result.verification.passed
     assert result.repair.refinement_rounds >= 1 and result.repair.points_added > 0
     ds = np.diff(result.s)
@@ -198,9 +198,9 @@ def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
 
 
 def test_local_tightening_repairs_on_the_same_grid(m16ib, m16ib_path):
-    """local_repair="tighten": the failing bands are narrowed by the measured excess where the
-    dense check fails, the grid stays as it is."""
-    result = plan(m16ib, m16ib_path, options=PlanOptions(num_points=40, local_repair="tighten"))
+    """local_repair="tighten" (the default): the failing bands are narrowed by the measured
+    excess where the dense check fails, the grid stays as it is."""
+    result = plan(m16ib, m16ib_path, num_points=40)
     assert result.verification.passed
     assert result.repair.tightening_rounds >= 1 and result.repair.refinement_rounds == 0
     assert result.num_points == 40 and result.repair.points_added == 0
