@@ -31,7 +31,7 @@ from drake_topt import (InfeasiblePathError, PlanOptions, PlanVerificationError,
 from drake_topt.random_problems import random_problem  # noqa: E402
 
 
-def run_case(robot, seed, max_points, local_repair="refine"):
+def run_case(robot, seed, max_points, local_repair=None):
     problem = random_problem(robot, seed, max_points=max_points)
     t0 = time.perf_counter()
     rec = {"robot": robot.name, "seed": seed, "case": problem.describe(),
@@ -39,8 +39,9 @@ def run_case(robot, seed, max_points, local_repair="refine"):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = plan(robot, problem.path, options=PlanOptions(local_repair=local_repair),
-                          **problem.keywords)
+            options = PlanOptions() if local_repair is None else PlanOptions(
+                local_repair=local_repair)
+            result = plan(robot, problem.path, options=options, **problem.keywords)
         rep = result.repair
         rec.update(outcome="first" if rep.first_passed else "repaired",
                    worst=result.verification.worst.name,
@@ -94,8 +95,9 @@ def main(argv=None):
     p.add_argument("--max-points", type=int, default=2000, help="largest grid size drawn")
     p.add_argument("--out", default="out/robustness")
     p.add_argument("--time-limit", type=float, default=None, help="stop after this many s")
-    p.add_argument("--local-repair", default="refine", choices=("refine", "tighten"),
-                   help="PlanOptions.local_repair (compare the two on the same cases)")
+    p.add_argument("--local-repair", default=None, choices=("refine", "tighten"),
+                   help="PlanOptions.local_repair (default: its default; compare the two on "
+                        "the same cases)")
     p.add_argument("--first-seed", type=int, default=1000)
     args = p.parse_args(argv)
     out = Path(args.out)
