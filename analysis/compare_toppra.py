@@ -38,7 +38,10 @@ def main(argv=None):
     for N in args.sizes:
         print(f"N = {N}", file=sys.stderr, flush=True)
         rec = {"N": N}
-        for label, kw in (("ours_friction", {}), ("ours_rigid", {"friction": False})):
+        # The rigid plan breaks the complete model by the friction it leaves out: the single
+        # solve (repair=False) is what is compared.
+        for label, kw in (("ours_friction", {}),
+                          ("ours_rigid", {"friction": False, "repair": False})):
             runs = [plan(robot, path, num_points=N, **kw) for _ in range(args.runs)]
             r = runs[0]
             rec[label] = {

@@ -45,7 +45,8 @@ def run(robot, path, sizes, label):
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    r = plan(robot, path, num_points=N, objective=objective)
+                    # the scheme itself on uniform grids of N: no repair
+                    r = plan(robot, path, num_points=N, objective=objective, repair=False)
                 rec.update(traversal_time=r.traversal_time, objective_time=r.objective_time,
                            paper_time=None if r.paper_time is None else float(r.paper_time[-1]),
                            max_torque_ratio=r.verification.max_torque_ratio,

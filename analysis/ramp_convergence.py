@@ -43,8 +43,9 @@ def main(argv=None) -> int:
     for name, ramp in shapes.items():
         for n in grids:
             t0 = time.perf_counter()
+            # the scheme itself on uniform grids of N (a repair would change the grid): no repair
             r = plan(robot, path, num_points=n, acceleration_limits=smooth.acceleration_limits,
-                     acceleration_ramp=ramp, jerk_weight=args.jerk_weight)
+                     acceleration_ramp=ramp, jerk_weight=args.jerk_weight, repair=False)
             rows.append({"shape": name, "num_points": n, "traversal_time_s": r.traversal_time,
                          "max_acceleration_ratio": r.verification.max_acceleration_ratio,
                          "passed": r.verification.passed,
