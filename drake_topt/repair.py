@@ -21,9 +21,9 @@ the planner can repair (with ``PlanOptions.repair``, the default):
   grid becomes non-uniform; ``local_repair="refine"``), and the problem solved again, until the
   check passes. Either falls back to the other when two rounds in a row leave the excess
   unshrunk (refinement stalls next to Coulomb reversals and inside a ramp's window at a rest end;
-  families without margins, e.g. the Cartesian speed, are always refined). On 100 random cases
-  (``analysis/robustness.py``) tightening needed 1.21 solves on average against 2.03 for
-  refinement, for a traversal time 0.03 % longer (median; at most 0.36 %).
+  families without margins, e.g. the Cartesian speed, are always refined). On 500 random cases
+  (``analysis/robustness.py``, 336 of them repaired) tightening needed 1.29 solves on average
+  against 2.01 for refinement, for a traversal time 0.03 % longer (median; at most 0.68 %).
 
 What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``).
 """
