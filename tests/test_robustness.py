@@ -8,7 +8,6 @@ here independently of the package: a plant parsed separately from the URDF file,
 matrix, bias and gravity terms, and friction read from the URDF's ``<dynamics>`` in this file.
 """
 
-import dataclasses
 import warnings
 import xml.etree.ElementTree as ET
 
