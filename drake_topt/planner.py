@@ -658,6 +658,15 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
                            (-1, tp.free_end, problem.s_dot_end)):
         if not free:
             b[k], c[k] = value**2, value
+    # Next to an end at rest, b is O(ds |a|): on fine grids that is the solver's absolute
+    # tolerance, and b there can come back ~0 or negative (N = 4800: -1e-6), which would stop the
+    # motion in the end segment. a stays O(1) there, so b is taken from the collocation (8)
+    # itself, b_{k+1} - b_k = ds (a_k + a_{k+1}), where that gives more.
+    ds = np.diff(tp.grid.s)
+    if tp.rest_start and b.size > 2:
+        b[1] = max(b[1], b[0] + ds[0] * (a[0] + a[1]))
+    if tp.rest_end and b.size > 2:
+        b[-2] = max(b[-2], b[-1] - ds[-1] * (a[-2] + a[-1]))
     u0, u1 = problem.path.parameter_interval
     # A ramp pins q'' = 0 at the ends; at a rest end that is a = 0 (a zero-acceleration start).
     ramped = any(getattr(f, "ramp", None) is not None for f in problem.families)

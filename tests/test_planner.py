@@ -330,3 +330,22 @@ def test_two_waypoints_honour_end_slopes_and_flags_are_checked(m16ib, m16ib_path
         plan(m16ib, m16ib_path, num_points=50, verify_tolerance=float("nan"))
     with pytest.raises(ValueError, match="friction"):
         plan(m16ib, m16ib_path, num_points=50, friction="no")
+
+
+def test_fine_grid_rest_end_keeps_a_positive_speed_next_to_the_end(m16ib):
+    """Regression (kind 3 of the guaranteed-plans issue): at N = 4800 on this random path Clarabel
+    returned b = -1e-6 at the grid point next to the resting end (b is O(ds |a|) there, the
+    solver's absolute tolerance), and the time law stopped the motion in the last segment
+    ("the planned path speed vanishes"). b there now comes from the collocation (8)."""
+    Q = np.array([[0.311712, 0.91191, 0.626186, -1.097082, -0.145844, -0.818184],
+                  [-0.289297, -0.269001, 1.516155, -0.895341, 0.419708, -0.626999],
+                  [1.109924, 0.964746, -1.037927, 1.084083, 1.087231, 1.268942],
+                  [0.206864, -0.162632, -0.852077, 1.344305, 0.12786, -1.003574],
+                  [1.139535, 0.91971, 0.300117, -0.388653, -0.217581, -0.818419]])
+    result = plan(m16ib, JointPath.from_waypoints(Q), num_points=4800)
+    assert result.verification.passed
+    assert result.b[-2] > 0 and result.b[1] > 0
+    # The collocation (8) holds in the end segments of the returned grid solution.
+    ds = np.diff(result.s)
+    np.testing.assert_allclose(result.b[-1] - result.b[-2], ds[-1] * (result.a[-2] + result.a[-1]),
+                               rtol=1e-3, atol=1e-9)
