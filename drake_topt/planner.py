@@ -13,7 +13,6 @@ returns only a verified plan or raises ``PlanVerificationError``.
 from __future__ import annotations
 
 import dataclasses
-import math
 import numbers
 import time
 
@@ -21,7 +20,9 @@ import numpy as np
 
 from drake_topt.constraints import (AccelerationLimits, ConstraintFamily, PathData,
                                     families_from_keywords)
+from drake_topt.constraints.base import positive_number
 from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
+from drake_topt.constraints.keywords import LIMIT_KEYWORDS
 from drake_topt.errors import InfeasiblePathError, PlanVerificationError, SolverFailedError
 from drake_topt.options import PlanOptions
 from drake_topt.path import JointPath, PathSamples
@@ -66,9 +67,6 @@ _FAMILY_KEYWORDS = {
     "jerk": ("jerk_weight",), "cartesian_speed": ("cartesian_speed_limit",),
     "torque_rate": ("torque_rate_limits",),
 }
-_KEYWORD_DEFAULTS = {"torque_lower": None, "torque_upper": None, "velocity_limits": "model",
-                     "motor_torque_limits": None, "acceleration_limits": None, "jerk_weight": 0.0,
-                     "cartesian_speed_limit": None, "torque_rate_limits": None}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -439,14 +437,6 @@ def _verification_error(problem: _Problem, result: PlanResult) -> PlanVerificati
 
 
 # ------------------------------------------------------------------------------------ validate
-def _check_speed(value, what):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
-            or value < 0:
-        raise ValueError(f"{what} must be a finite number >= 0 (a path speed ds/dt in 1/s), "
-                         f"got {value!r}")
-    return float(value)
-
-
 def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints) -> _Problem:
     """Check the public arguments and build the families; returns the :class:`_Problem`."""
     if not isinstance(robot, Robot):
@@ -456,8 +446,9 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
     if path.num_joints != robot.num_joints:
         raise ValueError(f"the path has dimension {path.num_joints} but robot {robot.name!r} has "
                          f"{robot.num_joints} joints")
-    s_dot_start = _check_speed(s_dot_start, "s_dot_start")
-    s_dot_end = _check_speed(s_dot_end, "s_dot_end")
+    s_dot_start = positive_number(s_dot_start, "s_dot_start (path speed ds/dt, 1/s)",
+                                  allow_zero=True)
+    s_dot_end = positive_number(s_dot_end, "s_dot_end (path speed ds/dt, 1/s)", allow_zero=True)
     families = families_from_keywords(robot, **limits)
     extra = list(constraints or ())
     for fam in extra:
@@ -469,8 +460,7 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
         if not same:
             continue
         keywords = _FAMILY_KEYWORDS.get(fam.name, ())
-        given = [k for k in keywords if k in _KEYWORD_DEFAULTS
-                 and not _is_default(limits[k], _KEYWORD_DEFAULTS[k])]
+        given = [k for k in keywords if not _is_default(limits[k], LIMIT_KEYWORDS[k])]
         if given:
             raise ValueError(f"two {fam.name!r} families: the keyword(s) {given} and a "
                              f"{type(fam).__name__} in constraints; give one of them")

@@ -110,8 +110,7 @@ def test_screen_leaves_the_complete_program_and_counts_its_rows(m16ib, default_p
     from drake_topt.solve import attempts_for, solve_transcription
 
     problem = planner._validate(m16ib, default_path, 0.0, 0.0, PlanOptions(num_points=600),
-                                dict(planner._KEYWORD_DEFAULTS, acceleration_ramp=None,
-                                     cartesian_frame=None), ())
+                                dict(planner.LIMIT_KEYWORDS), ())
     data = planner._path_data(problem, planner.Grid(planner.initial_grid(600, default_path)))
     tp = planner._transcribe(problem, data)
     rows = [b.evaluator().num_constraints() for b in tp.prog.linear_constraints()]
