@@ -214,18 +214,12 @@ def robot_label(robot) -> str:
 
 
 def load_robot(robot):
-    """A bundled robot by name, a model file (URDF, SDFormat, MJCF, xacro, directives), or a
-    :class:`~drake_topt.robot_spec.RobotSpec`; an unknown name lists the bundled ones."""
-    from drake_topt.robot import BUNDLED_MODELS, Robot
+    """A problem's robot: a bundled name, a model file (URDF, SDFormat, MJCF, xacro, directives)
+    or a :class:`~drake_topt.robot_spec.RobotSpec` (:func:`drake_topt.robot.load_robot`); an
+    unknown name gets an error listing the bundled ones."""
+    from drake_topt.robot import load_robot as load
 
-    if isinstance(robot, RobotSpec):
-        return robot.build()
-    if robot in BUNDLED_MODELS:
-        return Robot.bundled(robot)
-    if not Path(robot).is_file():
-        raise ValueError(f"unknown robot {robot!r}: neither a bundled model "
-                         f"({', '.join(sorted(BUNDLED_MODELS))}) nor a model file")
-    return Robot.from_file(Path(robot))
+    return load(robot)
 
 
 def load_path(problem: PlanProblem, robot=None):
