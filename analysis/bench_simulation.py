@@ -7,17 +7,17 @@ m16ib; on the other arms its ramp and jerk weight with acceleration limits of 10
 velocity limits).
 
 For each arm and plan: the real-time factor of :func:`drake_topt.simulate` with its defaults
-(discrete arm stepped once per 1 ms servo period, saturating drive; median of ``--runs``), in
-wall-clock time and in the process's CPU time (which a machine shared with other jobs does not
-slow down), and the
-relative differences of the headline metrics (peak tracking error, peak TCP error, peak torque
-deviation, peak accelerometer deviation) to a reference run of the same model with a plant step
-``--reference-substeps`` times shorter. With ``--continuous`` also the continuous model (Drake's
+(discrete arm stepped four times per 1 ms servo period, saturating drive; median of
+``--runs``), in wall-clock time and in the process's CPU time (which a machine shared with other
+jobs does not slow down), and the relative differences of the headline metrics (peak tracking
+error, peak TCP error, peak torque deviation, peak accelerometer deviation) to a reference run of
+the same model with a plant step of the servo period / ``--reference-substeps`` (40: ten times
+shorter than the default step). With ``--continuous`` also the continuous model (Drake's
 MultibodyPlant, tanh-smoothed friction, radau3 at accuracy 1e-6), which has a different friction
 model; it is slow on the PUMA 560.
 
     PYTHONPATH=. python analysis/bench_simulation.py [--runs 3] [--num-points 1200] [--arms m16ib puma560
-        iiwa14_class] [--reference-substeps 20] [--continuous] [--out bench.json]
+        iiwa14_class] [--reference-substeps 40] [--continuous] [--out bench.json]
 """
 
 import argparse
@@ -71,7 +71,7 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--num-points", type=int, default=1200)
     parser.add_argument("--arms", nargs="+", default=["m16ib", "puma560", "iiwa14_class"])
-    parser.add_argument("--reference-substeps", type=int, default=20)
+    parser.add_argument("--reference-substeps", type=int, default=40)
     parser.add_argument("--continuous", action="store_true",
                         help="also compare with the continuous model (slow)")
     parser.add_argument("--out", default=None, help="write the results as JSON here")
@@ -83,6 +83,7 @@ def main(argv=None):
 
     warnings.simplefilter("ignore")
     rows = []
+    first_call = None
     for arm in args.arms:
         robot, path, drive = load_arm(arm)
         plans = {"time-optimal": plan(robot, path, num_points=args.num_points),
@@ -92,6 +93,12 @@ def main(argv=None):
         for name, result in plans.items():
             print(f"{arm}, {name} plan (t_f = {result.traversal_time:.3f} s): {args.runs} runs "
                   "and a reference ...", file=sys.stderr, flush=True)
+            if first_call is None:
+                # The first simulation of a process loads the compiled arm step (Numba's cache;
+                # after a fresh install it compiles it): timed apart from the runs.
+                start = time.perf_counter()
+                simulate(robot, result, drive=drive)
+                first_call = time.perf_counter() - start
             rtf, cpu_rtf, wall = [], [], []
             for _ in range(args.runs):
                 start = time.perf_counter()
@@ -124,7 +131,8 @@ def main(argv=None):
             rows.append(row)
 
     print(f"\nN = {args.num_points}, median of {args.runs} runs; reference: plant step "
-          f"servo period / {args.reference_substeps}\n")
+          f"servo period / {args.reference_substeps}; the process's first simulation (loading or "
+          f"compiling the arm step) took {first_call:.2f} s and is not counted\n")
     head = " | ".join(f"{label} diff" for _, label in METRICS)
     print(f"| arm | plan | t_f [s] | simulated [s] | real-time factor (min-max) | CPU-time "
           f"real-time factor | whole call [s] | saturated [%] | {head} |")

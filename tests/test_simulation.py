@@ -568,3 +568,52 @@ def test_seven_joint_fixture_and_its_drive_load():
     drive = load_drive_parameters(fixture / "drive.yaml").resolved(arm)  # checks J_m = rotor
     assert arm.num_joints == 7 and drive.kp.shape == (7,) and drive.servo_rate == 1000.0
     assert np.all(arm.coulomb > 0) and np.all(arm.viscous > 0) and np.all(arm.gear_ratio > 1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_stick_slip_friction_step_solves_random_box_problems_exactly(seed):
+    # The friction torque of one step is the unique solution of the box QP
+    # min 1/2 f'Wf + y'f, |f| <= Fc. Against scipy's bounded least squares on the same problem
+    # (W = L L': 1/2 |L'f + L^-1 y|^2), on random ill-conditioned W (condition up to about 1e4,
+    # like an arm's mass matrix), joints without friction, and warm starts right, wrong or empty.
+    from scipy.linalg import cholesky, solve_triangular
+    from scipy.optimize import lsq_linear
+
+    from drake_topt.systems.arm_step import coulomb_friction_step
+
+    rng = np.random.default_rng(seed)
+    for _ in range(150):
+        n = int(rng.integers(1, 8))
+        Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        W = (Q * np.logspace(0, rng.uniform(0, 4), n)) @ Q.T * 10.0 ** rng.uniform(-4, 0)
+        W = 0.5 * (W + W.T)
+        coulomb = np.abs(rng.normal(size=n)) + 0.01
+        coulomb[rng.random(n) < 0.2] = 0.0
+        y = rng.normal(size=n) * np.abs(W).max() * coulomb.max() * rng.uniform(0.1, 3.0)
+        warm = rng.choice([-1.0, 0.0, 1.0], size=n) * coulomb * rng.choice([1.0, 0.5], size=n)
+        f = coulomb_friction_step(W, y, coulomb, warm)
+        rubbing = coulomb > 0  # the joints without friction have f = 0: not unknowns
+        reference = np.zeros(n)
+        if rubbing.any():
+            L = cholesky(W[np.ix_(rubbing, rubbing)], lower=True)
+            reference[rubbing] = lsq_linear(
+                L.T, -solve_triangular(L, y[rubbing], lower=True),
+                bounds=(-coulomb[rubbing], coulomb[rubbing]), tol=1e-13, method="bvls").x
+        v_plus = y + W @ f
+        scale = np.abs(y).max() + np.abs(W).max() * coulomb.max()
+        assert np.all(np.abs(f) <= coulomb * (1 + 1e-12))
+        stuck = np.abs(f) < coulomb * (1 - 1e-9)
+        assert np.all(np.abs(v_plus[stuck]) <= 1e-9 * scale)          # stuck joints stop
+        assert np.all((f * v_plus)[~stuck] <= 1e-9 * scale * coulomb.max())  # slide against v+
+        np.testing.assert_allclose(f, reference, atol=1e-7 * max(coulomb.max(), 1e-12))
+
+
+def test_default_plant_step_is_a_quarter_servo_period(robot, smooth_plan):
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_topt.simulation.diagram import DEFAULT_SUBSTEPS
+
+    systems = add_flexible_robot(builder=DiagramBuilder(), robot=robot,
+                                 drive=flexible_drive(robot), plan=smooth_plan)
+    assert systems.arm.substeps == DEFAULT_SUBSTEPS == 4
+    assert systems.plant_time_step == pytest.approx(systems.servo_period / 4)

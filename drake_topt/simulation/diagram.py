@@ -25,8 +25,10 @@ discontinuous at zero speed. With ``plant_time_step > 0`` (the default) links, s
 motors are one discrete system, :class:`~drake_topt.systems.FlexibleJointArm`: a fixed step that
 is trapezoidal (A-stable, no numerical damping) on the springs, dampers and motors, and solves
 stick-slip Coulomb friction implicitly at every step (a joint under a load below Fc stops and
-sticks; there is no smoothing speed and no stiff ODE). The servo, the sources and the loggers are
-Drake systems; the diagram has no continuous state, so the simulator only runs periodic events.
+sticks; there is no smoothing speed and no stiff ODE), at a quarter of the servo period by
+default; the step's arithmetic is compiled (:mod:`drake_topt.systems.arm_step`). The servo, the
+sources and the loggers are Drake systems; the diagram has no continuous state, so the simulator
+only runs periodic events.
 
 With ``plant_time_step = 0`` the plant is Drake's continuous ``MultibodyPlant`` with the motors of
 :class:`~drake_topt.systems.FlexibleJointDrive` and Coulomb friction smoothed as
@@ -47,12 +49,20 @@ import numpy as np
 from drake_topt.simulation.reference import (DeflectionCompensation, deflection_torque,
                                              extend_with_hold, plan_parts)
 
-__all__ = ["FlexibleRobotSystems", "add_flexible_robot", "DEFAULT_PLANT_TIME_STEP"]
+__all__ = ["FlexibleRobotSystems", "add_flexible_robot", "DEFAULT_PLANT_TIME_STEP",
+           "DEFAULT_SUBSTEPS"]
 
-#: Default step of the discrete arm: None, one step per servo period (1 ms at the default 1 kHz).
-#: The trapezoidal springs keep the metrics within 2 % of a run at a step 20 times shorter on the
-#: bundled arms and the 7-joint fixture (``analysis/bench_simulation.py``).
+#: Default step of the discrete arm: None, a quarter of the servo period (0.25 ms at the default
+#: 1 kHz; the rigid-body terms are evaluated once per servo period, the springs, motors and
+#: friction at every step). Against a run with a step 40 times shorter than the servo period, one
+#: step per period left the peak accelerometer deviation 2.7 % off on the 7-joint fixture (the
+#: trapezoidal rule's frequency warping on the spring modes); four keep every metric within
+#: 0.3 % on the bundled arms and the fixture, at no measurable cost
+#: (``analysis/bench_simulation.py``).
 DEFAULT_PLANT_TIME_STEP = None
+
+#: Plant steps per servo period when ``plant_time_step`` is None.
+DEFAULT_SUBSTEPS = 4
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class FlexibleRobotSystems:
@@ -203,7 +213,8 @@ def add_flexible_robot(*, builder, robot, drive, plan,
             (``robot.motor_torque_upper``), as a real drive does (default). False keeps the ideal
             drive, which applies whatever the controller asks.
         plant_time_step: step of the discrete arm, s; must divide the servo period (default
-            None: the servo period). 0 selects the continuous model (see the module docstring).
+            None: the servo period / :data:`DEFAULT_SUBSTEPS`). 0 selects the continuous model
+            (see the module docstring).
         coulomb_smoothing: continuous plant only: v_eps of
             :class:`~drake_topt.systems.CoulombFriction`, rad/s.
         hold_time: length of the hold segment appended to the plan, s (beyond it the sources
@@ -226,7 +237,7 @@ def add_flexible_robot(*, builder, robot, drive, plan,
     params = drive.resolved(robot)
     servo_period = 1.0 / params.servo_rate
     if plant_time_step is None:
-        plant_time_step = servo_period
+        plant_time_step = servo_period / DEFAULT_SUBSTEPS
     plant_time_step = _check_time("plant_time_step", plant_time_step, allow_zero=True)
     if plant_time_step > 0:
         ratio = servo_period / plant_time_step

@@ -100,8 +100,8 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
         settle_time: simulated time after the end of the plan, s.
         simulator_config: Drake's ``SimulatorConfig``; default :func:`default_simulator_config`.
             Its integrator fields apply to the continuous plant only (``plant_time_step=0``).
-        plant_time_step: step of the discrete arm, s (None: the servo period); 0 = continuous
-            plant with smoothed Coulomb friction (see :func:`add_flexible_robot`).
+        plant_time_step: step of the discrete arm, s (None: a quarter of the servo period);
+            0 = continuous plant with smoothed Coulomb friction (see :func:`add_flexible_robot`).
         coulomb_smoothing, deflection_compensation, saturate_motor_torque,
             log_period: see :func:`add_flexible_robot`. The motor command is clipped at the motor
             torque limits by default.

@@ -18,8 +18,9 @@ Coulomb law at the *end* of the step, i.e. the solution of the box-constrained p
 
     v+ = v_free + W tau_f,   |tau_f,i| <= Fc_i,   tau_f,i = -Fc_i sgn(v+_i) where v+_i != 0
 
-(W = h A^-1 / theta, A the step's symmetric positive-definite velocity matrix), found by
-projected Gauss-Seidel warm-started from the previous step. This is stick-slip friction solved
+(W = h A^-1 / theta, A the step's symmetric positive-definite velocity matrix), found by block
+principal pivoting started from the previous step's stuck / sliding partition
+(:func:`~drake_topt.systems.arm_step.coulomb_friction_step`). This is stick-slip friction solved
 implicitly: a joint whose load stays below Fc stops exactly and stays stuck, with no smoothing
 speed and no stiff ODE, so the step size is set by the accuracy wanted on the spring modes only.
 The motor equations are diagonal, so they are eliminated per joint and the step solves one n x n
@@ -36,6 +37,8 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+
+from drake_topt.systems.arm_step import PARAM_ROWS, arm_update
 
 __all__ = ["FlexibleJointArm"]
 
@@ -81,9 +84,11 @@ class FlexibleJointArm(LeafSystem):
     No output depends on the input (all come from the state), so a controller that reads the
     states and writes ``motor_torque`` forms no algebraic loop.
 
-    State (discrete, period ``time_step * substeps``): [q, q_dot, q_ddot, theta / r,
-    theta_dot / r, tau_f] (6n; the motor state link side), tau_f the last friction torque (N m,
-    link side; the solver's warm start).
+    State (discrete, period ``time_step * substeps``), three groups: [q, q_dot] (the
+    ``link_state`` port), [theta, theta_dot] (the ``motor_state`` port) and [q_ddot, tau_f,
+    q_mid, q_dot_mid] (4n): the mean acceleration of the last period, the last friction torque
+    (N m, link side; the solver's warm start) and the predicted middle of the next period, where
+    M, c and tau_g are evaluated.
 
     Args:
         plant: a finalized ``MultibodyPlant`` of the links whose mass matrix holds no reflected
@@ -130,43 +135,35 @@ class FlexibleJointArm(LeafSystem):
         self._Jr = self.motor_inertia * r ** 2          # motor inertia, link side
         Ke = th * h * self.stiffness + self.damping    # spring/damper on the theta-velocities
         den = self._Jr / th + h * (Ke + self.motor_viscous * r ** 2)
-        self._Ke, self._den = Ke, den
-        self._beta = h * Ke / den
-        self._link_diag = h * (Ke * (1.0 - self._beta) + self.viscous)
-        self._has_friction = bool(np.any(self.coulomb > 0))
-        self._coulomb_list = self.coulomb.tolist()
-        self._diagonal = np.diag_indices(n)
-        self._hK = h * self.stiffness
-        self._inv_den = 1.0 / den
-        self._link_diag_matrix = np.diag(self._link_diag)
-        self._hKe = h * Ke
-        self._c_psi = (self._Jr / th) / den
-        self._drive_gain = h * r / den
-
+        beta = h * Ke / den
+        params = {"link_diag": h * (Ke * (1.0 - beta) + self.viscous), "hK": h * self.stiffness,
+                  "hKe": h * Ke, "c_psi": (self._Jr / th) / den, "inv_den": 1.0 / den,
+                  "beta": beta, "coulomb": self.coulomb, "drive_gain": h * r / den,
+                  "gear_ratio": r}
+        self._params = np.array([params[row] for row in PARAM_ROWS])
         self._period = self.time_step * self.substeps
-        self._inv_period = 1.0 / self._period
-        self._state = self.DeclareDiscreteState(6 * n)
+        self._middle = slice(2 * n, 4 * n)
+        # Three discrete groups, the first two the state output ports the loop reads (no Python
+        # runs to evaluate them): [q, q_dot] (link side), [theta, theta_dot] (motor side), and
+        # aux = [mean q_ddot of the last period, the last friction torque (the solver's warm
+        # start), the predicted middle of the next period (2n)].
+        self._link_group = self.DeclareDiscreteState(2 * n)
+        self._motor_group = self.DeclareDiscreteState(2 * n)
+        self._aux_group = self.DeclareDiscreteState(4 * n)
         self.motor_torque_input = self.DeclareVectorInputPort("motor_torque", n)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.time_step * self.substeps, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        self.link_state_output = self.DeclareStateOutputPort("link_state", self._link_group)
+        self.motor_state_output = self.DeclareStateOutputPort("motor_state", self._motor_group)
         ticket = {self.xd_ticket()}
-        self.link_state_output = self.DeclareVectorOutputPort(
-            "link_state", 2 * n, lambda c, y: y.SetFromVector(self._x(c)[:2 * n]),
-            prerequisites_of_calc=ticket)
-        r2 = np.concatenate([self.gear_ratio, self.gear_ratio])
-        self.motor_state_output = self.DeclareVectorOutputPort(
-            "motor_state", 2 * n, lambda c, y: y.SetFromVector(self._x(c)[3 * n:5 * n] * r2),
-            prerequisites_of_calc=ticket)
         self.link_acceleration_output = self.DeclareVectorOutputPort(
-            "link_acceleration", n, lambda c, y: y.SetFromVector(self._x(c)[2 * n:3 * n]),
+            "link_acceleration", n, lambda c, y: y.SetFromVector(
+                c.get_discrete_state(self._aux_group).get_value()[:n]),
             prerequisites_of_calc=ticket)
         self.spring_torque_output = self.DeclareVectorOutputPort(
-            "spring_torque", n, lambda c, y: y.SetFromVector(self.spring_torque(self._x(c))),
+            "spring_torque", n, lambda c, y: y.SetFromVector(self.spring_torque(c)),
             prerequisites_of_calc=ticket)
 
     # ------------------------------------------------------------------ state helpers
-    def _x(self, context):
-        return context.get_discrete_state(self._state).get_value()
-
     def set_state(self, context, *, q, q_dot, theta, theta_dot) -> None:
         """Set q, q_dot (rad, rad/s, link side) and theta, theta_dot (motor side), shape (n,)
         each; the acceleration and friction memory start at zero."""
@@ -176,100 +173,36 @@ class FlexibleJointArm(LeafSystem):
             if part.shape != (n,) or not np.all(np.isfinite(part)):
                 raise ValueError(f"{name} must be {n} finite values, got {part}")
         q, q_dot, theta, theta_dot = parts
-        r = self.gear_ratio
-        context.SetDiscreteState(self._state, np.concatenate(
-            [q, q_dot, np.zeros(n), theta / r, theta_dot / r, np.zeros(n)]))
+        context.SetDiscreteState(self._link_group, np.concatenate([q, q_dot]))
+        context.SetDiscreteState(self._motor_group, np.concatenate([theta, theta_dot]))
+        context.SetDiscreteState(self._aux_group, np.concatenate([np.zeros(2 * n), q, q_dot]))
 
-    def spring_torque(self, x) -> np.ndarray:
-        """tau_s (N m, link side) of a state vector x (layout of the class docstring)."""
+    def spring_torque(self, context) -> np.ndarray:
+        """tau_s = K (theta / r - q) + D (theta' / r - q') (N m, link side) at the context's
+        state."""
         n = self.num_joints
-        return (self.stiffness * (x[3 * n:4 * n] - x[:n])
-                + self.damping * (x[4 * n:5 * n] - x[n:2 * n]))
+        link = context.get_discrete_state(self._link_group).get_value()
+        motor = context.get_discrete_state(self._motor_group).get_value() / np.concatenate(
+            [self.gear_ratio, self.gear_ratio])
+        return (self.stiffness * (motor[:n] - link[:n])
+                + self.damping * (motor[n:] - link[n:]))
 
     # ------------------------------------------------------------------ the step
     def _update(self, context, discrete_state):
-        # The trapezoidal rule (theta = 1/2) written out, with the motor state kept link side
-        # (phi = theta / r, psi = theta_dot / r): every numpy call costs microseconds here, and
-        # this runs once per servo period.
-        n, h = self.num_joints, self.time_step
-        x = self._x(context)  # read only: every update below makes new arrays
-        q, v = x[:n], x[n:2 * n]
-        phi, psi, f = x[3 * n:4 * n], x[4 * n:5 * n], x[5 * n:]
-        # The rigid-body terms at the predicted middle of the update period, for all its substeps
-        # (they change on the time scale of the motion; the springs, which do not, are
-        # substepped). The midpoint makes them second-order accurate in the period.
+        # The step itself is compiled (drake_topt.systems.arm_step); here only the plant's
+        # three calls for the rigid-body terms.
+        link = context.get_discrete_state(self._link_group).get_value()
+        motor = context.get_discrete_state(self._motor_group).get_value()
+        aux = context.get_discrete_state(self._aux_group).get_value()
+        # The rigid-body terms at the predicted middle of the update period (kept in aux), for
+        # all its substeps: they change on the time scale of the motion; the springs, which do
+        # not, are substepped. The midpoint makes them second-order accurate in the period.
         plant, ctx = self._plant, self._plant_context
-        plant.SetPositionsAndVelocities(ctx, x[:2 * n] + (0.5 * self._period) * x[n:3 * n])
-        M2 = 2.0 * plant.CalcMassMatrix(ctx)                      # M / theta
-        h_rest = h * (plant.CalcGravityGeneralizedForces(ctx) - plant.CalcBiasTerm(ctx))
-        G = 2.0 * np.linalg.inv(M2 + self._link_diag_matrix)      # A^-1 / theta
-        W = h * G                                                  # h A^-1 / theta
-        drive = self.motor_torque_input.Eval(context) * self._drive_gain  # h r u / den
-        v_start = v
-        for _ in range(self.substeps):
-            hS0 = self._hK * (phi - q)
-            # theta-velocities: psi_bar = alpha + beta v_bar (motor eliminated per joint)
-            alpha = self._c_psi * psi + drive - self._inv_den * hS0
-            y = G @ (M2 @ v + hS0 + self._hKe * alpha + h_rest) - v  # v+ if f = 0
-            if self._has_friction:
-                f = self._friction(W, y, f)
-                y = y + W @ f
-            v_bar = 0.5 * (v + y)
-            psi_bar = alpha + self._beta * v_bar
-            psi = 2.0 * psi_bar - psi
-            q = q + h * v_bar
-            phi = phi + h * psi_bar
-            v = y
-        discrete_state.set_value(self._state, np.concatenate(
-            [q, v, (v - v_start) * self._inv_period, phi, psi, f]))
-
-    def _friction(self, W, y_free, f_warm):
-        """The friction torque (N m, link side) of the box problem of the module docstring.
-
-        Two guesses first, each checked against the Coulomb law: (1) every joint with friction
-        slides the way its frictionless velocity points; (2) the joints that were stuck at the
-        last step (|f_warm| < Fc) stay stuck (their torques from one small linear solve) and the
-        others slide. Otherwise projected Gauss-Seidel, warm-started from ``f_warm``, in plain
-        floats (for n <= 7 joints several times faster than numpy's per-call overhead)."""
-        Fc = self.coulomb
-        slide = -Fc * np.sign(y_free)
-        if np.all(np.abs(y_free) > np.abs(W) @ Fc):  # no friction torque can reverse a joint
-            return slide
-        y = y_free + W @ slide
-        if np.all((y * y_free > 0) | (Fc == 0)):
-            return slide
-        stuck = np.abs(f_warm) < Fc
-        if stuck.all():
-            f = -np.linalg.solve(W, y_free)
-            if np.all(np.abs(f) <= Fc):
-                return f
-        elif stuck.any():
-            f = np.where(stuck, 0.0, slide)
-            rest = y_free + W @ f
-            f[stuck] = -np.linalg.solve(W[np.ix_(stuck, stuck)], rest[stuck])
-            y = rest + W[:, stuck] @ f[stuck]
-            if (np.all(np.abs(f[stuck]) <= Fc[stuck])
-                    and np.all((y * f <= 0)[~stuck])):
-                return f
-        Fc = self._coulomb_list
-        n = len(Fc)
-        f_arr = np.clip(f_warm, -self.coulomb, self.coulomb)
-        y = (y_free + W @ f_arr).tolist()
-        f = f_arr.tolist()
-        W = W.tolist()
-        for _ in range(100):
-            change = 0.0
-            for i in range(n):
-                c = Fc[i]
-                if c == 0.0:
-                    continue
-                new = min(max(f[i] - y[i] / W[i][i], -c), c)
-                delta = new - f[i]
-                if delta != 0.0:
-                    f[i] = new
-                    for j in range(n):
-                        y[j] += W[j][i] * delta
-                    change = max(change, abs(delta) / c)
-            if change < 1e-7:
-                break
-        return np.array(f)
+        plant.SetPositionsAndVelocities(ctx, aux[self._middle])
+        link, motor, aux = arm_update(
+            link, motor, aux, plant.CalcMassMatrix(ctx), plant.CalcGravityGeneralizedForces(ctx),
+            plant.CalcBiasTerm(ctx), self.motor_torque_input.Eval(context), self._params,
+            self.time_step, self.substeps, self._period)
+        discrete_state.set_value(self._link_group, link)
+        discrete_state.set_value(self._motor_group, motor)
+        discrete_state.set_value(self._aux_group, aux)
