@@ -617,3 +617,48 @@ def test_default_plant_step_is_a_quarter_servo_period(robot, smooth_plan):
                                  drive=flexible_drive(robot), plan=smooth_plan)
     assert systems.arm.substeps == DEFAULT_SUBSTEPS == 4
     assert systems.plant_time_step == pytest.approx(systems.servo_period / 4)
+
+
+def test_tool_accelerometer_matches_drakes_accelerometer_system():
+    # SimulationResult's accelerometer (tool_kinematics, from the logged motion) against Drake's
+    # own Accelerometer system at the tool frame, fed by a continuous plant whose generalized
+    # forces make it accelerate exactly as given.
+    from pydrake.multibody.tree import MultibodyForces
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.sensors import Accelerometer
+
+    from drake_topt.simulation.result import tool_kinematics
+
+    robot = Robot.bundled("m16ib")
+    builder = DiagramBuilder()
+    plant, _ = robot.make_plant(builder)
+    tool = plant.GetFrameByName(robot.tool_frame)
+    sensor = builder.AddSystem(Accelerometer(
+        body=tool.body(), X_BS=tool.GetFixedPoseInBodyFrame(),
+        gravity_vector=plant.gravity_field().gravity_vector()))
+    builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    sensor.get_body_velocities_input_port())
+    builder.Connect(plant.get_body_spatial_accelerations_output_port(),
+                    sensor.get_body_accelerations_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.get_actuation_input_port().FixValue(plant_context, np.zeros(plant.num_actuators()))
+    rng = np.random.default_rng(3)
+    K, n = 5, robot.num_joints
+    q = rng.uniform(-1, 1, (K, n))
+    v, vdot = rng.uniform(-2, 2, (K, n)), rng.uniform(-5, 5, (K, n))
+    ours = tool_kinematics(robot, q, v, vdot)[1]
+    forces = MultibodyForces(plant)
+    for k in range(K):
+        plant.SetPositions(plant_context, q[k])
+        plant.SetVelocities(plant_context, v[k])
+        plant.CalcForceElementsContribution(plant_context, forces)
+        tau = plant.CalcInverseDynamics(plant_context, vdot[k], forces)
+        plant.get_applied_generalized_force_input_port().FixValue(plant_context, tau)
+        np.testing.assert_allclose(plant.get_generalized_acceleration_output_port().Eval(
+            plant_context), vdot[k], atol=1e-8)
+        drake = sensor.get_measurement_output_port().Eval(
+            sensor.GetMyContextFromRoot(context))
+        np.testing.assert_allclose(ours[k], drake, rtol=1e-9, atol=1e-9)
