@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import weakref
+
 import numpy as np
 
 __all__ = ["PathDynamics", "compute_path_dynamics", "inverse_dynamics"]
@@ -89,8 +91,11 @@ def compute_path_dynamics(robot, samples, *, friction: bool = True) -> PathDynam
 def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=None) -> np.ndarray:
     """Torque of the complete model (1) for samples of a motion, computed independently of (2).
 
-    Uses Drake's recursive inverse dynamics (``CalcInverseDynamics``) with gravity and joint
-    damping from ``CalcForceElementsContribution``, plus Coulomb friction ``Fc sgn(q')``.
+    The rigid-body part with gravity and joint damping is Drake's ``CalcInverseDynamics`` (with
+    ``CalcForceElementsContribution``) or, for many samples of a tree of revolute, prismatic and
+    weld joints, the same quantity from :class:`~drake_topt.batched_dynamics.BatchedInverseDynamics`
+    (a Newton-Euler pass vectorized over the samples, checked against Drake when it is built);
+    plus Coulomb friction ``Fc sgn(q')``.
 
     Args:
         q, v, vdot: shape (K, n): rad, rad/s, rad/s^2.
@@ -102,24 +107,38 @@ def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=N
     Returns:
         shape (K, n), N m, link side.
     """
-    from pydrake.multibody.tree import MultibodyForces
-
-    plant = robot.plant
-    context = plant.CreateDefaultContext()
-    forces = MultibodyForces(plant)
     q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
-    out = np.empty_like(q)
-    # Drake has no batched inverse dynamics: one call per sample, with the per-call overhead kept
-    # small (one state write, bound methods).
-    state = np.hstack([q, v])
-    set_state = plant.SetPositionsAndVelocities
-    calc_forces, calc_id = plant.CalcForceElementsContribution, plant.CalcInverseDynamics
-    for k in range(q.shape[0]):
-        set_state(context, state[k])
-        calc_forces(context, forces)
-        out[k] = calc_id(context, vdot[k], forces)
+    batched = _batched_model(robot) if q.shape[0] >= _BATCH_FROM else None
+    out = batched(q, v, vdot) if batched is not None else _drake_inverse_dynamics(robot, q, v, vdot)
     if friction:
         out += robot.coulomb * (np.sign(v) if coulomb_sign is None else coulomb_sign)
     else:
         out -= robot.viscous * v  # remove the joint damping that the force elements applied
     return out
+
+
+#: Fewest samples for which :func:`inverse_dynamics` uses the batched model (below, Drake's
+#: per-sample call is as fast).
+_BATCH_FROM = 64
+
+_BATCHED = weakref.WeakKeyDictionary()
+
+
+def _batched_model(robot):
+    """The robot's :class:`BatchedInverseDynamics`, built once (None if its plant is not one
+    the batched model covers or does not match Drake at the self-check)."""
+    from drake_topt.batched_dynamics import BatchedInverseDynamics
+
+    try:
+        return _BATCHED[robot]
+    except KeyError:
+        model = BatchedInverseDynamics.for_plant(robot.plant)
+        _BATCHED[robot] = model
+        return model
+
+
+def _drake_inverse_dynamics(robot, q, v, vdot) -> np.ndarray:
+    """Drake's inverse dynamics with the force elements (gravity, joint damping), per sample."""
+    from drake_topt.batched_dynamics import drake_inverse_dynamics
+
+    return drake_inverse_dynamics(robot.plant, q, v, vdot)

@@ -15,6 +15,9 @@ options:
   num_points: 150
 """
 
+#: Options whose first solve breaks the limits between grid points (velocity by 6 %).
+COARSE = "num_points: 12\n  midpoint_rows: false"
+
 
 def test_plan_from_a_problem_file(tmp_path):
     problem = tmp_path / "problem.yaml"
@@ -155,9 +158,9 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 
 def test_cli_warnings_are_one_line(tmp_path, capsys):
     problem = tmp_path / "coarse.yaml"
-    # The paper's single solve (repair off): a coarse grid leaves the torque above its limits
-    # between grid points, and the plan comes back with the warning.
-    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12\n  repair: false"))
+    # The paper's single solve (repair off, rows at the grid points only): a coarse grid leaves
+    # the velocity above its limits between grid points, and the plan comes back with the warning.
+    problem.write_text(PROBLEM.replace("num_points: 150", COARSE + "\n  repair: false"))
     code = main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"])
     err = capsys.readouterr().err
     assert code == 3
@@ -168,7 +171,7 @@ def test_cli_warnings_are_one_line(tmp_path, capsys):
 
 def test_an_unrepaired_plan_is_one_error_line_and_written_for_inspection(tmp_path, capsys):
     problem = tmp_path / "coarse.yaml"
-    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12\n  max_repair_rounds: 0"))
+    problem.write_text(PROBLEM.replace("num_points: 150", COARSE + "\n  max_repair_rounds: 0"))
     out = tmp_path / "o"
     assert main(["plan", str(problem), "--out", str(out), "--no-toppra"]) == 3
     err = capsys.readouterr().err
@@ -182,7 +185,7 @@ def test_an_unrepaired_plan_is_one_error_line_and_written_for_inspection(tmp_pat
 
 def test_plan_prints_the_repair_line(tmp_path, capsys):
     problem = tmp_path / "coarse.yaml"
-    problem.write_text(PROBLEM.replace("num_points: 150", "num_points: 12"))
+    problem.write_text(PROBLEM.replace("num_points: 150", COARSE))
     assert main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"]) == 0
     err = capsys.readouterr().err
     assert "repair: verified after" in err and "rounds" in err

@@ -10,10 +10,13 @@ sees c, so where a velocity limit binds, a row h' c <= v leaves b free to sit ab
 c^2 <= b is then not tight) and the *returned* trajectory, whose speed is sqrt(b), would exceed the
 limit. The b-rows bound the trajectory itself, and c^2 <= b bounds c with it.
 
-Rows at one point all bound the same b, so the family adds one row per grid point and midpoint (the
-largest weight over the joints), at the grid points and the segment midpoints (b from the
-collocation's quadratic interpolant, h' exact at the midpoint), and checks densely on the returned
-trajectory.
+Rows at one point all bound the same b, so the family adds one row per point (the largest weight
+over the joints): at the grid points and, with ``PlanOptions.midpoint_rows``, at the quarter,
+half and three-quarter points of every segment (b from the collocation's quadratic interpolant, h'
+exact there), and checks densely on the returned trajectory. The quarter points cost one row each;
+without them, the first solve of 3 of 12 benchmark paths (``analysis/bench_planner.py``, N = 1200)
+exceeded a velocity limit between the rows by 0.12-0.28 %, near a path end where h'^2 b bends
+most, and needed a repair solve.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ from drake_topt.transcription.rows import pointwise_entries, segment_entries
 __all__ = ["VelocityLimits", "add_b_rows"]
 
 
-def add_b_rows(tp, w_grid, w_mid):
-    """Rows w b <= 1 with w (N, m) at the grid and (N-1, m) at the midpoints (or None).
+def add_b_rows(tp, w_grid, w_mid, extra=()):
+    """Rows w b <= 1 with w (N, m) at the grid and (N-1, m) at the midpoints (or None), and at
+    ``extra`` points inside the segments: pairs (theta, w (N-1, m)) at s_j + theta ds_j.
 
     All m rows at one point bound the same b (or the same interpolant of a, b at a midpoint), so
     only the largest weight matters: one row per point, whatever m.
@@ -43,9 +47,18 @@ def add_b_rows(tp, w_grid, w_mid):
         seg = np.arange(N - 1)[:, None]
         entries += segment_entries(tp, rows + seg, seg, 0.5, None, w_mid, None)
         rows += N - 1
+    for theta, w in extra:
+        seg = np.arange(N - 1)[:, None]
+        entries += segment_entries(tp, rows + seg, seg, theta, None,
+                                   np.max(w, axis=1, keepdims=True), None)
+        rows += N - 1
     tp.add_linear(tp.sparse_rows(rows, entries), np.full(rows, -np.inf), np.ones(rows))
     with np.errstate(divide="ignore"):
         tp.limit_b(1.0 / w_grid[:, 0], None if w_mid is None else 1.0 / w_mid[:, 0])
+
+
+#: Fractions of a segment, besides its midpoint, where the velocity rows also hold.
+QUARTER_POINTS = (0.25, 0.75)
 
 
 class VelocityLimits(ConstraintFamily):
@@ -95,8 +108,14 @@ class VelocityLimits(ConstraintFamily):
 
     def add_to(self, tp, data) -> None:
         g, gm = margin_factors(data, self.name)  # the repair's local tightening: |q'| <= g v
+        extra = []
+        if data.midpoint_rows:  # quarter points too: one cheap row each (measured below)
+            s, ds = data.grid.s, np.diff(data.grid.s)
+            for theta in QUARTER_POINTS:
+                dh = data.path.evaluate(s[:-1] + theta * ds).dh
+                extra.append((theta, self._weights(dh) / gm**2))
         add_b_rows(tp, self._weights(data.dyn.dh) / g**2,
-                   self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None)
+                   self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None, extra)
 
     def check_boundary_speeds(self, data) -> None:
         for k, speed, what in data.boundaries():

@@ -1,0 +1,296 @@
+"""Inverse dynamics of model (1) for many samples at once: a recursive Newton-Euler pass
+vectorized over the samples.
+
+Drake evaluates inverse dynamics one state at a time; the dense verification of a plan needs it
+at 4 N samples (4800 at the default N = 1200), where the per-call overhead of about 30 us per
+sample made it a quarter of the whole ``plan()`` call. :class:`BatchedInverseDynamics` reads the
+kinematic tree and the inertias from a ``MultibodyPlant`` once and then runs the Newton-Euler
+recursions with numpy over all samples together (one loop over the bodies, none over the
+samples).
+
+It is an independent implementation of the model, not a wrapper: the planner's coefficients
+(2) come from Drake's ``CalcMassMatrix`` / ``CalcBiasTerm`` / ``CalcGravityGeneralizedForces``,
+and the verification that uses this module recomputes the torque from the sampled trajectory
+with its own kinematics. Each instance checks itself against Drake's ``CalcInverseDynamics``
+at random states when it is built (:meth:`BatchedInverseDynamics.for_plant` returns None when
+the check fails or the tree has a joint it does not model, and the caller falls back to Drake).
+
+Supported: trees of revolute, prismatic and weld joints from the world (fixed base), with the
+plant's gravity, joint damping and reflected rotor inertia. Everything is expressed in the world
+frame W; units SI (rad, m, N m, N, kg m^2); all torques link side.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["BatchedInverseDynamics", "drake_inverse_dynamics"]
+
+#: Relative tolerance of the self-check against Drake (torque error / torque scale).
+SELF_CHECK_TOLERANCE = 1e-9
+
+
+def _skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+# Samples are the last axis: a vector field is (3, K), a rotation field (3, 3, K), so every numpy
+# operation below runs over K contiguous values (on stacks of 3-vectors it would not).
+
+def _cross(a, b):
+    """a x b for vector fields (3, K) (either may be a constant (3, 1))."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+def _apply(R, x):
+    """R x for a rotation field R (3, 3, K) and x (3, K) or a constant (3,)."""
+    return R[:, 0] * x[0] + R[:, 1] * x[1] + R[:, 2] * x[2]
+
+
+def _apply_transpose(R, x):
+    """R' x for a rotation field R (3, 3, K) and x (3, K)."""
+    return R[0] * x[0] + R[1] * x[1] + R[2] * x[2]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Link:
+    """One body B, its inboard joint and its parent P, as constants in the frames of P and B.
+
+    With the joint's frames F (on P) and M (on B): R_PB(q) = R_PF R_FM(q) R_MB. For a revolute
+    joint R_FM = I + sin(q) A + (1 - cos(q)) A^2 (Rodrigues, A the axis's cross-product matrix),
+    so R_PB = C[0] + sin(q) C[1] + (1 - cos(q)) C[2] and p_PoBo = p_PF + u[0] + sin(q) u[1] +
+    (1 - cos(q)) u[2]; for a prismatic joint R_PB = C[0] and p_PoBo = p_PF + axis_P q + u[0]; for
+    a weld both are constant (C[0], p_PF + u[0]).
+    """
+
+    parent: int            # index into the links list, -1 for the world
+    kind: str              # "revolute", "prismatic" or "weld"
+    dof: int               # velocity index of the joint (-1 for a weld)
+    C: np.ndarray          # (3, 3, 3, 1): the three matrices above, broadcastable over samples
+    u: np.ndarray          # (3, 3, 1): the three vectors above
+    p_PF: np.ndarray       # (3, 1): p_PoFo_P (= p_PoMo_P for a revolute joint)
+    axis_P: np.ndarray     # (3, 1): unit joint axis in P (prismatic: the sliding direction)
+    axis_B: np.ndarray     # (3, 1): unit joint axis in B
+    p_MoBo_B: np.ndarray   # (3, 1): from the joint's point Mo to Bo, in B
+    mass: float
+    com_B: np.ndarray      # (3, 1): p_BoBcm_B
+    inertia_B: np.ndarray  # (3, 3): I_BBo_B, about Bo
+
+
+class BatchedInverseDynamics:
+    """tau = M(q) q'' + C(q, q') q' - tau_g(q) + D q' (+ J_m r^2 q'', in M) for (K, n) samples.
+
+    The same quantity as Drake's ``CalcInverseDynamics`` with the plant's force elements
+    (gravity and joint damping), without Coulomb friction (the caller adds ``Fc sgn(q')``).
+    Build with :meth:`for_plant`.
+    """
+
+    def __init__(self, links, num_velocities, gravity_W, reflected, damping):
+        self._links = links
+        self.num_velocities = num_velocities
+        self._gravity = np.asarray(gravity_W, dtype=float)
+        self._reflected = reflected
+        self._damping = damping
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def for_plant(cls, plant, context=None, *, check_states: int = 4, seed: int = 0):
+        """The batched model of a finalized plant, or None if the plant has a joint other than
+        revolute, prismatic or weld, a free body, or fails the self-check against
+        ``CalcInverseDynamics`` at ``check_states`` random states (relative error
+        :data:`SELF_CHECK_TOLERANCE`). ``context``: the plant context whose parameters
+        (inertias, frame poses, damping) are used (default: a default context)."""
+        from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, WeldJoint
+
+        if context is None:
+            context = plant.CreateDefaultContext()
+        if plant.num_positions() != plant.num_velocities():
+            return None
+        world = plant.world_body().index()
+        inboard = {}
+        joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
+        for joint in joints:
+            inboard[joint.child_body().index()] = joint
+        bodies = [plant.get_body(_body_index(b)) for b in range(plant.num_bodies())]
+        order, position = [], {}
+
+        def visit(body_index):  # parents before children (depth-first from the world)
+            for child, joint in sorted(inboard.items(), key=lambda kv: int(kv[0])):
+                if joint.parent_body().index() == body_index and child not in position:
+                    position[child] = len(order)
+                    order.append(child)
+                    visit(child)
+
+        visit(world)
+        if len(order) != len(bodies) - 1:  # a free body (floating joint) or an odd tree
+            return None
+        links = []
+        for body_index in order:
+            joint = inboard[body_index]
+            body = plant.get_body(body_index)
+            if isinstance(joint, RevoluteJoint):
+                kind, axis = "revolute", np.asarray(joint.revolute_axis(), dtype=float)
+            elif isinstance(joint, PrismaticJoint):
+                kind, axis = "prismatic", np.asarray(joint.translation_axis(), dtype=float)
+            elif isinstance(joint, WeldJoint):
+                kind, axis = "weld", np.zeros(3)
+            else:
+                return None
+            X_PF = joint.frame_on_parent().CalcPoseInBodyFrame(context)
+            X_BM = joint.frame_on_child().CalcPoseInBodyFrame(context)
+            R_PF, p_PF = X_PF.rotation().matrix(), X_PF.translation()
+            R_MB, p_MB = X_BM.inverse().rotation().matrix(), X_BM.inverse().translation()
+            if kind == "weld":
+                X_FM = joint.X_FM()
+                R_PF = R_PF @ X_FM.rotation().matrix()   # fold X_FM into the parent side
+                p_PF = p_PF + X_PF.rotation().matrix() @ X_FM.translation()
+                powers = [np.eye(3), np.zeros((3, 3)), np.zeros((3, 3))]
+            elif kind == "revolute":
+                axis = axis / np.linalg.norm(axis)
+                A = _skew(axis)
+                powers = [np.eye(3), A, A @ A]
+            else:
+                axis = axis / np.linalg.norm(axis)
+                powers = [np.eye(3), np.zeros((3, 3)), np.zeros((3, 3))]
+            M_B = body.CalcSpatialInertiaInBodyFrame(context)
+            parent = joint.parent_body().index()
+            links.append(_Link(
+                parent=-1 if parent == world else position[parent], kind=kind,
+                dof=-1 if kind == "weld" else joint.velocity_start(),
+                C=np.array([R_PF @ Ak @ R_MB for Ak in powers])[..., None],
+                u=np.array([R_PF @ Ak @ p_MB for Ak in powers])[..., None],
+                p_PF=p_PF[:, None], axis_P=(R_PF @ axis)[:, None],
+                axis_B=(R_MB.T @ axis)[:, None], p_MoBo_B=(R_MB.T @ p_MB)[:, None],
+                mass=float(M_B.get_mass()), com_B=np.asarray(M_B.get_com(), dtype=float)[:, None],
+                inertia_B=M_B.CalcRotationalInertia().CopyToFullMatrix3()))
+        n = plant.num_velocities()
+        reflected = np.zeros(n)
+        damping = np.zeros(n)
+        for a in plant.GetJointActuatorIndices():
+            actuator = plant.get_joint_actuator(a)
+            reflected[actuator.joint().velocity_start()] += actuator.calc_reflected_inertia(
+                context)
+        for joint in joints:
+            if joint.num_velocities() == 1:
+                damping[joint.velocity_start()] = joint.GetDampingVector(context)[0]
+        model = cls(links, n, plant.gravity_field().gravity_vector(), reflected, damping)
+        return model if model._agrees_with(plant, context, check_states, seed) else None
+
+    def _agrees_with(self, plant, context, count, seed) -> bool:
+        n = self.num_velocities
+        rng = np.random.default_rng(seed)
+        lo = np.maximum(plant.GetPositionLowerLimits(), -np.pi)
+        hi = np.minimum(plant.GetPositionUpperLimits(), np.pi)
+        q = rng.uniform(lo, hi, (count, n))
+        v, vdot = rng.uniform(-2, 2, (count, n)), rng.uniform(-5, 5, (count, n))
+        drake = drake_inverse_dynamics(plant, q, v, vdot, context=context)
+        scale = np.maximum(1.0, np.abs(drake).max(axis=1, keepdims=True))
+        return bool(np.all(np.abs(self(q, v, vdot) - drake) <= SELF_CHECK_TOLERANCE * scale))
+
+    # ------------------------------------------------------------------ evaluation
+    def __call__(self, q, v, vdot) -> np.ndarray:
+        """Joint torques, shape (K, n), N m, for q, v, vdot of shape (K, n) (rad, rad/s,
+        rad/s^2; velocity order = the plant's)."""
+        q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
+        K = q.shape[0]
+        qT, vT, aT = q.T, v.T, vdot.T
+        count = len(self._links)
+        # Per body, in its own frame B: R_PB (3, 3, K), p_PoBo_P (3, K), angular velocity and
+        # acceleration, and the acceleration of Bo minus gravity (gravity as a base
+        # acceleration), each (3, K).
+        rotation, offset = [None] * count, [None] * count
+        omega, alpha, accel = [None] * count, [None] * count, [None] * count
+        zero = np.zeros((3, 1))
+        for i, L in enumerate(self._links):
+            if L.parent < 0:  # the world: at rest, accelerating upwards against gravity
+                w_P, dw_P, a_P = zero, zero, -self._gravity[:, None]
+            else:
+                w_P, dw_P, a_P = omega[L.parent], alpha[L.parent], accel[L.parent]
+            # the joint's point Mo, expressed in P, and its acceleration
+            if L.kind == "revolute":
+                qi, vi, ai = qT[L.dof], vT[L.dof], aT[L.dof]
+                s, c = np.sin(qi), 1.0 - np.cos(qi)
+                R = L.C[0] + s * L.C[1] + c * L.C[2]
+                p_M = L.p_PF
+                a_M = a_P + _cross(dw_P, p_M) + _cross(w_P, _cross(w_P, p_M))
+                offset[i] = L.p_PF + L.u[0] + s * L.u[1] + c * L.u[2]
+            elif L.kind == "prismatic":
+                qi, vi, ai = qT[L.dof], vT[L.dof], aT[L.dof]
+                R = np.broadcast_to(L.C[0], (3, 3, K))
+                p_M = L.p_PF + L.axis_P * qi
+                a_M = (a_P + _cross(dw_P, p_M) + _cross(w_P, _cross(w_P, p_M))
+                       + 2.0 * _cross(w_P, L.axis_P) * vi + L.axis_P * ai)
+                offset[i] = p_M + L.u[0]
+            else:  # weld
+                R = np.broadcast_to(L.C[0], (3, 3, K))
+                p_M = L.p_PF
+                a_M = a_P + _cross(dw_P, p_M) + _cross(w_P, _cross(w_P, p_M))
+                offset[i] = np.broadcast_to(L.p_PF + L.u[0], (3, K))
+            rotation[i] = R
+            w_in_B = _apply_transpose(R, np.broadcast_to(w_P, (3, K)))
+            dw_in_B = _apply_transpose(R, np.broadcast_to(dw_P, (3, K)))
+            a_M = _apply_transpose(R, np.broadcast_to(a_M, (3, K)))
+            if L.kind == "revolute":
+                w = w_in_B + L.axis_B * vi
+                dw = dw_in_B + L.axis_B * ai + _cross(w_in_B, L.axis_B) * vi
+            else:
+                w, dw = w_in_B, dw_in_B
+            r = L.p_MoBo_B
+            omega[i], alpha[i] = w, dw
+            accel[i] = a_M + _cross(dw, r) + _cross(w, _cross(w, r))
+        # Backward: the wrench each body needs about its origin Bo (in B), summed to the base.
+        force, moment = [None] * count, [None] * count
+        tau = np.zeros((self.num_velocities, K))
+        for i in range(count - 1, -1, -1):
+            L = self._links[i]
+            w, dw, a, c = omega[i], alpha[i], accel[i], L.com_B
+            f = L.mass * (a + _cross(dw, c) + _cross(w, _cross(w, c)))
+            m = L.inertia_B @ dw + _cross(w, L.inertia_B @ w) + L.mass * _cross(c, a)
+            if force[i] is not None:  # the children's wrenches, already about Bo, in B
+                f = f + force[i]
+                m = m + moment[i]
+            if L.kind == "revolute":  # moment about the axis through Mo
+                tau[L.dof] += (L.axis_B * (m + _cross(L.p_MoBo_B, f))).sum(axis=0)
+            elif L.kind == "prismatic":
+                tau[L.dof] += (L.axis_B * f).sum(axis=0)
+            k = L.parent
+            if k >= 0:
+                f_P = _apply(rotation[i], f)
+                m_P = _apply(rotation[i], m) + _cross(offset[i], f_P)
+                force[k] = f_P if force[k] is None else force[k] + f_P
+                moment[k] = m_P if moment[k] is None else moment[k] + m_P
+        tau = tau.T
+        return tau + self._reflected * vdot + self._damping * v
+
+
+def _body_index(b):
+    from pydrake.multibody.tree import BodyIndex
+
+    return BodyIndex(b)
+
+
+def drake_inverse_dynamics(plant, q, v, vdot, *, context=None) -> np.ndarray:
+    """Drake's ``CalcInverseDynamics`` with the force elements (gravity, joint damping) from
+    ``CalcForceElementsContribution``, one sample at a time; (K, n) arrays, N m. ``context``:
+    whose parameters to use (cloned; default: a default context)."""
+    from pydrake.multibody.tree import MultibodyForces
+
+    context = plant.CreateDefaultContext() if context is None else context.Clone()
+    forces = MultibodyForces(plant)
+    out = np.empty_like(q)
+    # One call per sample (Drake has no batched inverse dynamics), with the per-call overhead
+    # kept small: one state write, bound methods.
+    state = np.hstack([q, v])
+    set_state = plant.SetPositionsAndVelocities
+    calc_forces, calc_id = plant.CalcForceElementsContribution, plant.CalcInverseDynamics
+    for k in range(q.shape[0]):
+        set_state(context, state[k])
+        calc_forces(context, forces)
+        out[k] = calc_id(context, vdot[k], forces)
+    return out
