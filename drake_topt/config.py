@@ -118,7 +118,7 @@ options:
   alpha: 0.01                 # the paper's end-point offset (objective paper only)
   s_ddot_regularization: 0.0001   # s^5, smooths s'' (0: the pure objective)
   solver: clarabel            # clarabel or scs
-  fallback: true              # after a failed Clarabel solve, try SCS
+  fallback: false             # after Clarabel failed twice (fast, careful), also try SCS
   max_rounds: 8               # most solves for families that linearize (torque rate)
   row_screening: false        # solve with the rows that can bind, re-add violated ones (exact)
   verify_samples: 4           # dense verification samples per segment

@@ -48,7 +48,9 @@ class PlanOptions:
     s_ddot_regularization: float = 1e-4  # s^5, weight of sum ds (a_{j+1} - a_j)^2; 0: paper's pure
     # --- solver
     solver: str = "clarabel"  # "clarabel" or "scs"
-    fallback: bool = True  # after a failed Clarabel solve (not infeasible), try SCS
+    fallback: bool = False  # after Clarabel failed twice (fast, then careful), also try SCS;
+    # off by default: SCS needs ~10^5 iterations (minutes) at the tolerances the plans need, so an
+    # automatic SCS retry turned a failure into a long wait (solver="scs" chooses it outright)
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
     row_screening: bool = False  # solve with the rows that can bind, re-add violated ones (exact;
     # measured not to pay on the bundled arms at N = 1200: see drake_topt.transcription.screening)

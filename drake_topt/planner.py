@@ -619,7 +619,9 @@ def _solve(problem: _Problem, data: PathData, tp):
     if not stats.outcome.usable:
         text = ", ".join(f"{st.solver} ({st.settings}): {st.status} after {st.iterations} "
                          "iterations" for st in tried)
-        raise SolverFailedError(f"the solver failed ({text})", solver=stats.solver,
+        hint = ("; PlanOptions(fallback=True) also tries SCS (slow: minutes at N = 1200)"
+                if opts.solver != "scs" and not opts.fallback else "")
+        raise SolverFailedError(f"the solver failed ({text}){hint}", solver=stats.solver,
                                 status=stats.status)
     return result, stats, tried
 

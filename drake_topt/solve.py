@@ -95,8 +95,9 @@ class SolveAttempt:
 
 
 def attempts_for(solver: str, *, fallback: bool) -> list:
-    """The attempts for ``solver``: its fast settings, then (Clarabel) its careful defaults, then
-    SCS when ``fallback`` and the first solver was not SCS."""
+    """The attempts for ``solver``: its fast settings, then (Clarabel) its careful settings, then
+    SCS when ``fallback`` (``PlanOptions.fallback``, off by default) and the first solver was not
+    SCS."""
     chain = [SolveAttempt(solver)]
     if solver in CAREFUL:
         chain.append(SolveAttempt(solver, careful=True))
