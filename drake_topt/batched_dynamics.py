@@ -26,7 +26,7 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["BatchedInverseDynamics", "drake_inverse_dynamics"]
+__all__ = ["BatchedInverseDynamics", "drake_inverse_dynamics", "drake_frame_kinematics"]
 
 #: Relative tolerance of the self-check against Drake (torque error / torque scale).
 SELF_CHECK_TOLERANCE = 1e-9
@@ -91,8 +91,9 @@ class BatchedInverseDynamics:
     Build with :meth:`for_plant`.
     """
 
-    def __init__(self, links, num_velocities, gravity_W, reflected, damping):
+    def __init__(self, links, num_velocities, gravity_W, reflected, damping, link_of_body):
         self._links = links
+        self._link_of_body = link_of_body
         self.num_velocities = num_velocities
         self._gravity = np.asarray(gravity_W, dtype=float)
         self._reflected = reflected
@@ -179,7 +180,8 @@ class BatchedInverseDynamics:
         for joint in joints:
             if joint.num_velocities() == 1:
                 damping[joint.velocity_start()] = joint.GetDampingVector(context)[0]
-        model = cls(links, n, plant.gravity_field().gravity_vector(), reflected, damping)
+        model = cls(links, n, plant.gravity_field().gravity_vector(), reflected, damping,
+                    position)
         return model if model._agrees_with(plant, context, check_states, seed) else None
 
     def _agrees_with(self, plant, context, count, seed) -> bool:
@@ -191,13 +193,25 @@ class BatchedInverseDynamics:
         v, vdot = rng.uniform(-2, 2, (count, n)), rng.uniform(-5, 5, (count, n))
         drake = drake_inverse_dynamics(plant, q, v, vdot, context=context)
         scale = np.maximum(1.0, np.abs(drake).max(axis=1, keepdims=True))
-        return bool(np.all(np.abs(self(q, v, vdot) - drake) <= SELF_CHECK_TOLERANCE * scale))
+        if not np.all(np.abs(self(q, v, vdot) - drake) <= SELF_CHECK_TOLERANCE * scale):
+            return False
+        # and the kinematics of frame_kinematics, at the origin of every body
+        from pydrake.math import RigidTransform
+
+        for body_index in self._link_of_body:
+            frame = plant.get_body(body_index).body_frame()
+            p, f = self.frame_kinematics(body_index, RigidTransform(), q, v, vdot)
+            p_ref, f_ref = drake_frame_kinematics(plant, frame, q, v, vdot, context=context)
+            if not (np.allclose(p, p_ref, rtol=0, atol=SELF_CHECK_TOLERANCE)
+                    and np.allclose(f, f_ref, rtol=0, atol=SELF_CHECK_TOLERANCE
+                                    * max(1.0, np.abs(f_ref).max()))):
+                return False
+        return True
 
     # ------------------------------------------------------------------ evaluation
-    def __call__(self, q, v, vdot) -> np.ndarray:
-        """Joint torques, shape (K, n), N m, for q, v, vdot of shape (K, n) (rad, rad/s,
-        rad/s^2; velocity order = the plant's)."""
-        q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
+    def _forward(self, q, v, vdot):
+        """The forward pass: per link, R_PB (3, 3, K), p_PoBo_P (3, K), and in B the angular
+        velocity, the angular acceleration and the acceleration of Bo minus gravity (3, K)."""
         K = q.shape[0]
         qT, vT, aT = q.T, v.T, vdot.T
         count = len(self._links)
@@ -244,6 +258,14 @@ class BatchedInverseDynamics:
             r = L.p_MoBo_B
             omega[i], alpha[i] = w, dw
             accel[i] = a_M + _cross(dw, r) + _cross(w, _cross(w, r))
+        return rotation, offset, omega, alpha, accel
+
+    def __call__(self, q, v, vdot) -> np.ndarray:
+        """Joint torques, shape (K, n), N m, for q, v, vdot of shape (K, n) (rad, rad/s,
+        rad/s^2; velocity order = the plant's)."""
+        q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
+        K, count = q.shape[0], len(self._links)
+        rotation, offset, omega, alpha, accel = self._forward(q, v, vdot)
         # Backward: the wrench each body needs about its origin Bo (in B), summed to the base.
         force, moment = [None] * count, [None] * count
         tau = np.zeros((self.num_velocities, K))
@@ -267,6 +289,43 @@ class BatchedInverseDynamics:
                 moment[k] = m_P if moment[k] is None else moment[k] + m_P
         tau = tau.T
         return tau + self._reflected * vdot + self._damping * v
+
+    def frame_kinematics(self, body_index, X_BT, q, v, vdot):
+        """Position and accelerometer reading of a frame T fixed on a body B, for (K, n) samples.
+
+        Args:
+            body_index: the plant's ``BodyIndex`` of B.
+            X_BT: ``RigidTransform``, the pose of T in B.
+            q, v, vdot: shape (K, n), rad, rad/s, rad/s^2.
+
+        Returns:
+            (p_WT, f_T): T's origin in the world frame (m) and the specific force a_WT - g
+            expressed in T (m/s^2, what Drake's ``Accelerometer`` at T reads), shape (K, 3) each.
+        """
+        q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
+        K = q.shape[0]
+        if body_index not in self._link_of_body:  # the world body
+            p = np.broadcast_to(X_BT.translation(), (K, 3)).copy()
+            f = np.broadcast_to(X_BT.rotation().matrix().T @ -self._gravity, (K, 3)).copy()
+            return p, f
+        i = self._link_of_body[body_index]
+        rotation, offset, omega, alpha, accel = self._forward(q, v, vdot)
+        chain = []
+        while i >= 0:
+            chain.append(i)
+            i = self._links[i].parent
+        R_W = np.broadcast_to(np.eye(3)[:, :, None], (3, 3, K))
+        p_W = np.zeros((3, K))
+        for k in reversed(chain):  # from the base out
+            p_W = p_W + _apply(R_W, offset[k])
+            R_W = np.einsum("ijk,jlk->ilk", R_W, rotation[k])
+        link = chain[0]
+        p_BT = X_BT.translation()[:, None]
+        w, dw = omega[link], alpha[link]
+        f_B = accel[link] + _cross(dw, p_BT) + _cross(w, _cross(w, p_BT))
+        p_WT = p_W + _apply(R_W, p_BT[:, 0])
+        f_T = X_BT.rotation().matrix().T @ f_B
+        return p_WT.T, f_T.T
 
 
 def _body_index(b):
@@ -294,3 +353,29 @@ def drake_inverse_dynamics(plant, q, v, vdot, *, context=None) -> np.ndarray:
         calc_forces(context, forces)
         out[k] = calc_id(context, vdot[k], forces)
     return out
+
+
+def drake_frame_kinematics(plant, frame, q, v, vdot, *, context=None):
+    """Drake's reference for :meth:`BatchedInverseDynamics.frame_kinematics`, one sample at a
+    time: the origin of ``frame`` in the world frame (m) and the specific force a_WT - g in
+    ``frame`` (m/s^2), shape (K, 3) each, from ``CalcRelativeTransform``,
+    ``CalcJacobianTranslationalVelocity`` and ``CalcBiasTranslationalAcceleration``."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    context = plant.CreateDefaultContext() if context is None else context.Clone()
+    world = plant.world_frame()
+    gravity = plant.gravity_field().gravity_vector()
+    origin = np.zeros(3)
+    K = q.shape[0]
+    position, specific_force = np.empty((K, 3)), np.empty((K, 3))
+    for k in range(K):  # multibody kinematics has no batched API
+        plant.SetPositions(context, q[k])
+        plant.SetVelocities(context, v[k])
+        X_WT = plant.CalcRelativeTransform(context, world, frame)
+        J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame, origin,
+                                                    world, world)
+        bias = plant.CalcBiasTranslationalAcceleration(context, JacobianWrtVariable.kV, frame,
+                                                       origin, world, world).reshape(3)
+        position[k] = X_WT.translation()
+        specific_force[k] = X_WT.rotation().inverse().multiply(J @ vdot[k] + bias - gravity)
+    return position, specific_force

@@ -117,6 +117,14 @@ def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=N
     return out
 
 
+def static_torque(robot, q) -> np.ndarray:
+    """-tau_g(q): the torque that holds the links still at q, shape (K, n), N m, link side (the
+    inverse dynamics at zero velocity and acceleration; batched as :func:`inverse_dynamics`)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    zeros = np.zeros_like(q)
+    return inverse_dynamics(robot, q, zeros, zeros, friction=False)
+
+
 #: Fewest samples for which :func:`inverse_dynamics` uses the batched model (below, Drake's
 #: per-sample call is as fast).
 _BATCH_FROM = 64

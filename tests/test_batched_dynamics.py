@@ -112,3 +112,45 @@ def test_self_check_rejects_a_model_that_disagrees_with_drake():
     assert model._agrees_with(plant, plant.CreateDefaultContext(), 4, 0)
     model._links[-1] = dataclasses.replace(model._links[-1], mass=model._links[-1].mass * 1.001)
     assert not model._agrees_with(plant, plant.CreateDefaultContext(), 4, 0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_frame_kinematics_match_drake_on_random_trees(seed):
+    # Position and specific force of a frame at a random offset on every body.
+    rng = np.random.default_rng(10 + seed)
+    plant = _random_tree(rng, int(rng.integers(2, 7)))
+    model = BatchedInverseDynamics.for_plant(plant)
+    n = plant.num_velocities()
+    q = rng.uniform(-3, 3, (20, n))
+    v, vdot = rng.uniform(-4, 4, (20, n)), rng.uniform(-10, 10, (20, n))
+    for body_index in [plant.GetBodyByName(f"b{i}").index() for i in range(plant.num_bodies() - 1)]:
+        X_BT = _random_pose(rng)
+        p, f = model.frame_kinematics(body_index, X_BT, q, v, vdot)
+        ref = _offset_reference(plant, body_index, X_BT, q, v, vdot)
+        np.testing.assert_allclose(p, ref[0], atol=1e-9)
+        np.testing.assert_allclose(f, ref[1], atol=1e-8 * max(1.0, np.abs(ref[1]).max()))
+
+
+def _offset_reference(plant, body_index, X_BT, q, v, vdot):
+    """Drake's position and specific force of frame T (X_BT on the body), from those of the
+    body frame: p_WT = p_WB + R_WB p_BT, and a_WT from a rigid-body shift of the body origin's."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    context = plant.CreateDefaultContext()
+    frame_B = plant.get_body(body_index).body_frame()
+    world = plant.world_frame()
+    g = plant.gravity_field().gravity_vector()
+    p_BT = X_BT.translation()
+    positions, forces = [], []
+    for k in range(q.shape[0]):
+        plant.SetPositions(context, q[k])
+        plant.SetVelocities(context, v[k])
+        X_WB = plant.CalcRelativeTransform(context, world, frame_B)
+        J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame_B,
+                                                    p_BT, world, world)
+        bias = plant.CalcBiasTranslationalAcceleration(context, JacobianWrtVariable.kV, frame_B,
+                                                       p_BT, world, world).reshape(3)
+        R_WT = X_WB.rotation().matrix() @ X_BT.rotation().matrix()
+        positions.append(X_WB.multiply(p_BT))
+        forces.append(R_WT.T @ (J @ vdot[k] + bias - g))
+    return np.array(positions), np.array(forces)

@@ -11,12 +11,13 @@ c^2 <= b is then not tight) and the *returned* trajectory, whose speed is sqrt(b
 limit. The b-rows bound the trajectory itself, and c^2 <= b bounds c with it.
 
 Rows at one point all bound the same b, so the family adds one row per point (the largest weight
-over the joints): at the grid points and, with ``PlanOptions.midpoint_rows``, at the quarter,
-half and three-quarter points of every segment (b from the collocation's quadratic interpolant, h'
-exact there), and checks densely on the returned trajectory. The quarter points cost one row each;
-without them, the first solve of 3 of 12 benchmark paths (``analysis/bench_planner.py``, N = 1200)
-exceeded a velocity limit between the rows by 0.12-0.28 %, near a path end where h'^2 b bends
-most, and needed a repair solve.
+over the joints): at the grid points and, with ``PlanOptions.midpoint_rows``, at the segment
+midpoints and, within 5 % of either end of the path, at the quarter and three-quarter points too
+(b from the collocation's quadratic interpolant, h' exact there); it checks densely on the
+returned trajectory. Without the quarter points the first solve of 4 of 12 benchmark paths
+(``analysis/bench_planner.py``, N = 1200) exceeded a velocity limit between the rows by
+0.05-0.28 %, each time within 3 % of an end, where the path speed falls to rest and h'^2 b bends
+most, and needed a repair solve; on every segment they cost 20 % more solve time at N = 4800.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ __all__ = ["VelocityLimits", "add_b_rows"]
 
 def add_b_rows(tp, w_grid, w_mid, extra=()):
     """Rows w b <= 1 with w (N, m) at the grid and (N-1, m) at the midpoints (or None), and at
-    ``extra`` points inside the segments: pairs (theta, w (N-1, m)) at s_j + theta ds_j.
+    ``extra`` points inside segments: triples (theta, segments j (J,), w (J, m)) at
+    s_j + theta ds_j.
 
     All m rows at one point bound the same b (or the same interpolant of a, b at a midpoint), so
     only the largest weight matters: one row per point, whatever m.
@@ -47,18 +49,20 @@ def add_b_rows(tp, w_grid, w_mid, extra=()):
         seg = np.arange(N - 1)[:, None]
         entries += segment_entries(tp, rows + seg, seg, 0.5, None, w_mid, None)
         rows += N - 1
-    for theta, w in extra:
-        seg = np.arange(N - 1)[:, None]
-        entries += segment_entries(tp, rows + seg, seg, theta, None,
+    for theta, seg, w in extra:
+        seg = np.asarray(seg)[:, None]
+        entries += segment_entries(tp, rows + np.arange(seg.shape[0])[:, None], seg, theta, None,
                                    np.max(w, axis=1, keepdims=True), None)
-        rows += N - 1
+        rows += seg.shape[0]
     tp.add_linear(tp.sparse_rows(rows, entries), np.full(rows, -np.inf), np.ones(rows))
     with np.errstate(divide="ignore"):
         tp.limit_b(1.0 / w_grid[:, 0], None if w_mid is None else 1.0 / w_mid[:, 0])
 
 
-#: Fractions of a segment, besides its midpoint, where the velocity rows also hold.
+#: Fractions of a segment, besides its midpoint, where the velocity rows also hold ...
 QUARTER_POINTS = (0.25, 0.75)
+#: ... in the segments this close to either end of the path (in s).
+QUARTER_ROWS_NEAR_ENDS = 0.05
 
 
 class VelocityLimits(ConstraintFamily):
@@ -109,11 +113,13 @@ class VelocityLimits(ConstraintFamily):
     def add_to(self, tp, data) -> None:
         g, gm = margin_factors(data, self.name)  # the repair's local tightening: |q'| <= g v
         extra = []
-        if data.midpoint_rows:  # quarter points too: one cheap row each (measured below)
-            s, ds = data.grid.s, np.diff(data.grid.s)
+        if data.midpoint_rows:  # quarter points near the ends too (see the module docstring)
+            s = data.grid.s
+            seg = np.flatnonzero((s[:-1] < QUARTER_ROWS_NEAR_ENDS)
+                                 | (s[1:] > 1.0 - QUARTER_ROWS_NEAR_ENDS))
             for theta in QUARTER_POINTS:
-                dh = data.path.evaluate(s[:-1] + theta * ds).dh
-                extra.append((theta, self._weights(dh) / gm**2))
+                dh = data.path.evaluate(s[seg] + theta * (s[seg + 1] - s[seg])).dh
+                extra.append((theta, seg, self._weights(dh) / gm[seg] ** 2))
         add_b_rows(tp, self._weights(data.dyn.dh) / g**2,
                    self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None, extra)
 

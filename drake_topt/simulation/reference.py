@@ -96,12 +96,9 @@ def deflection_torque(robot, trajectory, torque, mode: DeflectionCompensation, r
         times = np.union1d(times, [t for t in torque.get_segment_times() if t0 <= t <= t1])
     q = trajectory.vector_values(times).T
     if mode is DeflectionCompensation.GRAVITY:
-        plant = robot.plant
-        context = plant.CreateDefaultContext()
-        values = np.empty_like(q)
-        for k in range(times.size):  # one multibody evaluation per sample; no batched API
-            plant.SetPositions(context, q[k])
-            values[k] = -plant.CalcGravityGeneralizedForces(context)
+        from drake_topt.path_dynamics import static_torque
+
+        values = static_torque(robot, q)
         return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, values.T)
     if mode is DeflectionCompensation.FULL:
         qdd = trajectory.MakeDerivative(2).vector_values(times).T

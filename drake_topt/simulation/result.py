@@ -93,28 +93,20 @@ def tool_kinematics(robot, q, v, vdot):
     """Tool-frame origin p_WT (m, world frame) and the specific force an accelerometer there reads,
     a_WT - g in tool-frame coordinates (m/s^2; 9.81 m/s^2 upwards at rest), for joint positions,
     velocities and accelerations of shape (K, n) (rad, rad/s, rad/s^2, link side); (K, 3) each.
-    The same computation as Drake's ``Accelerometer`` at the tool frame."""
-    from pydrake.multibody.tree import JacobianWrtVariable
+    The same computation as Drake's ``Accelerometer`` at the tool frame: vectorized over the
+    samples (:meth:`~drake_topt.batched_dynamics.BatchedInverseDynamics.frame_kinematics`,
+    self-checked against Drake) where the robot's tree allows, else Drake's kinematics per
+    sample."""
+    from drake_topt.batched_dynamics import drake_frame_kinematics
+    from drake_topt.path_dynamics import _batched_model
 
-    plant = robot.plant
-    context = plant.CreateDefaultContext()
-    tool = plant.GetFrameByName(robot.tool_frame)
-    world = plant.world_frame()
-    gravity = plant.gravity_field().gravity_vector()
-    origin = np.zeros(3)
-    K = q.shape[0]
-    position, specific_force = np.empty((K, 3)), np.empty((K, 3))
-    for k in range(K):  # multibody kinematics has no batched API
-        plant.SetPositions(context, q[k])
-        plant.SetVelocities(context, v[k])
-        X_WT = plant.CalcRelativeTransform(context, world, tool)
-        J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, tool, origin,
-                                                    world, world)
-        bias = plant.CalcBiasTranslationalAcceleration(context, JacobianWrtVariable.kV, tool,
-                                                       origin, world, world).reshape(3)
-        position[k] = X_WT.translation()
-        specific_force[k] = X_WT.rotation().inverse().multiply(J @ vdot[k] + bias - gravity)
-    return position, specific_force
+    q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
+    tool = robot.plant.GetFrameByName(robot.tool_frame)
+    batched = _batched_model(robot)
+    if batched is not None:
+        return batched.frame_kinematics(tool.body().index(), tool.GetFixedPoseInBodyFrame(), q, v,
+                                        vdot)
+    return drake_frame_kinematics(robot.plant, tool, q, v, vdot)
 
 
 def collect_result(robot, systems, root, *, wall_time: float, num_steps: int, t_end: float,
