@@ -162,6 +162,19 @@ class FlexibleJointArm(LeafSystem):
         self.spring_torque_output = self.DeclareVectorOutputPort(
             "spring_torque", n, lambda c, y: y.SetFromVector(self.spring_torque(c)),
             prerequisites_of_calc=ticket)
+        self._load_compiled_step()
+
+    def _load_compiled_step(self) -> None:
+        """Run one update on a scratch context, so the compiled step is loaded (or, after a fresh
+        install, compiled) here and not inside the first simulated period, where it would count
+        against the run's real-time factor. The arrays come from the same calls as in
+        :meth:`_update`, so Numba sees the same types."""
+        n = self.num_joints
+        context = self.CreateDefaultContext()
+        self.set_state(context, q=np.zeros(n), q_dot=np.zeros(n), theta=np.zeros(n),
+                       theta_dot=np.zeros(n))
+        self.motor_torque_input.FixValue(context, np.zeros(n))
+        self._update(context, context.get_mutable_discrete_state().Clone())
 
     # ------------------------------------------------------------------ state helpers
     def set_state(self, context, *, q, q_dot, theta, theta_dot) -> None:
