@@ -159,6 +159,12 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
                          f"{type(simulator_config).__name__}")
     if drive is None:
         drive = default_drive(robot)
+    if progress is not None and plant_time_step != 0.0:
+        from drake_topt.systems.arm_step import arm_update
+
+        if not arm_update.signatures:  # the first simulation of this process
+            progress("loading the simulator's compiled step (the first run after installing "
+                     "compiles it: 15-20 s)")
 
     builder = DiagramBuilder()
     systems = add_flexible_robot(builder=builder, robot=robot, drive=drive, plan=result,
