@@ -42,9 +42,9 @@ def _matvec(A, x):
 
 
 @njit(cache=True)
-def _cholesky_solve(A, b):
-    """x with A x = b for a small dense symmetric positive-definite A (all NaN if A is not
-    positive definite)."""
+def _cholesky(A):
+    """The lower Cholesky factor L (A = L L') of a small dense symmetric positive-definite A
+    (all NaN if A is not positive definite)."""
     n = A.shape[0]
     L = np.zeros((n, n))
     for j in range(n):
@@ -52,13 +52,20 @@ def _cholesky_solve(A, b):
         for k in range(j):
             d -= L[j, k] * L[j, k]
         if not d > 0.0:
-            return np.full(n, np.nan)
+            return np.full((n, n), np.nan)
         L[j, j] = np.sqrt(d)
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
+    return L
+
+
+@njit(cache=True)
+def _factored_solve(L, b):
+    """x with L L' x = b, L from :func:`_cholesky`."""
+    n = L.shape[0]
     x = b.copy()
     for i in range(n):
         for k in range(i):
@@ -176,7 +183,7 @@ def coulomb_friction_step(W, y_free, coulomb, f_warm):
                 rs[a] = -rest[stuck[a]]
                 for b in range(m):
                     Wss[a, b] = W[stuck[a], stuck[b]]
-            fs = _cholesky_solve(Wss, rs)
+            fs = _factored_solve(_cholesky(Wss), rs)
             for a in range(m):
                 f[stuck[a]] = fs[a]
         v_plus = y_free + _matvec(W, f)
@@ -248,8 +255,7 @@ def arm_update(link, motor, aux, M, tau_g, bias, u, params, h, substeps, period)
     c_psi, inv_den, beta = params[3], params[4], params[5]
     coulomb, drive_gain, r = params[6], params[7], params[8]
     q = link[:n].copy()
-    v = link[n:].copy()
-    v_start = link[n:].copy()
+    v_start = v = link[n:].copy()  # v is rebound below, never written in place
     phi = motor[:n] / r
     psi = motor[n:] / r
     f = aux[n:2 * n].copy()
@@ -261,12 +267,13 @@ def arm_update(link, motor, aux, M, tau_g, bias, u, params, h, substeps, period)
     A = 2.0 * M
     for i in range(n):
         A[i, i] += link_diag[i]
+    L = _cholesky(A)
     G = np.empty((n, n))
     e = np.zeros(n)
     for j in range(n):
         e[:] = 0.0
         e[j] = 1.0
-        G[:, j] = 2.0 * _cholesky_solve(A, e)
+        G[:, j] = 2.0 * _factored_solve(L, e)
     W = h * G
     M2 = 2.0 * M
     h_rest = h * (tau_g - bias)

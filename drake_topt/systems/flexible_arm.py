@@ -42,8 +42,8 @@ from drake_topt.systems.arm_step import PARAM_ROWS, arm_update
 
 __all__ = ["FlexibleJointArm"]
 
-#: The theta of the theta-method for the linear part: 0.5, the trapezoidal rule (``_update``
-#: has it written out).
+#: The theta of the theta-method for the linear part: 0.5, the trapezoidal rule
+#: (:func:`~drake_topt.systems.arm_step.arm_update` has it written out).
 _THETA = 0.5
 
 
