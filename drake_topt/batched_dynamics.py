@@ -23,10 +23,12 @@ frame W; units SI (rad, m, N m, N, kg m^2); all torques link side.
 from __future__ import annotations
 
 import dataclasses
+import weakref
 
 import numpy as np
 
-__all__ = ["BatchedInverseDynamics", "drake_inverse_dynamics", "drake_frame_kinematics"]
+__all__ = ["BatchedInverseDynamics", "batched_model", "drake_inverse_dynamics",
+           "drake_frame_kinematics"]
 
 #: Relative tolerance of the self-check against Drake (torque error / torque scale).
 SELF_CHECK_TOLERANCE = 1e-9
@@ -114,22 +116,19 @@ class BatchedInverseDynamics:
         if plant.num_positions() != plant.num_velocities():
             return None
         world = plant.world_body().index()
-        inboard = {}
         joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
-        for joint in joints:
-            inboard[joint.child_body().index()] = joint
-        bodies = [plant.get_body(_body_index(b)) for b in range(plant.num_bodies())]
+        inboard = {joint.child_body().index(): joint for joint in joints}
+        children = {}
+        for child, joint in sorted(inboard.items(), key=lambda kv: int(kv[0])):
+            children.setdefault(joint.parent_body().index(), []).append(child)
         order, position = [], {}
-
-        def visit(body_index):  # parents before children (depth-first from the world)
-            for child, joint in sorted(inboard.items(), key=lambda kv: int(kv[0])):
-                if joint.parent_body().index() == body_index and child not in position:
-                    position[child] = len(order)
-                    order.append(child)
-                    visit(child)
-
-        visit(world)
-        if len(order) != len(bodies) - 1:  # a free body (floating joint) or an odd tree
+        stack = [world]
+        while stack:  # parents before children, depth-first from the world
+            for child in reversed(children.get(stack.pop(), [])):
+                position[child] = len(order)
+                order.append(child)
+                stack.append(child)
+        if len(order) != plant.num_bodies() - 1:  # a free body (floating joint) or an odd tree
             return None
         links = []
         for body_index in order:
@@ -328,10 +327,18 @@ class BatchedInverseDynamics:
         return p_WT.T, f_T.T
 
 
-def _body_index(b):
-    from pydrake.multibody.tree import BodyIndex
+_MODELS = weakref.WeakKeyDictionary()
 
-    return BodyIndex(b)
+
+def batched_model(robot):
+    """The :class:`BatchedInverseDynamics` of ``robot.plant`` (a
+    :class:`~drake_topt.robot.Robot`), built once per robot; None if the plant is not one it
+    covers or it did not match Drake at the self-check."""
+    try:
+        return _MODELS[robot]
+    except KeyError:
+        model = _MODELS[robot] = BatchedInverseDynamics.for_plant(robot.plant)
+        return model
 
 
 def drake_inverse_dynamics(plant, q, v, vdot, *, context=None) -> np.ndarray:

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import weakref
-
 import numpy as np
 
 __all__ = ["PathDynamics", "compute_path_dynamics", "inverse_dynamics"]
@@ -107,9 +105,12 @@ def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=N
     Returns:
         shape (K, n), N m, link side.
     """
+    from drake_topt.batched_dynamics import batched_model, drake_inverse_dynamics
+
     q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
-    batched = _batched_model(robot) if q.shape[0] >= _BATCH_FROM else None
-    out = batched(q, v, vdot) if batched is not None else _drake_inverse_dynamics(robot, q, v, vdot)
+    batched = batched_model(robot) if q.shape[0] >= _BATCH_FROM else None
+    out = (batched(q, v, vdot) if batched is not None
+           else drake_inverse_dynamics(robot.plant, q, v, vdot))
     if friction:
         out += robot.coulomb * (np.sign(v) if coulomb_sign is None else coulomb_sign)
     else:
@@ -128,25 +129,3 @@ def static_torque(robot, q) -> np.ndarray:
 #: Fewest samples for which :func:`inverse_dynamics` uses the batched model (below, Drake's
 #: per-sample call is as fast).
 _BATCH_FROM = 64
-
-_BATCHED = weakref.WeakKeyDictionary()
-
-
-def _batched_model(robot):
-    """The robot's :class:`BatchedInverseDynamics`, built once (None if its plant is not one
-    the batched model covers or does not match Drake at the self-check)."""
-    from drake_topt.batched_dynamics import BatchedInverseDynamics
-
-    try:
-        return _BATCHED[robot]
-    except KeyError:
-        model = BatchedInverseDynamics.for_plant(robot.plant)
-        _BATCHED[robot] = model
-        return model
-
-
-def _drake_inverse_dynamics(robot, q, v, vdot) -> np.ndarray:
-    """Drake's inverse dynamics with the force elements (gravity, joint damping), per sample."""
-    from drake_topt.batched_dynamics import drake_inverse_dynamics
-
-    return drake_inverse_dynamics(robot.plant, q, v, vdot)

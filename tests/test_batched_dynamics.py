@@ -92,14 +92,16 @@ def test_declines_what_it_does_not_model():
 
 def test_bundled_arms_use_it_and_the_verification_agrees_with_drake():
     from drake_topt import Robot
-    from drake_topt.path_dynamics import _batched_model, _drake_inverse_dynamics, inverse_dynamics
+    from drake_topt.batched_dynamics import batched_model, drake_inverse_dynamics
+    from drake_topt.path_dynamics import inverse_dynamics
 
     rng = np.random.default_rng(1)
     for name in ("m16ib", "puma560"):
         robot = Robot.bundled(name)
-        assert _batched_model(robot) is not None
+        assert batched_model(robot) is not None
         q, v, vdot = (rng.uniform(-1, 1, (200, robot.num_joints)) for _ in range(3))
-        expected = _drake_inverse_dynamics(robot, q, v, vdot) + robot.coulomb * np.sign(v)
+        expected = (drake_inverse_dynamics(robot.plant, q, v, vdot)
+                    + robot.coulomb * np.sign(v))
         np.testing.assert_allclose(inverse_dynamics(robot, q, v, vdot), expected, atol=1e-9)
 
 

@@ -46,6 +46,7 @@ import dataclasses
 
 import numpy as np
 
+from drake_topt.path_dynamics import static_torque as path_static_torque
 from drake_topt.simulation.reference import (DeflectionCompensation, deflection_torque,
                                              extend_with_hold, plan_parts)
 
@@ -354,12 +355,8 @@ def add_flexible_robot(*, builder, robot, drive, plan,
     logger = LogVectorOutput(log_mux.get_output_port(0), builder, publish_period=log_period)
     logger.set_name("log")
 
-    plant = robot.plant
-
     def static_torque(q):
-        context = plant.CreateDefaultContext()
-        plant.SetPositions(context, q)
-        return -plant.CalcGravityGeneralizedForces(context)
+        return path_static_torque(robot, q)[0]
 
     return FlexibleRobotSystems(
         arm=arm, drive=drive_system, friction=friction, link_state=link_state,

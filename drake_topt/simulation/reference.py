@@ -7,6 +7,8 @@ import enum
 
 import numpy as np
 
+from drake_topt.path_dynamics import static_torque
+
 __all__ = ["DeflectionCompensation", "plan_parts", "extend_with_hold", "deflection_torque"]
 
 
@@ -69,11 +71,7 @@ def extend_with_hold(robot, trajectory, torque, hold_time: float):
     if not np.isclose(torque_end, t_end, rtol=0, atol=1e-9):
         raise ValueError(f"plan.torque ends at {torque_end} s but plan.trajectory at {t_end} s")
     q_end = np.asarray(trajectory.value(t_end)).reshape(-1)
-    plant = robot.plant
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, q_end)
-    plant.SetVelocities(context, np.zeros(plant.num_velocities()))
-    tau_hold = -plant.CalcGravityGeneralizedForces(context)
+    tau_hold = static_torque(robot, q_end)[0]
     breaks = [t_end, t_end + hold_time]
     q_hold = PiecewisePolynomial.FirstOrderHold(breaks, np.column_stack([q_end, q_end]))
     tau_hold = PiecewisePolynomial.FirstOrderHold(breaks, np.column_stack([tau_hold, tau_hold]))
@@ -96,8 +94,6 @@ def deflection_torque(robot, trajectory, torque, mode: DeflectionCompensation, r
         times = np.union1d(times, [t for t in torque.get_segment_times() if t0 <= t <= t1])
     q = trajectory.vector_values(times).T
     if mode is DeflectionCompensation.GRAVITY:
-        from drake_topt.path_dynamics import static_torque
-
         values = static_torque(robot, q)
         return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, values.T)
     if mode is DeflectionCompensation.FULL:

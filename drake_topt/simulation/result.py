@@ -97,12 +97,11 @@ def tool_kinematics(robot, q, v, vdot):
     samples (:meth:`~drake_topt.batched_dynamics.BatchedInverseDynamics.frame_kinematics`,
     self-checked against Drake) where the robot's tree allows, else Drake's kinematics per
     sample."""
-    from drake_topt.batched_dynamics import drake_frame_kinematics
-    from drake_topt.path_dynamics import _batched_model
+    from drake_topt.batched_dynamics import batched_model, drake_frame_kinematics
 
     q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
     tool = robot.plant.GetFrameByName(robot.tool_frame)
-    batched = _batched_model(robot)
+    batched = batched_model(robot)
     if batched is not None:
         return batched.frame_kinematics(tool.body().index(), tool.GetFixedPoseInBodyFrame(), q, v,
                                         vdot)
