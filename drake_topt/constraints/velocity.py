@@ -44,12 +44,11 @@ def add_b_rows(tp, w_grid, w_mid, extra=()):
     N = w_grid.shape[0]
     entries = pointwise_entries(tp, 0, None, w_grid, None)
     rows = N
+    inside = list(extra)
     if w_mid is not None:
         w_mid = np.max(w_mid, axis=1, keepdims=True)
-        seg = np.arange(N - 1)[:, None]
-        entries += segment_entries(tp, rows + seg, seg, 0.5, None, w_mid, None)
-        rows += N - 1
-    for theta, seg, w in extra:
+        inside.insert(0, (0.5, np.arange(N - 1), w_mid))
+    for theta, seg, w in inside:
         seg = np.asarray(seg)[:, None]
         entries += segment_entries(tp, rows + np.arange(seg.shape[0])[:, None], seg, theta, None,
                                    np.max(w, axis=1, keepdims=True), None)
