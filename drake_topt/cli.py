@@ -146,13 +146,14 @@ def cmd_simulate(args) -> int:
     progress = Progress(4)
     progress(f"loading robot {robot_label(problem.robot)!r} and the path")
     robot, path, _ = load_robot_and_path(problem)
+    drive = default_drive(robot)
+    if args.servo_rate is not None:
+        drive = dataclasses.replace(drive, servo_rate=args.servo_rate)
+    drive.resolved(robot)  # a bad drive is refused before the plan is computed
     progress(f"planning with N = {problem.options.num_points}")
     result = _plan_or_report(robot, path, problem, out, {"problem": problem.as_dict()})
     if result is None:
         return 3
-    drive = default_drive(robot)
-    if args.servo_rate is not None:
-        drive = dataclasses.replace(drive, servo_rate=args.servo_rate)
     label = _label(problem)
     progress(f"simulating the {label} on the flexible-joint robot ({drive.servo_rate:g} Hz servo, "
              f"{'ideal drive' if args.ideal_drive else 'saturating drive'}"

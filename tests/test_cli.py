@@ -150,6 +150,12 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["plan", "--out", str(a_file), "--no-toppra"]) == 2
     assert "is an existing file" in _one_error_line(capsys)
 
+    # a bad drive is refused before planning (no "planning" step is printed)
+    assert main(["simulate", "--servo-rate", "-5", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "servo_rate" in err and "planning" not in err and "Traceback" not in err
+    assert len([ln for ln in err.splitlines() if ln.startswith("drake-topt: error: ")]) == 1
+
     for command in ("plan", "simulate", "paper"):
         assert main([command, "--robot", "ur5", "--out", str(tmp_path / "o")]) == 2
         line = _one_error_line(capsys)
