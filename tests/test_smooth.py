@@ -98,6 +98,35 @@ def test_jerk_weight_trades_time_for_smoothness(sweep):
     assert sweep[0.08].verification.peak_jerk < sweep[0.0].verification.peak_jerk
 
 
+def test_jerk_penalty_in_the_objective_is_lambda_times_the_total_variation(robot, path, monkeypatch):
+    """The program's optimal cost is its time estimate plus the s'' regularization plus exactly
+    lambda times the normalized total variation of the returned grid accelerations (computed here
+    from q''): the slacks, scaled by 1 / ds_j in their rows, carry the paper's penalty (15)."""
+    import drake_topt.planner as planner
+
+    seen = {}
+    solve = planner._solve
+
+    def spy(problem, data, tp):
+        out = solve(problem, data, tp)
+        seen["tp"], seen["result"] = tp, out[0]
+        return out
+
+    monkeypatch.setattr(planner, "_solve", spy)
+    lam = 0.02
+    r = plan(robot, path, num_points=N, **{**PAPER_SMOOTH, "jerk_weight": lam})
+    tp, result = seen["tp"], seen["result"]
+    x = result.GetSolution
+    time_estimate = float(np.dot(tp.grid.ds, x(tp.variables(tp.objective_block))))
+    a = x(tp.a)
+    regularization = tp.s_ddot_weight * float(np.sum(tp.grid.ds * np.diff(a) ** 2))
+    independent = lam * float(np.sum(np.abs(np.diff(r.qdd, axis=0)) / QDD))
+    assert independent > 1e-2 * time_estimate  # the penalty matters in this plan
+    assert result.get_optimal_cost() == pytest.approx(time_estimate + regularization + independent,
+                                                      rel=1e-6)
+    assert r.verification.jerk_penalty == pytest.approx(independent / lam, rel=1e-9)
+
+
 def test_velocity_limits_hold_between_grid_points_and_are_active(robot, path, pure):
     v_max = 0.6 * np.abs(pure.qd).max(axis=0)
     r = plan(robot, path, num_points=N, velocity_limits=v_max, **PAPER_SMOOTH)
