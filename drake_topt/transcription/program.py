@@ -183,9 +183,10 @@ class TranscriptionProgram:
         for k, free in ((0, self.free_start), (N - 1, self.free_end)):
             if free:
                 lo_b[k], hi_b[k], lo_c[k], hi_c[k] = 0.0, inf, 0.0, inf
-        self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
+        self._b_bounds = self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
         self.prog.AddBoundingBoxConstraint(lo_c, hi_c, self.c)
         self.b_lower, self.c_lower, self.c_upper = lo_b, lo_c, hi_c
+        self.b_upper_box = hi_b
         self.b_upper = np.minimum(self.b_upper, hi_b)
 
     def add_pointwise_rows(self, rows) -> None:
@@ -202,6 +203,15 @@ class TranscriptionProgram:
         members, self._pointwise = self._pointwise, []
         reduce_pointwise(self, members)
         self.pointwise += members
+        self._drop_implied_b_bounds()
+
+    def _drop_implied_b_bounds(self) -> None:
+        """Leave out b_k >= 0 where c_k^2 <= b_k is a cone: the rotated cone (b_k, 1, c_k) already
+        requires b_k >= 0, and every bound is a row of the solver's KKT system (N - 2 rows of
+        about 28,000 for a 6-joint arm at N = 1200). ``b_lower`` keeps the bound for the reductions."""
+        lo = np.where(self.cone_points & (self.b_lower == 0.0) & np.isinf(self.b_upper_box),
+                      -np.inf, self.b_lower)
+        self._b_bounds.evaluator().set_bounds(lo, self.b_upper_box)
 
     def limit_b(self, grid=None, mid=None) -> None:
         """Record that the constraints imply b_k <= grid[k] and b(midpoint_j) <= mid[j]."""
