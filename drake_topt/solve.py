@@ -113,8 +113,12 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved"). 0.95 took 1-7
 #: fewer still on the default and random paths of both arms at N = 1200, but stopped at
 #: "AlmostSolved" on two smooth PUMA 560 plans at N = 4800 where 0.99 reaches "Solved"; kept 0.99.
+#: The duality gap tolerance 1e-6 (feasibility stays at 1e-7, which the limits rely on) saves 2-3
+#: iterations (8 % of the pure and 5 % of the smooth plans' iterations over the 12 benchmark cases
+#: at N = 1200); their traversal times stayed within 1.6e-6 of a solve to 1e-10 with iterative
+#: refinement (within 5e-7 at 1e-7).
 CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.99,
-                 "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7}
+                 "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7}
 
 
 def _clarabel(settings=CLARABEL_FAST):
