@@ -11,6 +11,10 @@ interleaved in rounds (other processes share the cores; medians over ``--runs`` 
 * Drake's Toppra on the same path, grid, torque and velocity limits (friction off: it cannot
   model it), construction + constraints + solve.
 
+Once per case, both plans are also made with Clarabel at tight tolerances (duality gap 1e-10,
+feasibility 1e-9, iterative refinement on): how far the default plans' traversal times are from
+the optimum of the same program ("nothing given up" is measured, not assumed).
+
 Once per case, both plans are also made with the row screen (``row_screening=True``, off by
 default): its solve time and rounds, and its traversal times and dense verifications against the
 default plans (they must agree to 1e-5 relative, and in outcome).
@@ -33,6 +37,26 @@ import warnings
 import numpy as np
 
 PHASES = ("coefficients", "build", "solve", "result", "verification", "total")
+
+#: Clarabel settings of the reference solves: far tighter than the planner's (drake_topt.solve).
+TIGHT = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-9,
+         "iterative_refinement_enable": True, "max_iter": 400}
+
+
+class tight_clarabel:
+    """Within the block, plan() solves with :data:`TIGHT` (its "AlmostSolved" is accepted as
+    usual, i.e. when the dense verification passes)."""
+
+    def __enter__(self):
+        from drake_topt import solve
+
+        self._saved = solve.SOLVERS["clarabel"]
+        solve.SOLVERS["clarabel"] = lambda: solve._clarabel({**solve.CLARABEL_FAST, **TIGHT})
+
+    def __exit__(self, *exc):
+        from drake_topt import solve
+
+        solve.SOLVERS["clarabel"] = self._saved
 
 
 def random_paths(robot, count, seed, *, waypoints=5, fraction=0.5):
@@ -90,6 +114,13 @@ def run_case(robot, path, N, runs):
                                                   replay=False))
         except PlanningError:  # Toppra's own failure: the case has no ratio
             pass
+    tight = []
+    with tight_clarabel():
+        for kw in ({}, smooth_kw):
+            try:
+                tight.append(plan(robot, path, num_points=N, **kw))
+            except PlanningError as e:
+                tight.append(e)
     screen = PlanOptions(row_screening=True)
     refs = []
     for kw in ({}, smooth_kw):
@@ -98,7 +129,15 @@ def run_case(robot, path, N, runs):
         except PlanningError as e:  # recorded: the screen must not fail where the default works
             refs.append(e)
     rec = {}
-    for label, rs, ref in (("pure", pure, refs[0]), ("smooth", smooth, refs[1])):
+    for label, rs, ref, tref in (("pure", pure, refs[0], tight[0]),
+                                 ("smooth", smooth, refs[1], tight[1])):
+        if isinstance(tref, Exception):
+            rec[f"{label}_tight_error"] = f"{type(tref).__name__}: {tref}"
+            rec[f"{label}_tight_dtf"] = float("nan")
+        else:
+            rec[f"{label}_tight_dtf"] = abs(rs[0].traversal_time / tref.traversal_time - 1.0)
+            rec[f"{label}_tight_same_verification"] = (rs[0].verification.passed
+                                                       == tref.verification.passed)
         for key in PHASES:
             rec[f"{label}_{key}"] = _median(r.timings[key] for r in rs)
         st = rs[0].solver
@@ -153,6 +192,11 @@ def print_tables(rows, sizes):
               f"{_median(r['ratio_plan_vs_toppra'] for r in sel):.2f}); smooth / pure "
               f"{_median(r['ratio_smooth_vs_pure'] for r in sel):.2f}")
         for label in ("pure", "smooth"):
+            d = [r[f"{label}_tight_dtf"] for r in sel]
+            print(f"  {label}: traversal time against a tight-tolerance solve: max |dt_f| "
+                  f"{max((x for x in d if x == x), default=float('nan')):.1e} over "
+                  f"{sum(x == x for x in d)} cases; verification outcomes equal: "
+                  f"{all(r.get(f'{label}_tight_same_verification', False) for r in sel)}")
             print(f"  row screen, {label}: solve with / without "
                   f"{_median(r[f'{label}_screened_solve'] / r[f'{label}_solve'] for r in sel):.2f}"
                   f" (median); screened solves per case "
@@ -206,6 +250,9 @@ def main(argv=None):
     print_tables(rows, args.sizes)
     for r in rows:
         for label in ("pure", "smooth"):
+            if f"{label}_tight_error" in r:
+                print(f"tight-tolerance reference FAILED on {r['case']} (N = {r['N']}, {label}): "
+                      f"{r[f'{label}_tight_error']}")
             if f"{label}_screen_error" in r:
                 print(f"row screen FAILED on {r['case']} (N = {r['N']}, {label}): "
                       f"{r[f'{label}_screen_error']}")
