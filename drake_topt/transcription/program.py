@@ -86,7 +86,7 @@ class TranscriptionProgram:
         self.b_upper_mid = np.full(N - 1, np.inf)
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
-        self.linear_bindings = []  # bindings of add_linear, over the first columns of x in order
+        self.linear_bindings = []  # bindings of add_linear, over a prefix of x (in order)
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
         self._tie_stationary_points(self.stationary)
@@ -127,21 +127,29 @@ class TranscriptionProgram:
         v = np.concatenate([np.ravel(e[2]) for e in entries]).astype(float)
         return sp.csc_matrix((v, (r, c)), shape=(num_rows, self.num_vars))
 
-    def add_linear(self, A: sp.spmatrix, lb, ub):
-        """Add ``lb <= A x <= ub`` (``A`` sparse over all variables, including later blocks)."""
+    def prefix(self, A: sp.spmatrix) -> sp.csc_matrix:
+        """``A`` over the shortest prefix of ``x`` that holds its nonzero columns.
+
+        Bindings take their variables as a prefix of ``x`` (a, b, c first), not all of it: Drake
+        converts every variable of a binding from Python, about 0.6 us each (7 ms of each call
+        with the 12,000 variables of a smooth 6-joint plan at N = 1200, 2 ms with 3,600)."""
         A = sp.csc_matrix(A)
-        if A.shape[1] < self.num_vars:
-            A = sp.hstack([A, sp.csc_matrix((A.shape[0], self.num_vars - A.shape[1]))]).tocsc()
+        used = np.flatnonzero(np.diff(A.indptr))
+        return A[:, :int(used[-1]) + 1 if used.size else 1]
+
+    def add_linear(self, A: sp.spmatrix, lb, ub):
+        """Add ``lb <= A x <= ub`` (``A`` sparse over the first columns of x, any number of them;
+        the binding's variables are the prefix of x that its nonzero columns need)."""
+        A = self.prefix(A)
         binding = self.prog.AddLinearConstraint(A, np.asarray(lb, float), np.asarray(ub, float),
-                                                self.x)
+                                                self.x[:A.shape[1]])
         self.linear_bindings.append(binding)
         return binding
 
     def add_linear_equality(self, A: sp.spmatrix, beq):
-        A = sp.csc_matrix(A)
-        if A.shape[1] < self.num_vars:
-            A = sp.hstack([A, sp.csc_matrix((A.shape[0], self.num_vars - A.shape[1]))]).tocsc()
-        return self.prog.AddLinearEqualityConstraint(A, np.asarray(beq, float), self.x)
+        A = self.prefix(A)
+        return self.prog.AddLinearEqualityConstraint(A, np.asarray(beq, float),
+                                                     self.x[:A.shape[1]])
 
     def add_rotated_cones(self, A_small: np.ndarray, b_small: np.ndarray, var_lists) -> None:
         """Add one rotated Lorentz cone ``A_small z + b_small`` per row of ``var_lists``.

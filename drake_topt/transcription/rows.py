@@ -271,7 +271,7 @@ def add_pointwise_family_rows(tp, family, num_rows, entries, lo, hi, grid, mid) 
 
     ``grid`` / ``mid``: the (ca, cb, cc) coefficients of the grid and midpoint rows (see
     :class:`PointwiseRows`)."""
-    A = tp.sparse_rows(num_rows, entries)
+    A = tp.prefix(tp.sparse_rows(num_rows, entries))  # over the binding's own variables
     lo, hi = np.concatenate(lo), np.concatenate(hi)
     family.num_rows = int(lo.size)
     binding = tp.add_linear(A, lo, hi)

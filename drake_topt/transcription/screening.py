@@ -88,7 +88,7 @@ class ScreenedRows:
 def screenable_bindings(tp) -> list:
     """The bindings of ``tp.add_linear`` whose rows involve a, b, c only (others, such as rows
     with the jerk or torque-rate slacks, are never screened). Such a binding's variables are the
-    first columns of the stacked x, in order, so its columns are the program's."""
+    first columns of the stacked x, in order (a prefix of it), so its columns are the program's."""
     N = tp.N
     out = []
     for binding in tp.linear_bindings:
@@ -99,8 +99,8 @@ def screenable_bindings(tp) -> list:
         if A.indices.size and A.indices.max() >= 3 * N:
             continue
         lo, hi = np.asarray(ev.lower_bound(), float), np.asarray(ev.upper_bound(), float)
-        out.append(ScreenedRows(binding, sp.csr_matrix(A[:, :3 * N]), lo, hi,
-                                np.ones(lo.size, dtype=bool), A))
+        abc = sp.csr_matrix((A.data, A.indices, A.indptr), shape=(A.shape[0], 3 * N))
+        out.append(ScreenedRows(binding, abc, lo, hi, np.ones(lo.size, dtype=bool), A))
     return out
 
 
