@@ -147,6 +147,7 @@ def run_case(robot, path, N, runs):
         rec[f"{label}_rounds"] = rs[0].rounds
         rec[f"{label}_traversal_time"] = rs[0].traversal_time
         rec[f"{label}_passed"] = rs[0].verification.passed
+        rec[f"{label}_first_passed"] = rs[0].repair.first_passed
         if isinstance(ref, Exception):
             rec[f"{label}_screen_error"] = f"{type(ref).__name__}: {ref}"
             ref = rs[0]  # no screened numbers for this case
@@ -206,11 +207,15 @@ def print_tables(rows, sizes):
     if len(sizes) >= 2:
         lo, hi = min(sizes), max(sizes)
         by = {(r["case"], r["N"]): r for r in rows}
-        growth = [by[(c, hi)]["pure_total"] / by[(c, lo)]["pure_total"]
-                  for c in {r["case"] for r in rows} if (c, lo) in by and (c, hi) in by]
-        if growth:
-            print(f"growth of the whole call N = {hi} / N = {lo}: median {_median(growth):.2f} "
-                  f"(range {min(growth):.2f}-{max(growth):.2f})")
+        for label in ("pure", "smooth"):
+            growth = [by[(c, hi)][f"{label}_total"] / by[(c, lo)][f"{label}_total"]
+                      for c in {r["case"] for r in rows} if (c, lo) in by and (c, hi) in by]
+            if growth:
+                repaired = sum(not by[(c, hi)][f"{label}_first_passed"]
+                               for c in {r["case"] for r in rows} if (c, hi) in by)
+                print(f"growth of the whole {label} call N = {hi} / N = {lo}: median "
+                      f"{_median(growth):.2f} (range {min(growth):.2f}-{max(growth):.2f}); "
+                      f"first solve repaired at N = {hi} in {repaired} cases")
 
 
 def main(argv=None):
