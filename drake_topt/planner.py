@@ -641,6 +641,48 @@ def _locate_infeasibility(problem, data, stats) -> InfeasiblePathError:
         "motion")
 
 
+#: Next to an end at rest, b below this fraction of its largest value is taken from the
+#: collocation (8) integrated from the rest end (see :func:`_collocate_near_rest`).
+REST_B_FRACTION = 1e-2
+
+
+def _collocate_near_rest(tp, a, b) -> None:
+    """Make b consistent with a and (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), next to an end at
+    rest, in place: from the rest end up to where b reaches :data:`REST_B_FRACTION` of its largest
+    value.
+
+    There b is O(ds |a|) or smaller (O(s^2) under the linear ramp), so the solver's absolute
+    feasibility tolerance (about 1e-7 of the program's scale) is a large part of it: on the bundled
+    m16ib's smooth plan at N = 4800 (8) is off by 1.5e-7, 0.14 % of b_3, and b can even come back
+    negative (-1e-6), which would stop the motion in the end segment. The time law then follows a
+    motion that the collocation does not describe: its trajectory exceeded the acceleration ramp by
+    0.3 % there (the dense check sent the plan to a repair solve), and its traversal time moved by
+    2e-4 between solver tolerances 1e-7 and 1e-10. a is O(1) there and accurate; with b from (8)
+    the excess is gone, the traversal time is the same to 1e-5 at both tolerances, and on the 24
+    benchmark plans at N = 1200 it changed by at most 1.1e-6. An end where the integral would not
+    stay positive keeps the solver's b (never below the one-segment integral at its first point).
+    """
+    ds = np.diff(tp.grid.s)
+    N = b.size
+    if N < 3:
+        return
+    small = REST_B_FRACTION * b.max()
+    for rest, k0, step in ((tp.rest_start, 0, 1), (tp.rest_end, N - 1, -1)):
+        if not rest:
+            continue
+        ks = np.arange(k0 + step, k0 + step * (N - 1), step)  # inner points, from the rest end
+        stop = np.flatnonzero(b[ks] >= small)
+        ks = ks[:stop[0] if stop.size else ks.size]
+        if ks.size == 0:
+            continue
+        seg = np.minimum(ks, ks - step)  # segment between ks - step and ks
+        integral = b[k0] + step * np.cumsum(ds[seg] * (a[seg] + a[seg + 1]))
+        if np.all(integral > 0.0):
+            b[ks] = integral
+        else:
+            b[ks[0]] = max(b[ks[0]], integral[0])
+
+
 def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
     """Grid arrays of the solution and the exact time law of the motion they describe."""
     a = result.GetSolution(tp.a)
@@ -650,15 +692,7 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
                            (-1, tp.free_end, problem.s_dot_end)):
         if not free:
             b[k], c[k] = value**2, value
-    # Next to an end at rest, b is O(ds |a|): on fine grids that is the solver's absolute
-    # tolerance, and b there can come back ~0 or negative (N = 4800: -1e-6), which would stop the
-    # motion in the end segment. a stays O(1) there, so b is taken from the collocation (8)
-    # itself, b_{k+1} - b_k = ds (a_k + a_{k+1}), where that gives more.
-    ds = np.diff(tp.grid.s)
-    if tp.rest_start and b.size > 2:
-        b[1] = max(b[1], b[0] + ds[0] * (a[0] + a[1]))
-    if tp.rest_end and b.size > 2:
-        b[-2] = max(b[-2], b[-1] - ds[-1] * (a[-2] + a[-1]))
+    _collocate_near_rest(tp, a, b)
     u0, u1 = problem.path.parameter_interval
     # A ramp pins q'' = 0 at the ends; at a rest end that is a = 0 (a zero-acceleration start).
     ramped = any(getattr(f, "ramp", None) is not None for f in problem.families)

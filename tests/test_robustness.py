@@ -323,12 +323,14 @@ def test_no_refinement_inside_a_ramp_window_at_a_rest_end(m16ib):
     """Under the linear ramp s' decays exponentially towards a rest end; segments split there
     carried b at the solver's tolerance, and the plan failed with "the planned path speed
     vanishes inside segment [0.9987, 0.9991]" (a SolverFailedError on a feasible problem). The
-    repair now leaves the ramp windows' grid alone and tightens there instead."""
+    repair leaves the ramp windows' grid alone and tightens there instead. Since b next to a rest
+    end follows the collocation (planner._collocate_near_rest) the first solve of this problem
+    passes the dense check (it exceeded the ramp next to the end before)."""
     problem = random_problem(m16ib, 1124)  # 3 waypoints, N = 796, LinearRamp, jerk 0.01
     assert problem.keywords["num_points"] == 796
     ramp = problem.keywords["acceleration_ramp"]
     result = plan(m16ib, problem.path, **problem.keywords)
-    assert result.verification.passed and not result.repair.first_passed
+    assert result.verification.passed and result.repair.first_passed
     uniform = np.linspace(0.0, 1.0, 796)
     added = result.s[~np.isin(result.s, uniform)]
     assert np.all((added > ramp.s_lo) & (added < ramp.s_hi))

@@ -208,3 +208,56 @@ def test_boundary_speed_and_speed_limits(robot, path):
 def test_bad_arguments_raise_value_error(robot, path, kwargs, match):
     with pytest.raises(ValueError, match=match):
         plan(robot, path, num_points=20, **kwargs)
+
+
+def test_b_next_to_a_rest_end_follows_the_collocation():
+    """_collocate_near_rest replaces b, where it is below REST_B_FRACTION of its maximum next to a
+    rest end, by the integral of (8) from that end (closed form: b = K s^2 from a = K s, the
+    linear ramp's exit from rest), and leaves b alone further in and at ends not at rest."""
+    import types
+
+    from drake_topt.planner import REST_B_FRACTION, _collocate_near_rest
+
+    s = np.linspace(0.0, 1.0, 201)
+    K = 3.0
+    # a = K s, b = K s^2 from the start; a = -K (1 - s), b = K (1 - s)^2 into the end: (8) holds
+    # exactly for them (b' = 2a and b quadratic) on both halves.
+    a = np.where(s <= 0.5, K * s, -K * (1.0 - s))
+    b_exact = np.where(s <= 0.5, K * s**2, K * (1.0 - s) ** 2)
+    rng = np.random.default_rng(0)
+    noisy = b_exact + 1e-7 * rng.standard_normal(s.size)  # the solver's absolute tolerance
+    noisy[[0, -1]] = 0.0
+    for rest_start, rest_end in ((True, True), (True, False)):
+        tp = types.SimpleNamespace(grid=types.SimpleNamespace(s=s), rest_start=rest_start,
+                                   rest_end=rest_end)
+        b = noisy.copy()
+        _collocate_near_rest(tp, a, b)
+        near = b_exact < REST_B_FRACTION * noisy.max()
+        start = near & (s < 0.5)
+        np.testing.assert_allclose(b[start], b_exact[start], rtol=1e-12, atol=1e-15)
+        assert np.array_equal(b[~near], noisy[~near])  # untouched further in
+        end = near & (s > 0.5)
+        if rest_end:
+            np.testing.assert_allclose(b[end], b_exact[end], rtol=1e-12, atol=1e-15)
+        else:
+            assert np.array_equal(b[end], noisy[end])
+
+
+def test_smooth_plan_on_a_fine_grid_keeps_its_ramp_next_to_rest(robot, path):
+    """At N = 4800 the linear ramp's b next to the rest ends is O(1e-5): the returned trajectory
+    keeps the ramp there (sampled 400 times per segment) and the first solve passes the dense check
+    (it exceeded the ramp by 0.3 % and needed a repair solve while b came from the solver)."""
+    from drake_topt.options import PlanOptions
+
+    n = 4800
+    r = plan(robot, path, num_points=n, options=PlanOptions(repair=False), **PAPER_SMOOTH)
+    assert r.verification.passed, r.verification
+    fam = next(f for f in r.constraints if f.name == "acceleration")
+    qdd = r.trajectory.MakeDerivative(2)
+    worst = 0.0
+    for j in [*range(1, 8), *range(n - 9, n - 2)]:
+        t = np.linspace(r.t[j], r.t[j + 1], 400)
+        u0, u1 = path.parameter_interval
+        s = (np.array([r.time_scaling.value(x)[0, 0] for x in t]) - u0) / (u1 - u0)
+        worst = max(worst, float(np.max(np.abs(qdd.vector_values(t).T) / fam.dense_limit(s))))
+    assert worst < 1.0 + r.verification.tolerance, worst
