@@ -657,11 +657,12 @@ def _collocate_near_rest(tp, a, b) -> None:
     negative (-1e-6), which would stop the motion in the end segment. The time law then follows a
     motion that the collocation does not describe: its trajectory exceeded the acceleration ramp by
     0.3 % there (the dense check sent the plan to a repair solve), and its traversal time moved by
-    2e-4 between solver tolerances 1e-7 and 1e-10. a is O(1) there and accurate; with b from (8)
-    the excess is gone, the traversal time is the same to 1e-5 at both tolerances, and on the 24
-    benchmark plans at N = 1200 it changed by at most 1.1e-6. An end where the integral would not
-    stay positive keeps the solver's b (never below the one-segment integral at its first point).
-    """
+    2e-4 (3e-3 on a random path) between solver tolerances 1e-7 and 1e-10 (the solver's b carries
+    a near-constant offset, 7e-8 there, from the first segment on). a is O(1) there and accurate;
+    with b from (8), joined to the solver's b where it is kept, the excess is gone, solves to 1e-7 and 1e-10 give traversal times
+    within about 1e-5 of each other, and on the 24 benchmark plans at N = 1200 the traversal time
+    changed by at most 1.1e-6. An end where the integral would not stay positive keeps the
+    solver's b (never below the one-segment integral at its first point)."""
     ds = np.diff(tp.grid.s)
     N = b.size
     if N < 3:
@@ -672,13 +673,22 @@ def _collocate_near_rest(tp, a, b) -> None:
             continue
         ks = np.arange(k0 + step, k0 + step * (N - 1), step)  # inner points, from the rest end
         stop = np.flatnonzero(b[ks] >= small)
-        ks = ks[:stop[0] if stop.size else ks.size]
-        if ks.size == 0:
+        if stop.size == 0 or stop[0] == 0:
             continue
+        ks = ks[:stop[0] + 1]  # ... up to the first point at or above ``small`` (kept)
         seg = np.minimum(ks, ks - step)  # segment between ks - step and ks
         integral = b[k0] + step * np.cumsum(ds[seg] * (a[seg] + a[seg + 1]))
         if np.all(integral > 0.0):
-            b[ks] = integral
+            # The offset to the solver's b at the first point kept is spread over the points from
+            # the second inner one on in proportion to the growth of b: b stays continuous there,
+            # the end segment keeps (8) exactly (b reaches 0 at the rest end), and the other
+            # segments keep it to a relative error below the offset's relative size at the kept
+            # point (2e-5 on a random m16ib path at N = 4800; a share linear in k instead left
+            # the tiny b next to the end with most of it, and the ramp was exceeded by 0.16 %).
+            rise = integral - integral[0]
+            w = (rise / rise[-1] if rise[-1] > 0.0
+                 else np.arange(ks.size) / (ks.size - 1))
+            b[ks[:-1]] = integral[:-1] + (b[ks[-1]] - integral[-1]) * w[:-1]
         else:
             b[ks[0]] = max(b[ks[0]], integral[0])
 

@@ -213,7 +213,8 @@ def test_bad_arguments_raise_value_error(robot, path, kwargs, match):
 def test_b_next_to_a_rest_end_follows_the_collocation():
     """_collocate_near_rest replaces b, where it is below REST_B_FRACTION of its maximum next to a
     rest end, by the integral of (8) from that end (closed form: b = K s^2 from a = K s, the
-    linear ramp's exit from rest), and leaves b alone further in and at ends not at rest."""
+    linear ramp's exit from rest), scaled to meet the solver's b at the first point it keeps; it
+    leaves b alone from there on and at ends not at rest."""
     import types
 
     from drake_topt.planner import REST_B_FRACTION, _collocate_near_rest
@@ -227,18 +228,27 @@ def test_b_next_to_a_rest_end_follows_the_collocation():
     rng = np.random.default_rng(0)
     noisy = b_exact + 1e-7 * rng.standard_normal(s.size)  # the solver's absolute tolerance
     noisy[[0, -1]] = 0.0
+    small = REST_B_FRACTION * noisy.max()
+    first = int(np.argmax(noisy[1:] >= small)) + 1  # first point kept from the start
+    last = s.size - 2 - int(np.argmax(noisy[-2::-1] >= small))  # ... from the end
     for rest_start, rest_end in ((True, True), (True, False)):
         tp = types.SimpleNamespace(grid=types.SimpleNamespace(s=s), rest_start=rest_start,
                                    rest_end=rest_end)
         b = noisy.copy()
         _collocate_near_rest(tp, a, b)
-        near = b_exact < REST_B_FRACTION * noisy.max()
-        start = near & (s < 0.5)
-        np.testing.assert_allclose(b[start], b_exact[start], rtol=1e-12, atol=1e-15)
-        assert np.array_equal(b[~near], noisy[~near])  # untouched further in
-        end = near & (s > 0.5)
+        # from the start: the integral, plus the offset at the first kept point spread from the
+        # second point on (the first segment keeps (8) exactly)
+        # (in proportion to the growth of b from the first inner point)
+        w = (b_exact[1:first] - b_exact[1]) / (b_exact[first] - b_exact[1])
+        expect = b_exact[1:first] + (noisy[first] - b_exact[first]) * w
+        np.testing.assert_allclose(b[1:first], expect, rtol=1e-12, atol=1e-18)
+        assert b[1] == pytest.approx(b_exact[1], rel=1e-12)
+        assert np.array_equal(b[first:last + 1], noisy[first:last + 1])  # untouched further in
+        end = np.arange(last + 1, s.size - 1)
         if rest_end:
-            np.testing.assert_allclose(b[end], b_exact[end], rtol=1e-12, atol=1e-15)
+            w = (b_exact[end] - b_exact[-2]) / (b_exact[last] - b_exact[-2])
+            expect = b_exact[end] + (noisy[last] - b_exact[last]) * w
+            np.testing.assert_allclose(b[end], expect, rtol=1e-12, atol=1e-18)
         else:
             assert np.array_equal(b[end], noisy[end])
 
