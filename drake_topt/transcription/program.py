@@ -135,7 +135,8 @@ class TranscriptionProgram:
         with the 12,000 variables of a smooth 6-joint plan at N = 1200, 2 ms with 3,600)."""
         A = sp.csc_matrix(A)
         used = np.flatnonzero(np.diff(A.indptr))
-        return A[:, :int(used[-1]) + 1 if used.size else 1]
+        width = int(used[-1]) + 1 if used.size else 1
+        return A if width == A.shape[1] else A[:, :width]
 
     def add_linear(self, A: sp.spmatrix, lb, ub):
         """Add ``lb <= A x <= ub`` (``A`` sparse over the first columns of x, any number of them;
@@ -194,7 +195,6 @@ class TranscriptionProgram:
         self._b_bounds = self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
         self.prog.AddBoundingBoxConstraint(lo_c, hi_c, self.c)
         self.b_lower, self.c_lower, self.c_upper = lo_b, lo_c, hi_c
-        self.b_upper_box = hi_b
         self.b_upper = np.minimum(self.b_upper, hi_b)
 
     def add_pointwise_rows(self, rows) -> None:
@@ -216,10 +216,13 @@ class TranscriptionProgram:
     def _drop_implied_b_bounds(self) -> None:
         """Leave out b_k >= 0 where c_k^2 <= b_k is a cone: the rotated cone (b_k, 1, c_k) already
         requires b_k >= 0, and every bound is a row of the solver's KKT system (N - 2 rows of
-        about 28,000 for a 6-joint arm at N = 1200). ``b_lower`` keeps the bound for the reductions."""
-        lo = np.where(self.cone_points & (self.b_lower == 0.0) & np.isinf(self.b_upper_box),
-                      -np.inf, self.b_lower)
-        self._b_bounds.evaluator().set_bounds(lo, self.b_upper_box)
+        about 28,000 for a 6-joint arm at N = 1200). ``b_lower`` keeps the bound for the
+        reductions."""
+        box = self._b_bounds.evaluator()
+        hi = box.upper_bound()
+        lo = np.where(self.cone_points & (self.b_lower == 0.0) & np.isinf(hi), -np.inf,
+                      self.b_lower)
+        box.set_bounds(lo, hi)
 
     def limit_b(self, grid=None, mid=None) -> None:
         """Record that the constraints imply b_k <= grid[k] and b(midpoint_j) <= mid[j]."""
