@@ -659,9 +659,9 @@ def _collocate_near_rest(tp, a, b) -> None:
     0.3 % there (the dense check sent the plan to a repair solve), and its traversal time moved by
     2e-4 (3e-3 on a random path) between solver tolerances 1e-7 and 1e-10 (the solver's b carries
     a near-constant offset, 7e-8 there, from the first segment on). a is O(1) there and accurate;
-    with b from (8), joined to the solver's b where it is kept, the excess is gone, solves to 1e-7 and 1e-10 give traversal times
-    within about 1e-5 of each other, and on the 24 benchmark plans at N = 1200 the traversal time
-    changed by at most 1.1e-6. An end where the integral would not stay positive keeps the
+    with b from (8), joined to the solver's b where it is kept, the excess is gone, solves to 1e-7
+    and 1e-10 give traversal times within about 1e-5 of each other, and on the 24 benchmark plans
+    at N = 1200 the traversal time changed by at most 1.1e-6. An end where the integral would not stay positive keeps the
     solver's b (never below the one-segment integral at its first point)."""
     ds = np.diff(tp.grid.s)
     N = b.size
