@@ -114,20 +114,21 @@ def run_case(robot, path, N, runs):
                                                   replay=False))
         except PlanningError:  # Toppra's own failure: the case has no ratio
             pass
-    tight = []
-    with tight_clarabel():
+
+    def both(**options):
+        """The pure and the smooth plan, or the PlanningError each raised (recorded: the
+        references must not fail where the default plans work)."""
+        out = []
         for kw in ({}, smooth_kw):
             try:
-                tight.append(plan(robot, path, num_points=N, **kw))
+                out.append(plan(robot, path, num_points=N, **options, **kw))
             except PlanningError as e:
-                tight.append(e)
-    screen = PlanOptions(row_screening=True)
-    refs = []
-    for kw in ({}, smooth_kw):
-        try:
-            refs.append(plan(robot, path, num_points=N, options=screen, **kw))
-        except PlanningError as e:  # recorded: the screen must not fail where the default works
-            refs.append(e)
+                out.append(e)
+        return out
+
+    with tight_clarabel():
+        tight = both()
+    refs = both(options=PlanOptions(row_screening=True))
     rec = {}
     for label, rs, ref, tref in (("pure", pure, refs[0], tight[0]),
                                  ("smooth", smooth, refs[1], tight[1])):
