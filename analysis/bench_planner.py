@@ -15,9 +15,11 @@ Once per case, both plans are also made with Clarabel at tight tolerances (duali
 feasibility 1e-9, iterative refinement on): how far the default plans' traversal times are from
 the optimum of the same program ("nothing given up" is measured, not assumed).
 
-Once per case, both plans are also made with the row screen (``row_screening=True``, off by
-default): its solve time and rounds, and its traversal times and dense verifications against the
-default plans (they must agree to 1e-5 relative, and in outcome).
+Once per case, both plans are also made with the other row-screen choice (the default,
+``row_screening="auto"``, screens the smooth plan and not the pure one): the pure plan screened,
+the smooth plan complete. Reported: the screened and the complete whole call and solve, the
+screened rounds, and the traversal times and dense verifications of the two (they must agree to
+1e-5 relative, and in outcome).
 
 Reported: whole plan() / Toppra per case and its median, the growth N = 4800 / N = 1200 of the
 whole call, smooth / pure, and the load average while it ran. Ratios are more robust than absolute
@@ -115,20 +117,21 @@ def run_case(robot, path, N, runs):
         except PlanningError:  # Toppra's own failure: the case has no ratio
             pass
 
-    def both(**options):
+    def both(pure_options=None, smooth_options=None):
         """The pure and the smooth plan, or the PlanningError each raised (recorded: the
         references must not fail where the default plans work)."""
         out = []
-        for kw in ({}, smooth_kw):
+        for kw, options in (({}, pure_options), (smooth_kw, smooth_options)):
             try:
-                out.append(plan(robot, path, num_points=N, **options, **kw))
+                out.append(plan(robot, path, num_points=N, options=options, **kw))
             except PlanningError as e:
                 out.append(e)
         return out
 
     with tight_clarabel():
         tight = both()
-    refs = both(options=PlanOptions(row_screening=True))
+    # The other row-screen choice of each plan: the pure plan screened, the smooth one complete.
+    refs = both(PlanOptions(row_screening=True), PlanOptions(row_screening=False))
     rec = {}
     for label, rs, ref, tref in (("pure", pure, refs[0], tight[0]),
                                  ("smooth", smooth, refs[1], tight[1])):
@@ -151,11 +154,16 @@ def run_case(robot, path, N, runs):
         rec[f"{label}_first_passed"] = rs[0].repair.first_passed
         if isinstance(ref, Exception):
             rec[f"{label}_screen_error"] = f"{type(ref).__name__}: {ref}"
-            ref = rs[0]  # no screened numbers for this case
-        rec[f"{label}_screened_solve"] = ref.timings["solve"]
-        rec[f"{label}_screened_iterations"] = ref.solver.iterations
-        rec[f"{label}_screened_rows"] = ref.solver.num_constraint_rows
-        rec[f"{label}_screening_rounds"] = ref.solver.screening_rounds
+            ref = rs[0]  # no numbers of the other choice for this case
+        default_screens = rs[0].solver.screening_rounds > 0
+        screened, complete = (rs, [ref]) if default_screens else ([ref], rs)
+        for kind, runs_ in (("screened", screened), ("complete", complete)):
+            rec[f"{label}_{kind}_total"] = _median(r.timings["total"] for r in runs_)
+            rec[f"{label}_{kind}_solve"] = _median(r.timings["solve"] for r in runs_)
+        rec[f"{label}_default_screens"] = default_screens
+        rec[f"{label}_screened_iterations"] = screened[0].solver.iterations
+        rec[f"{label}_screened_rows"] = screened[0].solver.num_constraint_rows
+        rec[f"{label}_screening_rounds"] = screened[0].solver.screening_rounds
         rec[f"{label}_screened_dtf"] = abs(ref.traversal_time / rs[0].traversal_time - 1.0)
         rec[f"{label}_screened_same_verification"] = (rs[0].verification.passed
                                                       == ref.verification.passed)
@@ -171,8 +179,8 @@ def run_case(robot, path, N, runs):
 
 def print_tables(rows, sizes):
     head = ("case", "N", "coef", "build", "solve", "result", "verif", "total", "it", "rows",
-            "toppra", "total/toppra", "smooth", "it", "smooth/pure", "screen: solve", "it", "rows",
-            "rounds", "|dt_f|")
+            "toppra", "total/toppra", "smooth", "it", "smooth/pure", "smooth complete",
+            "pure screened: solve", "it", "rows", "rounds", "|dt_f|")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
@@ -181,7 +189,8 @@ def print_tables(rows, sizes):
               f"{r['pure_total']:.3f} | {r['pure_iterations']} | {r['pure_rows']} | "
               f"{r['toppra_time']:.3f} | {r['ratio_vs_toppra']:.2f} | {r['smooth_total']:.3f} | "
               f"{r['smooth_iterations']} | {r['ratio_smooth_vs_pure']:.2f} | "
-              f"{r['pure_screened_solve']:.3f} | {r['pure_screened_iterations']} | "
+              f"{r['smooth_complete_total']:.3f} | {r['pure_screened_solve']:.3f} | "
+              f"{r['pure_screened_iterations']} | "
               f"{r['pure_screened_rows']} | {r['pure_screening_rounds']} | "
               f"{r['pure_screened_dtf']:.1e} |")
     print()
@@ -199,9 +208,11 @@ def print_tables(rows, sizes):
                   f"{max((x for x in d if x == x), default=float('nan')):.1e} over "
                   f"{sum(x == x for x in d)} cases; verification outcomes equal: "
                   f"{all(r.get(f'{label}_tight_same_verification', False) for r in sel)}")
-            print(f"  row screen, {label}: solve with / without "
-                  f"{_median(r[f'{label}_screened_solve'] / r[f'{label}_solve'] for r in sel):.2f}"
-                  f" (median); screened solves per case "
+            on = "on" if all(r[f"{label}_default_screens"] for r in sel) else "off"
+            whole, solve = (_median(r[f"{label}_screened_{k}"] / r[f"{label}_complete_{k}"]
+                                    for r in sel) for k in ("total", "solve"))
+            print(f"  row screen, {label} (default {on}): screened / complete whole call "
+                  f"{whole:.2f}, solve {solve:.2f} (medians); screened solves per case "
                   f"{sorted(r[f'{label}_screening_rounds'] for r in sel)}; max |dt_f| "
                   f"{max(r[f'{label}_screened_dtf'] for r in sel):.1e}; verification outcomes "
                   f"equal: {all(r[f'{label}_screened_same_verification'] for r in sel)}")

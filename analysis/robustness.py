@@ -31,7 +31,7 @@ from drake_topt import (InfeasiblePathError, PlanOptions, PlanVerificationError,
 from drake_topt.random_problems import random_problem  # noqa: E402
 
 
-def run_case(robot, seed, max_points, local_repair=None):
+def run_case(robot, seed, max_points, local_repair=None, row_screening="auto"):
     problem = random_problem(robot, seed, max_points=max_points)
     t0 = time.perf_counter()
     rec = {"robot": robot.name, "seed": seed, "case": problem.describe(),
@@ -39,8 +39,9 @@ def run_case(robot, seed, max_points, local_repair=None):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            options = PlanOptions() if local_repair is None else PlanOptions(
-                local_repair=local_repair)
+            options = PlanOptions(row_screening=row_screening)
+            if local_repair is not None:
+                options = options.replace(local_repair=local_repair)
             result = plan(robot, problem.path, options=options, **problem.keywords)
         rep = result.repair
         rec.update(outcome="first" if rep.first_passed else "repaired",
@@ -52,7 +53,8 @@ def run_case(robot, seed, max_points, local_repair=None):
                    tightening_rounds=rep.tightening_rounds, points_added=rep.points_added,
                    repair_time_s=rep.relaxation_time + rep.refinement_time,
                    gap=result.verification.relaxation_gap,
-                   traversal_time_s=result.traversal_time)
+                   traversal_time_s=result.traversal_time,
+                   screening_rounds=result.solver.screening_rounds)
     except PlanVerificationError as e:
         rep = e.result.repair
         rec.update(outcome="unverified", error=str(e), worst_ratio=1.0 + e.excess,
@@ -98,15 +100,19 @@ def main(argv=None):
     p.add_argument("--local-repair", default=None, choices=("refine", "tighten"),
                    help="PlanOptions.local_repair (default: its default; compare the two on "
                         "the same cases)")
+    p.add_argument("--row-screening", default="auto", choices=("auto", "true", "false"),
+                   help="PlanOptions.row_screening (compare the choices on the same cases)")
     p.add_argument("--first-seed", type=int, default=1000)
     args = p.parse_args(argv)
+    screening = {"auto": "auto", "true": True, "false": False}[args.row_screening]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     robots = [Robot.bundled("m16ib"), Robot.bundled("puma560")]
     records, t0 = [], time.perf_counter()
     for i in range(args.cases):
         robot = robots[i % 2]
-        rec = run_case(robot, args.first_seed + i // 2, args.max_points, args.local_repair)
+        rec = run_case(robot, args.first_seed + i // 2, args.max_points, args.local_repair,
+                       screening)
         records.append(rec)
         print(f"[{i + 1}/{args.cases}] {time.perf_counter() - t0:7.1f} s  {rec['outcome']:10s} "
               f"{rec['time_s']:6.2f} s  {rec['case']}", file=sys.stderr, flush=True)
@@ -115,6 +121,12 @@ def main(argv=None):
             print(f"time limit reached after {i + 1} cases", file=sys.stderr)
             break
     text = table(records)
+    screened = [r for r in records if r.get("screening_rounds", 0) > 0]
+    text += (f"\n\nSolved with the row screen: {len(screened)} plans "
+             f"({sum(r['outcome'] == 'first' for r in screened)} verified on the first solve); "
+             f"screened solves per plan: median "
+             f"{np.median([r['screening_rounds'] for r in screened]) if screened else 0:g}, "
+             f"max {max((r['screening_rounds'] for r in screened), default=0)}")
     (out / "robustness.md").write_text(text + "\n")
     print(text)
 

@@ -120,7 +120,8 @@ options:
   solver: clarabel            # clarabel or scs
   fallback: false             # after Clarabel failed twice (fast, careful), also try SCS
   max_rounds: 8               # most solves for families that linearize (torque rate)
-  row_screening: false        # solve with the rows that can bind, re-add violated ones (exact)
+  row_screening: auto         # solve with the rows that can bind, re-add violated ones (exact):
+                              # true, false or auto (the plans with a jerk penalty)
   verify_samples: 4           # dense verification samples per segment
   verify_tolerance: 0.001     # relative excess over a limit that still passes
   repair: true                # repair a failed verification (false: the paper's single solve)

@@ -11,6 +11,7 @@ No ``from __future__ import annotations``: ``pydrake.common.yaml`` reads the fie
 import dataclasses
 import math
 import numbers
+import typing
 
 __all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES"]
 
@@ -52,8 +53,11 @@ class PlanOptions:
     # off by default: SCS needs ~10^5 iterations (minutes) at the tolerances the plans need, so an
     # automatic SCS retry turned a failure into a long wait (solver="scs" chooses it outright)
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
-    row_screening: bool = False  # solve with the rows that can bind, re-add violated ones (exact;
-    # measured not to pay on the bundled arms at N = 1200: see drake_topt.transcription.screening)
+    # solve with the rows that can bind, re-add the violated ones (exact): True, False or "auto",
+    # which screens the plans with a total-jerk penalty and no others (measured: 9-11 % less time
+    # for those plans, in one screened solve; no gain, and up to three solves, for pure plans: see
+    # drake_topt.transcription.screening)
+    row_screening: typing.Union[bool, str] = "auto"
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
     verify_tolerance: float = 1e-3  # relative excess over a limit that still passes
@@ -77,9 +81,12 @@ class PlanOptions:
         _check_int(self.max_repair_rounds, "max_repair_rounds", 0)
         _check_real(self.relaxation_gap_tolerance, "relaxation_gap_tolerance", positive=True)
         _check_real(self.repair_improvement, "repair_improvement", positive=True)
-        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening"):
+        for name in ("midpoint_rows", "friction", "fallback", "repair"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if not (isinstance(self.row_screening, bool) or self.row_screening == "auto"):
+            raise ValueError(f"row_screening must be True, False or 'auto', got "
+                             f"{self.row_screening!r}")
         if self.local_repair not in ("refine", "tighten"):
             raise ValueError(f"local_repair must be 'refine' or 'tighten', got "
                              f"{self.local_repair!r}")
@@ -112,6 +119,11 @@ class PlanOptions:
                     and type(changes[name]).__name__ in ("bool_", "bool"):  # numpy 1 and 2
                 changes[name] = bool(changes[name])
         return dataclasses.replace(self, **changes)
+
+    def screens(self, *, jerk_penalty: bool) -> bool:
+        """Whether a plan is solved with the row screen: ``row_screening``, where "auto" means
+        exactly the plans with a total-jerk penalty (``jerk_penalty``)."""
+        return jerk_penalty if self.row_screening == "auto" else self.row_screening
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -612,8 +612,10 @@ def _transcribe(problem: _Problem, data: PathData) -> TranscriptionProgram:
 def _solve(problem: _Problem, data: PathData, tp):
     """Run the attempt chain; raise where no usable solution comes out."""
     opts = problem.options
+    jerk = any(isinstance(f, JerkPenalty) and f.weight > 0.0 for f in problem.families)
     result, stats, tried = solve_transcription(
-        tp, attempts_for(opts.solver, fallback=opts.fallback), screening=opts.row_screening)
+        tp, attempts_for(opts.solver, fallback=opts.fallback),
+        screening=opts.screens(jerk_penalty=jerk))
     if stats.outcome is SolveStatus.INFEASIBLE:
         raise _locate_infeasibility(problem, data, stats)
     if not stats.outcome.usable:

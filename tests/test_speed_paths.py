@@ -25,7 +25,7 @@ def test_screened_plan_is_the_complete_programs_optimum(m16ib, m16ib_path, smoot
     from drake_topt.planner import PAPER_SMOOTH
 
     kw = PAPER_SMOOTH if smooth else {}
-    full = plan(m16ib, m16ib_path, num_points=600, **kw)
+    full = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=False), **kw)
     screened = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=True),
                     **kw)
     st = screened.solver
@@ -61,9 +61,47 @@ def test_infeasibility_is_still_located_with_the_screen():
 
 
 def test_row_screening_option_is_validated():
-    with pytest.raises(ValueError, match="row_screening"):
-        PlanOptions(row_screening="yes")
+    for bad in ("yes", "on", 1, None):
+        with pytest.raises(ValueError, match="row_screening"):
+            PlanOptions(row_screening=bad)
     assert PlanOptions().replace(row_screening=np.bool_(True)).row_screening is True
+    assert PlanOptions().row_screening == "auto"
+
+
+def test_automatic_screen_solves_the_plans_with_a_jerk_penalty_screened(m16ib, m16ib_path):
+    # "auto" (the default): the smooth plan is screened and reaches the complete program's
+    # optimum; the pure plan is solved complete, as with row_screening=False.
+    from drake_topt.planner import PAPER_SMOOTH
+
+    smooth = plan(m16ib, m16ib_path, num_points=600, **PAPER_SMOOTH)
+    complete = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=False),
+                    **PAPER_SMOOTH)
+    assert smooth.solver.screening_rounds >= 1
+    assert smooth.solver.num_constraint_rows < complete.solver.num_constraint_rows
+    assert complete.solver.screening_rounds == 0
+    assert smooth.traversal_time == pytest.approx(complete.traversal_time, rel=1e-5)
+    assert smooth.verification.passed and complete.verification.passed
+    pure = plan(m16ib, m16ib_path, num_points=600)
+    assert pure.solver.screening_rounds == 0
+    assert pure.solver.num_constraint_rows == pure.solver.complete_rows
+    # A zero weight is no penalty: that plan is not screened either.
+    no_jerk = plan(m16ib, m16ib_path, num_points=600, **{**PAPER_SMOOTH, "jerk_weight": 0.0})
+    assert no_jerk.solver.screening_rounds == 0
+
+
+def test_row_screening_reads_from_a_problem_file(tmp_path):
+    from drake_topt.config import EXAMPLE, load_problem
+
+    assert load_problem().options.row_screening == "auto"
+    for text, value in (("auto", "auto"), ("true", True), ("false", False)):
+        f = tmp_path / f"{text}.yaml"
+        f.write_text(f"options:\n  row_screening: {text}\n")
+        assert load_problem(f).options.row_screening == value
+    assert "row_screening: auto" in EXAMPLE
+    f = tmp_path / "bad.yaml"
+    f.write_text("options:\n  row_screening: maybe\n")
+    with pytest.raises(ValueError, match="row_screening"):
+        load_problem(f)
 
 
 # ---------------------------------------------------------------------------- regularization

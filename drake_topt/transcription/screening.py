@@ -19,17 +19,25 @@ slack ones makes every iteration cheaper. The screen is exact by construction:
 The bindings are restored to their complete rows at the end, so the program is unchanged for its
 caller.
 
-Measured (``analysis/bench_planner.py``, 2 cores shared with other jobs, N = 1200, the default and
-five random paths on each bundled arm): the screen halves the rows (about 4.3k of 8.5k) and keeps
-the iteration count (21-23), but each iteration costs only 20-25 % less (the cones c^2 <= b and
-e (c_j + c_{j+1}) >= 2 and the collocation stay), which the predictor (about 0.06 s) eats; three
-paths in twelve needed two or three screened solves. At N = 4800 the screened pure plan failed
-on five paths in twelve where the complete program solves (the screened solution ends with
-b_N = -1e-6 at the resting end, inside the solver's tolerance, and the time law then stops in the
-last segment), and one smooth plan moved by 2 % in t_f. Smooth plans gained most (solve 0.80-0.84
-of the complete program's). Hence ``PlanOptions.row_screening`` is off by default and
-experimental: it may pay where the inequality rows dominate the program (many families, many
-joints), once the resting-end fragility is repaired. Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
+When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which screens the plans
+with a total-jerk penalty and no others (True and False force it). Measured with
+``analysis/bench_planner.py`` (the default and five random paths on each bundled arm, 2 cores):
+
+* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.88 (median)
+  of the complete program's at N = 1200 and 0.85 at N = 4800; every one of the 24 needed a single
+  screened solve. The jerk slacks and their rows are not screened (they carry the objective), so
+  the screen removes 14-28 % of the KKT system's dimensions (5-12k rows of 25-30k at N = 1200);
+  the smoother optimum is predicted well by the coarse grid. Traversal times agree with the
+  complete program's to 6e-7 at N = 1200 and 1.6e-5 at N = 4800; the screened ones are within
+  1.6e-6 and 1.2e-5 of tight-tolerance solves (at N = 4800 the solver's tolerances resolve a
+  smooth t_f to about 1e-5, screened or not). On the 42 screened plans of the randomized suite
+  (``analysis/robustness.py --cases 500``, N = 400-2000, with and without the screen): the same
+  outcome in every case, t_f within 8.3e-7, 0.76 of the time;
+* pure plans: 0.97-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
+  three screened solves: the bang-bang switching points move between the coarse and the fine
+  grid) and 1.28 at N = 4800, so they are not screened by default.
+
+Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
 half-width, acceleration rows by the limit, speed rows as w b <= 1), so one margin fits all.
 """
 
