@@ -35,7 +35,13 @@ with a total-jerk penalty and no others (True and False force it). Measured with
   outcome in every case, t_f within 8.3e-7, 0.76 of the time;
 * pure plans: 0.97-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
   three screened solves: the bang-bang switching points move between the coarse and the fine
-  grid) and 1.28 at N = 4800, so they are not screened by default.
+  grid) and 1.28 at N = 4800, so they are not screened by default. At N = 4800 the screened
+  first solve of two random m16ib paths failed its dense verification next to the resting start
+  (torque 0.3-0.6 % over between grid points, where the complete program's passes): there the
+  screened solution's b is 0.5 % off the collocation of its own a, which the solver's absolute
+  feasibility tolerance allows where b is small, and the junction of
+  ``planner._collocate_near_rest`` carries that offset. The repair then tightened the bands, which
+  moved t_f by 1.2e-4 and 6.0e-4 (the plans are verified, as always).
 
 Rows of the program are scaled so that a bound is O(1) (torque rows by the band's
 half-width, acceleration rows by the limit, speed rows as w b <= 1), so one margin fits all.
