@@ -697,9 +697,10 @@ def _collocate_near_rest(tp, a, b) -> None:
 
 def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
     """Grid arrays of the solution and the exact time law of the motion they describe."""
-    a = result.GetSolution(tp.a)
-    b = np.maximum(result.GetSolution(tp.b), 0.0)
-    c = np.maximum(result.GetSolution(tp.c), 0.0)
+    x = tp.solution(result)
+    a = tp.block_values(x, tp.A).copy()
+    b = np.maximum(tp.block_values(x, tp.B), 0.0)
+    c = np.maximum(tp.block_values(x, tp.C), 0.0)
     for k, free, value in ((0, tp.free_start, problem.s_dot_start),
                            (-1, tp.free_end, problem.s_dot_end)):
         if not free:
@@ -722,7 +723,7 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
         raise SolverFailedError(f"{stats.solver} returned an unusable solution ({stats.status}): {e}",
                                 solver=stats.solver, status=stats.status) from None
     obj = tp.objective
-    paper_time = (PaperObjective.time_recovery(s, result.GetSolution(tp.variables(obj.block)))
+    paper_time = (PaperObjective.time_recovery(s, tp.block_values(x, obj.block))
                   if isinstance(obj, PaperObjective) else None)
     return _GridSolution(s, a, b, c, t_grid, u_of_t, float(t_grid[-1]),
                          obj.time_estimate(tp, result.GetSolution), paper_time)

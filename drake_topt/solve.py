@@ -263,7 +263,7 @@ def solve_transcription(tp, attempts, *, screening: bool = False):
             if stats.outcome is SolveStatus.INFEASIBLE:
                 break
             solved = stats.outcome.usable
-            if solved and not scr.add_violated(screened, result.GetSolution(tp.x)[:3 * tp.N]):
+            if solved and not scr.add_violated(screened, tp.solution(result)[:3 * tp.N]):
                 break
             if not solved or rounds >= SCREENING_MAX_ROUNDS:
                 for rows in screened:

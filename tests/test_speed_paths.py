@@ -98,6 +98,13 @@ def test_row_screening_reads_from_a_problem_file(tmp_path):
         f.write_text(f"options:\n  row_screening: {text}\n")
         assert load_problem(f).options.row_screening == value
     assert "row_screening: auto" in EXAMPLE
+    from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+    from drake_topt.config import PlanProblem
+
+    for value in ("auto", True, False):  # a problem written out (batch tasks) reads back the same
+        text = yaml_dump_typed(PlanProblem(options=PlanOptions(row_screening=value)))
+        assert yaml_load_typed(schema=PlanProblem, data=text).options.row_screening == value
     f = tmp_path / "bad.yaml"
     f.write_text("options:\n  row_screening: maybe\n")
     with pytest.raises(ValueError, match="row_screening"):
@@ -160,3 +167,23 @@ def test_screen_leaves_the_complete_program_and_counts_its_rows(m16ib, default_p
     assert stats.num_constraint_rows < stats.complete_rows
     assert stats.iterations == sum(t.iterations for t in tried)
     assert stats.predictor_iterations > 0
+
+
+def test_stacked_solution_is_the_solution_of_every_block(m16ib, default_path):
+    # TranscriptionProgram.solution reads the result's own vector instead of converting every
+    # variable: it must give what GetSolution gives, block by block, with the jerk slacks too.
+    from drake_topt import planner
+    from drake_topt.solve import attempts_for, solve_transcription
+
+    problem = planner._validate(m16ib, default_path, 0.0, 0.0, PlanOptions(num_points=300),
+                                {**planner.LIMIT_KEYWORDS, **planner.PAPER_SMOOTH}, ())
+    data = planner._path_data(problem, planner.Grid(planner.initial_grid(300, default_path)))
+    tp = planner._transcribe(problem, data)
+    result, _, _ = solve_transcription(tp, attempts_for("clarabel", fallback=False))
+    x = tp.solution(result)
+    np.testing.assert_array_equal(x, result.GetSolution(tp.x))
+    blocks = range(len(tp._blocks))
+    assert len(blocks) >= 5  # a, b, c, the time slacks and the jerk slacks
+    for block in blocks:
+        np.testing.assert_array_equal(tp.block_values(x, block),
+                                      result.GetSolution(tp.variables(block)))

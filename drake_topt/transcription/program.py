@@ -119,6 +119,22 @@ class TranscriptionProgram:
     def variables(self, block: int) -> np.ndarray:
         return self._blocks[block]
 
+    def solution(self, result) -> np.ndarray:
+        """The stacked x of a ``MathematicalProgramResult`` of this program, shape (num_vars,).
+
+        The program's variables are exactly the blocks, created in order, so this is the result's
+        own vector (``GetSolution(x)`` converts every variable from Python: 8 ms for the 12,000
+        of a smooth 6-joint plan at N = 1200, against 0.06 ms)."""
+        x = np.asarray(result.get_x_val(), float)
+        if x.size != self.num_vars:
+            raise ValueError(f"the result has {x.size} variables, the program {self.num_vars}")
+        return x
+
+    def block_values(self, x: np.ndarray, block: int) -> np.ndarray:
+        """The part of a stacked ``x`` (:meth:`solution`) that belongs to ``block``."""
+        start = block * self.N if block < 3 else self._offsets[block]
+        return x[start:start + len(self._blocks[block])]
+
     # ------------------------------------------------------------------ adders
     def sparse_rows(self, num_rows: int, entries) -> sp.csc_matrix:
         """A sparse (num_rows, num_vars) matrix from ``[(rows, cols, values), ...]`` arrays."""
