@@ -51,8 +51,10 @@ class JerkPenalty(ConstraintFamily):
             return
         dyn = data.dyn
         N, n = dyn.dh.shape
-        self.block = tp.new_block((N - 1) * n, "jerk_slack")
-        e = tp.variables(self.block)
+        # "r", the r_ij of the rows below (Drake formats a name per variable: 3 ms for the 7,194
+        # slacks at N = 1200 with this one, 7 ms with "jerk_slack").
+        self.block = tp.new_block((N - 1) * n, "r")
+        slack = tp.variables(self.block)
         # In the rows the slack is r_ij = e_ij / ds_j (the change of q'' per unit of s, of order 1
         # where e_ij is of order ds_j) and the cost is lambda ds_j r_ij, the same penalty:
         #   Delta q''_ij / (qdd_max_i ds_j) - r_ij <= 0   and   ... + r_ij >= 0.
@@ -76,7 +78,8 @@ class JerkPenalty(ConstraintFamily):
         tp.add_linear(A, np.concatenate([np.full(m, -np.inf), np.zeros(m)]),
                       np.concatenate([np.zeros(m), np.full(m, np.inf)]))
         # r >= 0 follows from the two rows; an explicit bound would only add rows to the KKT system.
-        tp.prog.AddLinearCost(np.broadcast_to(self.weight / inv_ds, (N - 1, n)).ravel(), 0.0, e)
+        tp.prog.AddLinearCost(np.broadcast_to(self.weight / inv_ds, (N - 1, n)).ravel(), 0.0,
+                              slack)
 
     def measure(self, motion):
         return None
