@@ -134,8 +134,11 @@ def dominated_sides(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
     Returns:
         (drop_lo, drop_hi): shape (K, m) bool.
     """
-    tests = _test_vectors(b_lo, b_hi, c_lo, c_hi)
-    T_p, T_m, ok_p, ok_m, up_is_plus = _sides(ca, cb, cc, lo, hi, tests)
+    return _dominated_of(_sides(ca, cb, cc, lo, hi, _test_vectors(b_lo, b_hi, c_lo, c_hi)))
+
+
+def _dominated_of(sides):
+    T_p, T_m, ok_p, ok_m, up_is_plus = sides
     drop_p, drop_m = _dominated(T_p, ok_p), _dominated(T_m, ok_m)
     return np.where(up_is_plus, drop_m, drop_p), np.where(up_is_plus, drop_p, drop_m)
 
@@ -143,8 +146,11 @@ def dominated_sides(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
 def implied_a_bounds(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
     """Bounds (a_lo, a_hi), shape (K,), on A that rows ``lo <= ca A + cb B + cc C <= hi`` imply on
     the (B, C) box (infinite where none)."""
-    tests = _test_vectors(b_lo, b_hi, c_lo, c_hi)
-    T_p, T_m, ok_p, ok_m, _ = _sides(ca, cb, cc, lo, hi, tests)
+    return _implied_of(_sides(ca, cb, cc, lo, hi, _test_vectors(b_lo, b_hi, c_lo, c_hi)))
+
+
+def _implied_of(sides):
+    T_p, T_m, ok_p, ok_m, _ = sides
 
     def top(T, ok):
         with np.errstate(invalid="ignore"):
@@ -233,8 +239,9 @@ def reduce_pointwise(tp, members) -> None:
     lo_g = [block(m, N, True)[0] for m in members]
     hi_g = [block(m, N, True)[1] for m in members]
     LO, HI = np.concatenate(lo_g, axis=1), np.concatenate(hi_g, axis=1)
-    a_lo, a_hi = implied_a_bounds(ca, cb, cc, LO, HI, b_lo, b_hi, c_lo, c_hi)
-    d_lo, d_hi = dominated_sides(ca, cb, cc, LO, HI, b_lo, b_hi, c_lo, c_hi)
+    sides = _sides(ca, cb, cc, LO, HI, _test_vectors(b_lo, b_hi, c_lo, c_hi))  # computed once
+    a_lo, a_hi = _implied_of(sides)
+    d_lo, d_hi = _dominated_of(sides)
     _split_apply(members, "grid", lambda K, m: (0, K * m), d_lo, d_hi, lo_g, hi_g)
 
     # midpoints
