@@ -23,16 +23,17 @@ When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which s
 with a total-jerk penalty and no others (True and False force it). Measured with
 ``analysis/bench_planner.py`` (the default and five random paths on each bundled arm, 2 cores):
 
-* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.88 (median)
-  of the complete program's at N = 1200 and 0.85 at N = 4800; every one of the 24 needed a single
-  screened solve. The jerk slacks and their rows are not screened (they carry the objective), so
+* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.89
+  (median) of the complete program's at N = 1200 and 0.85-0.89 at N = 4800; every one of the 24
+  needed a single screened solve. The jerk slacks and their rows are not screened (they carry the objective), so
   the screen removes 14-28 % of the KKT system's dimensions (5-12k rows of 25-30k at N = 1200);
   the smoother optimum is predicted well by the coarse grid. Traversal times agree with the
   complete program's to 6e-7 at N = 1200 and 1.6e-5 at N = 4800; the screened ones are within
   1.6e-6 and 1.2e-5 of tight-tolerance solves (at N = 4800 the solver's tolerances resolve a
   smooth t_f to about 1e-5, screened or not). On the 42 screened plans of the randomized suite
-  (``analysis/robustness.py --cases 500``, N = 400-2000, with and without the screen): the same
-  outcome in every case, t_f within 8.3e-7, 0.76 of the time;
+  (``analysis/robustness.py --cases 500``, N = 400-2000, with and without the screen): 39 in one
+  screened solve and 3 in two, the same outcome in every case, t_f within 8.3e-7, 0.76 of the
+  time;
 * pure plans: 0.97-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
   three screened solves: the bang-bang switching points move between the coarse and the fine
   grid) and 1.28 at N = 4800, so they are not screened by default. At N = 4800 the screened
