@@ -23,8 +23,8 @@ When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which s
 with a total-jerk penalty and no others (True and False force it). Measured with
 ``analysis/bench_planner.py`` (the default and five random paths on each bundled arm, 2 cores):
 
-* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.89
-  (median) of the complete program's at N = 1200 and 0.85-0.89 at N = 4800; every one of the 24
+* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.92
+  (median; six runs) of the complete program's at N = 1200 and 0.85-0.89 at N = 4800 (three); every one of the 24
   needed a single screened solve. The jerk slacks and their rows are not screened (they carry the objective), so
   the screen removes 14-28 % of the KKT system's dimensions (5-12k rows of 25-30k at N = 1200);
   the smoother optimum is predicted well by the coarse grid. Traversal times agree with the
