@@ -431,9 +431,19 @@ def _verification_error(problem: _Problem, result: PlanResult) -> PlanVerificati
         f"{worst.s:.6g} by {100 * (worst.max_ratio - 1):.3g} % ({worst.value:.6g} against "
         f"{worst.limit:.6g}) beyond the tolerance {problem.options.verify_tolerance:g}, after "
         f"{result.repair.relaxation_rounds} relaxation, {result.repair.refinement_rounds} "
-        f"refinement and {result.repair.tightening_rounds} tightening rounds" + (f"; also {more}" if more else "") + " (the best plan found is "
-        "in .result)", result=result, constraint=worst.name, joint=worst.joint, s=worst.s,
+        f"refinement and {result.repair.tightening_rounds} tightening rounds"
+        + (f"; also {more}" if more else "") + " (the best plan found is in .result)"
+        + (_RIGID_HINT if not problem.options.friction and "torque" in worst.name else ""),
+        result=result, constraint=worst.name, joint=worst.joint, s=worst.s,
         excess=worst.max_ratio - 1.0)
+
+
+#: Appended to a torque failure of a plan made with ``friction=False``: the verification uses the
+#: complete model (1), so the friction the plan left out shows up as a torque excess that no
+#: repair round removes.
+_RIGID_HINT = ("; this plan was made without friction (friction=False) and is verified against "
+               "the complete model (1), which has it: plan with friction=True, or pass "
+               "repair=False for the rigid-body plan with a warning")
 
 
 # ------------------------------------------------------------------------------------ validate

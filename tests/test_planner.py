@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import brentq
 
 from conftest import one_joint_urdf
-from drake_topt import InfeasiblePathError, JointPath, Robot, SolverFailedError, plan
+from drake_topt import (InfeasiblePathError, JointPath, PlanVerificationError, Robot,
+                        SolverFailedError, plan)
 from drake_topt.path_dynamics import compute_path_dynamics, inverse_dynamics
 from drake_topt.toppra_check import solve_with_drake_toppra
 from drake_topt.verification import PlanVerificationWarning, sample_motion, verify
@@ -81,6 +82,17 @@ def test_friction_slows_the_one_joint_motion(one_joint):
     # Without friction the answer is 2 sqrt(L J / tau_max).
     assert rigid.traversal_time == pytest.approx(2 * np.sqrt(2.0 * J / 20.0), rel=2e-3)
     assert exact > rigid.traversal_time * 1.02
+    # With the repair on, the rigid-body plan cannot be verified, and the error says why.
+    with pytest.raises(PlanVerificationError, match="friction=False"):
+        plan(robot, path, num_points=200, friction=False)
+    # ... and only for such a plan: the same failed verification of a plan made with friction
+    # gets no such hint.
+    from drake_topt import planner
+    from drake_topt.options import PlanOptions
+
+    with_friction = planner._validate(robot, path, 0.0, 0.0, PlanOptions(num_points=200),
+                                      dict(planner.LIMIT_KEYWORDS), ())
+    assert "friction=False" not in str(planner._verification_error(with_friction, rigid))
 
 
 def test_paper_objective_time_estimate_is_off_but_trajectory_is_true(one_joint):
