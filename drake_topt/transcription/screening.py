@@ -24,9 +24,10 @@ with a total-jerk penalty and no others (True and False force it). Measured with
 ``analysis/bench_planner.py`` (the default and five random paths on each bundled arm, 2 cores):
 
 * smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.92
-  (median; six runs) of the complete program's at N = 1200 and 0.85-0.89 at N = 4800 (three); every one of the 24
-  needed a single screened solve. The jerk slacks and their rows are not screened (they carry the objective), so
-  the screen removes 14-28 % of the KKT system's dimensions (5-12k rows of 25-30k at N = 1200);
+  (median; six runs) of the complete program's at N = 1200 and 0.85-0.89 at N = 4800 (three
+  runs); every one of the 24 needed a single screened solve. The jerk slacks and their rows are
+  not screened (they carry the objective), so the screen removes 14-28 % of the KKT system's
+  dimensions (5-12k rows of 25-30k at N = 1200);
   the smoother optimum is predicted well by the coarse grid. Traversal times agree with the
   complete program's to 6e-7 at N = 1200 and 1.6e-5 at N = 4800; the screened ones are within
   1.6e-6 and 1.2e-5 of tight-tolerance solves (at N = 4800 the solver's tolerances resolve a
@@ -34,9 +35,9 @@ with a total-jerk penalty and no others (True and False force it). Measured with
   (``analysis/robustness.py --cases 500``, N = 400-2000, with and without the screen): 39 in one
   screened solve and 3 in two, the same outcome in every case, t_f within 8.3e-7, 0.76 of the
   time;
-* pure plans: 0.97-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
+* pure plans: 0.93-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
   three screened solves: the bang-bang switching points move between the coarse and the fine
-  grid) and 1.28 at N = 4800, so they are not screened by default. At N = 4800 the screened
+  grid) and 1.13-1.30 at N = 4800, so they are not screened by default. At N = 4800 the screened
   first solve of two random m16ib paths failed its dense verification next to the resting start
   (torque 0.3-0.6 % over between grid points, where the complete program's passes): there the
   screened solution's b is 0.5 % off the collocation of its own a, which the solver's absolute
