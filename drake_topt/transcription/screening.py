@@ -12,9 +12,9 @@ slack ones makes every iteration cheaper. The screen is exact by construction:
    slack at the prediction (or at the prediction shifted by one coarse segment either way, which
    covers misplaced switching points) is below a margin;
 3. after each solve every dropped row is evaluated at the solution; violated rows (and the
-   dropped rows close to binding there) are put back and the program is solved again. When no dropped row is
-   violated, the solution is feasible for the complete program and optimal for a relaxation of
-   it, hence optimal for the complete program.
+   dropped rows close to binding there) are put back and the program is solved again. When no
+   dropped row is violated, the solution is feasible for the complete program and optimal for a
+   relaxation of it, hence optimal for the complete program.
 
 The bindings are restored to their complete rows at the end, so the program is unchanged for its
 caller.
