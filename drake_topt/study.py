@@ -79,6 +79,9 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     from drake_topt.robot_data import bundled_robot_data
     from drake_topt.toppra_check import compare_with_toppra
 
+    from drake_topt.options import PlanOptions
+
+    PlanOptions(num_points=num_points)  # a bad grid is refused before the inverse kinematics
     say = progress or (lambda msg: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -156,6 +156,11 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "servo_rate" in err and "planning" not in err and "Traceback" not in err
     assert len([ln for ln in err.splitlines() if ln.startswith("drake-topt: error: ")]) == 1
 
+    # a bad grid for the study is refused before its inverse kinematics
+    assert main(["paper", "--num-points", "2", "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "num_points" in err and "inverse kinematics" not in err and "Traceback" not in err
+
     for command in ("plan", "simulate", "paper"):
         assert main([command, "--robot", "ur5", "--out", str(tmp_path / "o")]) == 2
         line = _one_error_line(capsys)
