@@ -733,10 +733,11 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
         raise SolverFailedError(f"{stats.solver} returned an unusable solution ({stats.status}): {e}",
                                 solver=stats.solver, status=stats.status) from None
     obj = tp.objective
-    paper_time = (PaperObjective.time_recovery(s, tp.block_values(x, obj.block))
+    slacks = tp.block_values(x, tp.objective_block)
+    paper_time = (PaperObjective.time_recovery(s, slacks)
                   if isinstance(obj, PaperObjective) else None)
     return _GridSolution(s, a, b, c, t_grid, u_of_t, float(t_grid[-1]),
-                         obj.time_estimate(tp, result.GetSolution), paper_time)
+                         obj.time_estimate(tp, slacks), paper_time)
 
 
 # ------------------------------------------------------------------------------------ result

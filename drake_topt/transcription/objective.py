@@ -45,9 +45,9 @@ class SegmentObjective:
         tp.segment_time_block = self.block  # e_j ds_j bounds the segment time from above
 
     @staticmethod
-    def time_estimate(tp, x_of) -> float:
-        """The objective's own estimate of t_f (s)."""
-        return float(np.dot(tp.grid.ds, x_of(tp.variables(tp.objective_block))))
+    def time_estimate(tp, values) -> float:
+        """The objective's own estimate of t_f (s) from the solution ``values`` of its slacks."""
+        return float(np.dot(tp.grid.ds, values))
 
 
 @dataclasses.dataclass
@@ -101,8 +101,8 @@ class PaperObjective:
         w[N - 2] += g * (al + 1.0)
         return w
 
-    def time_estimate(self, tp, x_of) -> float:
-        return float(np.dot(self.weights(tp.grid.ds), x_of(tp.variables(tp.objective_block))))
+    def time_estimate(self, tp, values) -> float:
+        return float(np.dot(self.weights(tp.grid.ds), values))
 
     @staticmethod
     def time_recovery(s: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -132,7 +132,7 @@ class TranscriptionProgram:
 
     def block_values(self, x: np.ndarray, block: int) -> np.ndarray:
         """The part of a stacked ``x`` (:meth:`solution`) that belongs to ``block``."""
-        start = block * self.N if block < 3 else self._offsets[block]
+        start = int(self.col(block, 0))
         return x[start:start + len(self._blocks[block])]
 
     # ------------------------------------------------------------------ adders
