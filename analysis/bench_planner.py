@@ -148,6 +148,8 @@ def run_case(robot, path, N, runs):
         rec[f"{label}_iterations"] = st.iterations
         rec[f"{label}_rows"] = st.num_constraint_rows
         rec[f"{label}_status"] = st.status
+        rec[f"{label}_settings"] = st.settings  # "careful": the fast attempt failed
+        rec[f"{label}_solver_time"] = _median(r.solver.solve_time for r in rs)  # Clarabel's own
         rec[f"{label}_rounds"] = rs[0].rounds
         rec[f"{label}_traversal_time"] = rs[0].traversal_time
         rec[f"{label}_passed"] = rs[0].verification.passed
@@ -228,6 +230,29 @@ def print_tables(rows, sizes):
                 print(f"growth of the whole {label} call N = {hi} / N = {lo}: median "
                       f"{_median(growth):.2f} (range {min(growth):.2f}-{max(growth):.2f}); "
                       f"first solve repaired at N = {hi} in {repaired} cases")
+                print("  " + _growth_parts(by, label, lo, hi))
+        careful = [f"{r['case']} (N = {r['N']}, {label})" for r in rows
+                   for label in ("pure", "smooth") if r.get(f"{label}_settings") == "careful"]
+        print(f"careful Clarabel retries (the fast attempt failed): "
+              f"{', '.join(careful) if careful else 'none'}")
+
+
+def _growth_parts(by, label, lo, hi) -> str:
+    """Where the growth of a plan's cost from N = lo to hi comes from (medians over the cases):
+    the solver's own time, split into iterations and time per iteration, and everything else."""
+    pairs = [(by[(c, lo)], by[(c, hi)]) for c, N in by if N == lo and (c, hi) in by]
+    key = f"{label}_solver_time"
+    if not pairs or key not in pairs[0][0]:
+        return "(no solver times recorded)"
+    its = [b[f"{label}_iterations"] / a[f"{label}_iterations"] for a, b in pairs]
+    solver = [b[key] / a[key] for a, b in pairs]
+    per_it = [(b[key] / b[f"{label}_iterations"]) / (a[key] / a[f"{label}_iterations"])
+              for a, b in pairs]
+    rest = [(b[f"{label}_total"] - b[key]) / (a[f"{label}_total"] - a[key]) for a, b in pairs]
+    share = [b[key] / b[f"{label}_total"] for a, b in pairs]
+    return (f"solver time grows {_median(solver):.2f} (iterations {_median(its):.2f} x time per "
+            f"iteration {_median(per_it):.2f}; {_median(share):.0%} of the call at N = {hi}), "
+            f"everything else {_median(rest):.2f}")
 
 
 def main(argv=None):

@@ -130,12 +130,23 @@ def _clarabel(settings=CLARABEL_FAST):
     return ClarabelSolver(), options
 
 
-#: Clarabel settings of the careful retry after a failed fast attempt: its defaults (iterative
-#: refinement on) with shorter steps. The smooth plan of a random PUMA 560 path at N = 1200 stopped
-#: with "InsufficientProgress" after 37 iterations both with the fast settings and with Clarabel's
-#: defaults (step fraction 0.99), and solved with step fraction 0.95 (so SCS, 91,000 iterations on
-#: the bundled default, was not needed).
-CLARABEL_CAREFUL = {"max_step_fraction": 0.95}
+#: Clarabel settings of the careful retry after a failed fast attempt: the fast settings with
+#: iterative refinement on, shorter steps and a duality gap tolerance of 1e-7.
+#:
+#: - Shorter steps: the smooth plan of a random PUMA 560 path at N = 1200 stopped with
+#:   "InsufficientProgress" after 37 iterations both with the fast settings and with Clarabel's
+#:   defaults (step fraction 0.99), and solved with step fraction 0.95 (so SCS, 91,000 iterations
+#:   on the bundled default, was not needed).
+#: - Refinement on, gap 1e-7 (Clarabel's defaults are 1e-8 for gap and feasibility): of the 72
+#:   plans of ``analysis/bench_planner.py``'s twelve paths at N = 2400, 4800 and 9600 (pure and
+#:   smooth), two fast attempts stopped with "InsufficientProgress", both smooth screened solves.
+#:   With Clarabel's defaults and step 0.95 the retries took 70 iterations to "AlmostSolved"
+#:   (PUMA 560 random path 1, N = 4800; 6.0 s) and 64 to "Solved" (m16ib random path 0, N = 9600;
+#:   11.2 s). These settings took 51 and 57 to "Solved" (4.3 and 10.7 s), with traversal times
+#:   within 1.1e-6 and 9.5e-6 (relative) of the defaults'. The fast attempt's gap tolerance
+#:   (1e-6) took 42 and 52 iterations but moved the second t_f by 3.7e-5.
+CLARABEL_CAREFUL = {**CLARABEL_FAST, "iterative_refinement_enable": True,
+                    "max_step_fraction": 0.95, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7}
 
 
 def _clarabel_careful():

@@ -299,6 +299,25 @@ def test_solver_failure_reports_status(one_joint, monkeypatch):
     assert err.value.solver == "scs" and err.value.status
 
 
+def test_failed_fast_solve_is_retried_carefully(m16ib, monkeypatch):
+    """A fast Clarabel attempt that fails (here: starved of iterations) is repeated with the careful
+    settings, which reach "Solved" and the same traversal time as an unstarved solve."""
+    import drake_topt.solve as solve
+    from drake_topt import CartesianPath
+
+    cartesian, q_seed = CartesianPath.default_for("m16ib")
+    path, _ = cartesian.to_joint_path(m16ib, q_seed=q_seed)
+    kw = dict(num_points=300, acceleration_limits=[60.0] * 3 + [30.0] * 3,
+              acceleration_ramp=(0.02, 0.98), jerk_weight=0.02)
+    reference = plan(m16ib, path, **kw)
+    assert reference.solver.settings == "fast"
+    monkeypatch.setitem(solve.SOLVERS, "clarabel",
+                        lambda: solve._clarabel({**solve.CLARABEL_FAST, "max_iter": 3}))
+    retried = plan(m16ib, path, **kw)
+    assert retried.solver.settings == "careful" and retried.solver.status == "Solved"
+    assert retried.traversal_time == pytest.approx(reference.traversal_time, rel=1e-6)
+
+
 def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib):
     from drake_topt import CartesianPath
 
