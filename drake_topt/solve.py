@@ -106,18 +106,29 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
     return chain
 
 
-#: Clarabel settings for the fast first attempt. Iterative refinement of the KKT solves costs
-#: about half of each iteration on this problem and changes the solution by ~1e-10 (measured on a
-#: 6-joint arm, N = 1200); a solve that does not reach "Solved" is repeated with Clarabel's defaults.
-#: A step fraction of 0.99 took 2-5 fewer iterations than 0.995 on the m16ib at N = 1200 and 4800
-#: (and reached "Solved" on the smooth plan where 0.995 stopped at "AlmostSolved"). 0.95 took 1-7
-#: fewer still on the default and random paths of both arms at N = 1200, but stopped at
-#: "AlmostSolved" on two smooth PUMA 560 plans at N = 4800 where 0.99 reaches "Solved"; kept 0.99.
-#: The duality gap tolerance 1e-6 (feasibility stays at 1e-7, which the limits rely on) saves 2-3
-#: iterations (8 % of the pure and 5 % of the smooth plans' iterations over the 12 benchmark cases
-#: at N = 1200); their traversal times stayed within 1.6e-6 of a solve to 1e-10 with iterative
-#: refinement (within 5e-7 at 1e-7).
-CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.99,
+#: Clarabel settings for the fast first attempt.
+#:
+#: - Iterative refinement of the KKT solves off: it costs about half of each iteration on this
+#:   problem (85 against 54 ms per iteration on the bundled m16ib's smooth plan at N = 4800) and
+#:   changes the solution by ~1e-10 (6-joint arm, N = 1200).
+#: - Step fraction 0.95. Over the twelve paths of ``analysis/bench_planner.py`` (the bundled default
+#:   and five random paths per arm) it took fewer iterations than 0.99 at every size: pure plans
+#:   242 against 268 in all at N = 1200 and 267 against 307 at N = 4800, smooth plans 386 against
+#:   410 and 447 against 514 (eleven paths; on the twelfth, PUMA 560 random path 1, the fast
+#:   attempt with 0.99 stopped with "InsufficientProgress" after 27 iterations and needed the
+#:   careful retry, 0.95 solved it in 44). 0.97 lay between the two; 0.9 took 252 and 274 on the
+#:   pure plans and 487 on the smooth ones at N = 4800 (0.95: 242, 267, 491).
+#:   On the randomized suite (``analysis/robustness.py --cases 500``) 7.5 % fewer iterations, the
+#:   same outcome in 499 cases (one plan verified on its first solve with 0.99 needed a tightening
+#:   round with 0.95). Earlier transcriptions (before the row screen and the scaled jerk slacks)
+#:   stopped at "AlmostSolved" with 0.95 on two smooth PUMA 560 plans at N = 4800.
+#: - Duality gap tolerance 1e-6 (feasibility stays at 1e-7, which the limits rely on): 2-3
+#:   iterations fewer (8 % of the pure and 5 % of the smooth plans' iterations over the twelve
+#:   paths at N = 1200); the traversal times stay within 1.6e-6 of a solve to 1e-10 with iterative
+#:   refinement at N = 1200. At N = 4800 the smooth plans' are within 1.3e-5 (the pure ones'
+#:   1.2e-6): a gap tolerance of 1e-7 moved them by less than 1e-6 (the rest is the accuracy of the
+#:   unrefined KKT solves; refinement brought one to 3.7e-6 at 40 % more time).
+CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.95,
                  "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7}
 
 
@@ -131,22 +142,24 @@ def _clarabel(settings=CLARABEL_FAST):
 
 
 #: Clarabel settings of the careful retry after a failed fast attempt: the fast settings with
-#: iterative refinement on, shorter steps and a duality gap tolerance of 1e-7.
+#: iterative refinement on, still shorter steps and a duality gap tolerance of 1e-7.
 #:
-#: - Shorter steps: the smooth plan of a random PUMA 560 path at N = 1200 stopped with
-#:   "InsufficientProgress" after 37 iterations both with the fast settings and with Clarabel's
-#:   defaults (step fraction 0.99), and solved with step fraction 0.95 (so SCS, 91,000 iterations
-#:   on the bundled default, was not needed).
-#: - Refinement on, gap 1e-7 (Clarabel's defaults are 1e-8 for gap and feasibility): of the 72
-#:   plans of ``analysis/bench_planner.py``'s twelve paths at N = 2400, 4800 and 9600 (pure and
-#:   smooth), two fast attempts stopped with "InsufficientProgress", both smooth screened solves.
-#:   With Clarabel's defaults and step 0.95 the retries took 70 iterations to "AlmostSolved"
-#:   (PUMA 560 random path 1, N = 4800; 6.0 s) and 64 to "Solved" (m16ib random path 0, N = 9600;
-#:   11.2 s). These settings took 51 and 57 to "Solved" (4.3 and 10.7 s), with traversal times
-#:   within 1.1e-6 and 9.5e-6 (relative) of the defaults'. The fast attempt's gap tolerance
-#:   (1e-6) took 42 and 52 iterations but moved the second t_f by 3.7e-5.
+#: Measured when the fast attempt used step fraction 0.99: of the 72 plans of
+#: ``analysis/bench_planner.py``'s twelve paths at N = 2400, 4800 and 9600 (pure and smooth), two
+#: fast attempts stopped with "InsufficientProgress" (smooth screened solves). The retry with
+#: Clarabel's defaults (refinement on, gap and feasibility 1e-8) and step 0.95 took 70 iterations
+#: to "AlmostSolved" (PUMA 560 random path 1, N = 4800; 6.0 s) and 64 to "Solved" (m16ib random
+#: path 0, N = 9600; 11.2 s); the fast settings with refinement, step 0.95 and gap 1e-7 took 51 and
+#: 57 to "Solved" (4.3 and 10.7 s), traversal times within 1.1e-6 and 9.5e-6 of the defaults' (gap
+#: 1e-6 took 42 and 52 but moved the second t_f by 3.7e-5). With the fast attempt at 0.95 no plan
+#: of those 72, of the benchmark's 48 at N = 1200 and 4800 or of the randomized suite's 500 needs
+#: the retry, so its step (0.9) is a guess at "shorter than the fast attempt": on three random
+#: paths at N = 4800, as a first attempt, it took 24-50 iterations, 0.95 with refinement 23-48.
+#: An earlier smooth PUMA 560 plan at N = 1200 stopped with "InsufficientProgress" at step 0.99
+#: with both the fast settings and Clarabel's defaults and solved at 0.95 (so SCS, 91,000
+#: iterations on the bundled default, was not needed).
 CLARABEL_CAREFUL = {**CLARABEL_FAST, "iterative_refinement_enable": True,
-                    "max_step_fraction": 0.95, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7}
+                    "max_step_fraction": 0.9, "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7}
 
 
 def _clarabel_careful():
