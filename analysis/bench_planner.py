@@ -142,6 +142,7 @@ def run_case(robot, path, N, runs):
             rec[f"{label}_tight_dtf"] = abs(rs[0].traversal_time / tref.traversal_time - 1.0)
             rec[f"{label}_tight_same_verification"] = (rs[0].verification.passed
                                                        == tref.verification.passed)
+            rec[f"{label}_tight_status"] = tref.solver.status  # "AlmostSolved": not tight
         for key in PHASES:
             rec[f"{label}_{key}"] = _median(r.timings[key] for r in rs)
         st = rs[0].solver
@@ -209,7 +210,9 @@ def print_tables(rows, sizes):
             print(f"  {label}: traversal time against a tight-tolerance solve: max |dt_f| "
                   f"{max((x for x in d if x == x), default=float('nan')):.1e} over "
                   f"{sum(x == x for x in d)} cases; verification outcomes equal: "
-                  f"{all(r.get(f'{label}_tight_same_verification', False) for r in sel)}")
+                  f"{all(r.get(f'{label}_tight_same_verification', False) for r in sel)}; "
+                  f"references that reached only \"AlmostSolved\": "
+                  f"{sum(r.get(f'{label}_tight_status') == 'AlmostSolved' for r in sel)}")
             on = "on" if all(r[f"{label}_default_screens"] for r in sel) else "off"
             whole, solve = (_median(r[f"{label}_screened_{k}"] / r[f"{label}_complete_{k}"]
                                     for r in sel) for k in ("total", "solve"))
