@@ -116,8 +116,8 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #:   242 against 268 in all at N = 1200 and 267 against 307 at N = 4800, smooth plans 386 against
 #:   410 and 447 against 514 (eleven paths; on the twelfth, PUMA 560 random path 1, the fast
 #:   attempt with 0.99 stopped with "InsufficientProgress" after 27 iterations and needed the
-#:   careful retry, 0.95 solved it in 44). 0.97 lay between the two; 0.9 took 252 and 274 on the
-#:   pure plans and 487 on the smooth ones at N = 4800 (0.95: 242, 267, 491).
+#:   careful retry, 0.95 solved it in 44). 0.97 lay between the two; 0.9 took 252 (pure,
+#:   N = 1200), 274 (pure, 4800) and 487 (smooth, 4800) against 0.95's 242, 267 and 491.
 #:   On the randomized suite (``analysis/robustness.py --cases 500``) 7.5 % fewer iterations, the
 #:   same outcome in 499 cases (one plan verified on its first solve with 0.99 needed a tightening
 #:   round with 0.95). Earlier transcriptions (before the row screen and the scaled jerk slacks)
@@ -125,9 +125,10 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #: - Duality gap tolerance 1e-6 (feasibility stays at 1e-7, which the limits rely on): 2-3
 #:   iterations fewer (8 % of the pure and 5 % of the smooth plans' iterations over the twelve
 #:   paths at N = 1200); the traversal times stay within 1.6e-6 of a solve to 1e-10 with iterative
-#:   refinement at N = 1200. At N = 4800 the smooth plans' are within 1.3e-5 (the pure ones'
-#:   1.2e-6): a gap tolerance of 1e-7 moved them by less than 1e-6 (the rest is the accuracy of the
-#:   unrefined KKT solves; refinement brought one to 3.7e-6 at 40 % more time).
+#:   refinement at N = 1200. At N = 4800 the smooth plans' are within 1.7e-5 (the pure ones'
+#:   1.8e-6) of such solves, which themselves stop at "AlmostSolved" and differ from each other by
+#:   up to 5.7e-6; a gap tolerance of 1e-7 moved them by about 1e-6 (iterative refinement
+#:   brought one from 1.2e-5 to 3.7e-6, at 40 % more time).
 CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.95,
                  "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7}
 

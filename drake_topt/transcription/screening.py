@@ -23,8 +23,8 @@ When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which s
 with a total-jerk penalty and no others (True and False force it). Measured with
 ``analysis/bench_planner.py`` (the default and five random paths on each bundled arm, 2 cores):
 
-* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.87-0.92
-  (median; six runs) of the complete program's at N = 1200 and 0.85-0.89 at N = 4800 (three
+* smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.86-0.92
+  (median; eight runs) of the complete program's at N = 1200 and 0.82-0.89 at N = 4800 (five
   runs); every one of the 24 needed a single screened solve. The jerk slacks and their rows are
   not screened (they carry the objective), so the screen removes 14-28 % of the KKT system's
   dimensions (5-12k rows of 25-30k at N = 1200);
@@ -37,7 +37,7 @@ with a total-jerk penalty and no others (True and False force it). Measured with
   time;
 * pure plans: 0.93-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
   three screened solves: the bang-bang switching points move between the coarse and the fine
-  grid) and 1.13-1.30 at N = 4800, so they are not screened by default. At N = 4800 the screened
+  grid) and 1.11-1.30 at N = 4800, so they are not screened by default. At N = 4800 the screened
   first solve of two random m16ib paths failed its dense verification next to the resting start
   (torque 0.3-0.6 % over between grid points, where the complete program's passes): there the
   screened solution's b is 0.5 % off the collocation of its own a, which the solver's absolute
