@@ -13,7 +13,8 @@ interleaved in rounds (other processes share the cores; medians over ``--runs`` 
 
 Once per case, both plans are also made with Clarabel at tight tolerances (duality gap 1e-10,
 feasibility 1e-9, iterative refinement on): how far the default plans' traversal times are from
-the optimum of the same program ("nothing given up" is measured, not assumed).
+the optimum of the same program ("nothing given up" is measured, not assumed). Such a reference
+often stops at Clarabel's "AlmostSolved" (its numerical floor); the benchmark counts those.
 
 Once per case, both plans are also made with the other row-screen choice (the default,
 ``row_screening="auto"``, screens the smooth plan and not the pure one): the pure plan screened,
@@ -22,10 +23,14 @@ screened rounds, and the traversal times and dense verifications of the two (the
 1e-5 relative, and in outcome).
 
 Reported: whole plan() / Toppra per case and its median, the growth N = 4800 / N = 1200 of the
-whole call, smooth / pure, and the load average while it ran. Ratios are more robust than absolute
-times on a shared machine.
+whole call (split into the solver's iterations, its time per iteration and everything else),
+smooth / pure, the plans that needed Clarabel's careful retry, and the load average while it ran.
+Ratios are more robust than absolute times on a shared machine. ``--smooth-ramp power`` or
+``none`` replaces the smooth plan's linear acceleration ramp (whose traversal time, and with it
+the difficulty of the problem, grows with N) by a power ramp or by none.
 
     python analysis/bench_planner.py [--runs 3] [--sizes 1200 4800] [--random 5] [--out b.json]
+                                     [--smooth-ramp paper|power|none]
 """
 
 import argparse
@@ -96,16 +101,33 @@ def _median(values):
     return statistics.median(values) if values else float("nan")
 
 
-def run_case(robot, path, N, runs):
+#: ``--smooth-ramp``: the smooth plan's acceleration ramp (the robots' Section V settings use the
+#: paper's linear ramp, under which the traversal time grows like log N; the power ramp's converges).
+SMOOTH_RAMPS = ("paper", "power", "none")
+
+
+def smooth_keywords(robot, ramp="paper") -> dict:
+    """The robot's Section V settings, with the acceleration ramp replaced unless ``"paper"``."""
+    from drake_topt import PowerRamp
+    from drake_topt.robot_data import bundled_robot_data
+
+    kw = bundled_robot_data(robot.name).smooth.plan_keywords()
+    if ramp == "power":
+        kw["acceleration_ramp"] = PowerRamp(0.02, 0.98, 0.5)
+    elif ramp == "none":
+        kw["acceleration_ramp"] = None
+    return kw
+
+
+def run_case(robot, path, N, runs, smooth_ramp="paper"):
     """Medians of the pure and smooth plans and of Toppra, interleaved; and the screen's check."""
     from drake_topt import plan
     from drake_topt.options import PlanOptions
-    from drake_topt.robot_data import bundled_robot_data
     from drake_topt.toppra_check import solve_with_drake_toppra
 
     from drake_topt.errors import PlanningError
 
-    smooth_kw = bundled_robot_data(robot.name).smooth.plan_keywords()
+    smooth_kw = smooth_keywords(robot, smooth_ramp)
     pure, smooth, toppra = [], [], []
     for _ in range(runs):
         pure.append(plan(robot, path, num_points=N))
@@ -265,6 +287,9 @@ def main(argv=None):
     parser.add_argument("--random", type=int, default=5, help="random paths per arm")
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--robots", nargs="+", default=["m16ib", "puma560"])
+    parser.add_argument("--smooth-ramp", choices=SMOOTH_RAMPS, default="paper",
+                        help="the smooth plan's acceleration ramp: the paper's linear one (the "
+                             "robots' Section V settings), PowerRamp(0.02, 0.98, 0.5), or none")
     parser.add_argument("--out", default=None, help="write the records as JSON here")
     args = parser.parse_args(argv)
 
@@ -284,7 +309,8 @@ def main(argv=None):
             print(f"N = {N}, {label}: {args.runs} rounds ... ({time.perf_counter() - t0:.0f} s)",
                   file=sys.stderr, flush=True)
             try:
-                rows.append({"case": label, "N": N, **run_case(robot, path, N, args.runs)})
+                rows.append({"case": label, "N": N,
+                             **run_case(robot, path, N, args.runs, args.smooth_ramp)})
             except PlanningError as e:  # the default plan itself failed: recorded, not timed
                 failures.append({"case": label, "N": N, "error": f"{type(e).__name__}: {e}"})
                 print(f"  plan() failed: {failures[-1]['error']}", file=sys.stderr, flush=True)
@@ -306,6 +332,7 @@ def main(argv=None):
     failed = [f"{r['case']} (N = {r['N']})" for r in rows if r["toppra_time"] != r["toppra_time"]]
     if failed:
         print(f"Drake's Toppra found no solution on: {', '.join(failed)} (left out of the ratios)")
+    print(f"smooth plans: the robots' Section V settings, acceleration ramp {args.smooth_ramp!r}")
     print(f"load average (1 min) at start {load0[0]:.2f}, at end {load1[0]:.2f}; "
           f"{os.cpu_count()} cores; {time.perf_counter() - t0:.0f} s")
     return rows
