@@ -112,9 +112,9 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #:   problem (85 against 54 ms per iteration on the bundled m16ib's smooth plan at N = 4800) and
 #:   changes the solution by ~1e-10 (6-joint arm, N = 1200).
 #: - Step fraction 0.95. Over the twelve paths of ``analysis/bench_planner.py`` (the bundled default
-#:   and five random paths per arm) it took fewer iterations than 0.99 at every size: pure plans
-#:   242 against 268 in all at N = 1200 and 267 against 307 at N = 4800, smooth plans 386 against
-#:   410 and 447 against 514 (eleven paths; on the twelfth, PUMA 560 random path 1, the fast
+#:   and five random paths per arm) it took fewer iterations than 0.99 at N = 1200 and 4800: pure
+#:   plans 242 against 268 in all at N = 1200 and 267 against 307 at N = 4800, smooth plans 386
+#:   against 410 and 447 against 514 (eleven paths; on the twelfth, PUMA 560 random path 1, the fast
 #:   attempt with 0.99 stopped with "InsufficientProgress" after 27 iterations and needed the
 #:   careful retry, 0.95 solved it in 44). 0.97 lay between the two; 0.9 took 252 (pure,
 #:   N = 1200), 274 (pure, 4800) and 487 (smooth, 4800) against 0.95's 242, 267 and 491.

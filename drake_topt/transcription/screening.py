@@ -29,9 +29,11 @@ with a total-jerk penalty and no others (True and False force it). Measured with
   not screened (they carry the objective), so the screen removes 14-28 % of the KKT system's
   dimensions (5-12k rows of 25-30k at N = 1200);
   the smoother optimum is predicted well by the coarse grid. Traversal times agree with the
-  complete program's to 6e-7 at N = 1200 and 1.6e-5 at N = 4800; the screened ones are within
-  1.6e-6 and 1.2e-5 of tight-tolerance solves (at N = 4800 the solver's tolerances resolve a
-  smooth t_f to about 1e-5, screened or not). On the 42 screened plans of the randomized suite
+  complete program's to 6e-7 at N = 1200 and 1.6e-5 at N = 4800 (4.3e-7 and 9.0e-6 at step
+  fraction 0.95); the screened ones are within 1.3e-6 and 1.7e-5 of tight-tolerance solves (at
+  N = 4800 under the paper's linear ramp the solver resolves a smooth t_f to about 1e-5,
+  screened or not: its tight references stop at "AlmostSolved" and differ by up to 5.7e-6; with a
+  power ramp the plans are within 5.1e-7 of them). On the 42 screened plans of the randomized suite
   (``analysis/robustness.py --cases 500``, N = 400-2000, with and without the screen): 39 in one
   screened solve and 3 in two, the same outcome in every case, t_f within 8.3e-7, 0.76 of the
   time;
