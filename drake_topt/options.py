@@ -54,7 +54,7 @@ class PlanOptions:
     # automatic SCS retry turned a failure into a long wait (solver="scs" chooses it outright)
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
     # solve with the rows that can bind, re-add the violated ones (exact): True, False or "auto",
-    # which screens the plans with a total-jerk penalty and no others (measured: 8-13 % less time
+    # which screens the plans with a total-jerk penalty and no others (measured: 8-18 % less time
     # for those plans, in one screened solve; no gain, and up to three solves, for pure plans: see
     # drake_topt.transcription.screening)
     row_screening: typing.Union[bool, str] = "auto"

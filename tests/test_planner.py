@@ -299,16 +299,14 @@ def test_solver_failure_reports_status(one_joint, monkeypatch):
     assert err.value.solver == "scs" and err.value.status
 
 
-def test_failed_fast_solve_is_retried_carefully(m16ib, monkeypatch):
+def test_failed_fast_solve_is_retried_carefully(m16ib, m16ib_default_path, monkeypatch):
     """A fast Clarabel attempt that fails (here: starved of iterations) is repeated with the careful
     settings, which reach "Solved" and the same traversal time as an unstarved solve."""
     import drake_topt.solve as solve
-    from drake_topt import CartesianPath
+    from drake_topt.planner import PAPER_SMOOTH
 
-    cartesian, q_seed = CartesianPath.default_for("m16ib")
-    path, _ = cartesian.to_joint_path(m16ib, q_seed=q_seed)
-    kw = dict(num_points=300, acceleration_limits=[60.0] * 3 + [30.0] * 3,
-              acceleration_ramp=(0.02, 0.98), jerk_weight=0.02)
+    path = m16ib_default_path
+    kw = dict(num_points=300, **PAPER_SMOOTH)
     reference = plan(m16ib, path, **kw)
     assert reference.solver.settings == "fast"
     monkeypatch.setitem(solve.SOLVERS, "clarabel",
@@ -318,11 +316,8 @@ def test_failed_fast_solve_is_retried_carefully(m16ib, monkeypatch):
     assert retried.traversal_time == pytest.approx(reference.traversal_time, rel=1e-6)
 
 
-def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib):
-    from drake_topt import CartesianPath
-
-    cartesian, q_seed = CartesianPath.default_for("m16ib")
-    path, _ = cartesian.to_joint_path(m16ib, q_seed=q_seed)
+def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib, m16ib_default_path):
+    path = m16ib_default_path
     raw = plan(m16ib, path, num_points=1200, s_ddot_regularization=0.0)
     smooth = plan(m16ib, path, num_points=1200)
     spikes = lambda r: np.sort(np.abs(np.diff(r.a, 2)))[-5:].mean()  # noqa: E731

@@ -176,7 +176,9 @@ def coarse_prediction(tp, idx, solve):
     if not stats.outcome.usable:
         return None, stats
     sc = s[idx]
-    abc = np.concatenate([np.interp(s, sc, result.GetSolution(v)) for v in (ctp.a, ctp.b, ctp.c)])
+    x = ctp.solution(result)
+    abc = np.concatenate([np.interp(s, sc, ctp.block_values(x, blk))
+                          for blk in (ctp.A, ctp.B, ctp.C)])
     return abc, stats
 
 
