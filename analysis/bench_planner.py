@@ -245,27 +245,31 @@ def print_tables(rows, sizes):
                   f"equal: {all(r[f'{label}_screened_same_verification'] for r in sel)}")
     if len(sizes) >= 2:
         lo, hi = min(sizes), max(sizes)
-        by = {(r["case"], r["N"]): r for r in rows}
+        pairs = size_pairs(rows, lo, hi)
         for label in ("pure", "smooth"):
-            growth = [by[(c, hi)][f"{label}_total"] / by[(c, lo)][f"{label}_total"]
-                      for c in {r["case"] for r in rows} if (c, lo) in by and (c, hi) in by]
+            growth = [b[f"{label}_total"] / a[f"{label}_total"] for a, b in pairs]
             if growth:
-                repaired = sum(not by[(c, hi)][f"{label}_first_passed"]
-                               for c in {r["case"] for r in rows} if (c, hi) in by)
+                repaired = sum(not r[f"{label}_first_passed"] for r in rows if r["N"] == hi)
                 print(f"growth of the whole {label} call N = {hi} / N = {lo}: median "
                       f"{_median(growth):.2f} (range {min(growth):.2f}-{max(growth):.2f}); "
                       f"first solve repaired at N = {hi} in {repaired} cases")
-                print("  " + _growth_parts(by, label, lo, hi))
-        careful = [f"{r['case']} (N = {r['N']}, {label})" for r in rows
-                   for label in ("pure", "smooth") if r.get(f"{label}_settings") == "careful"]
-        print(f"careful Clarabel retries (the fast attempt failed): "
-              f"{', '.join(careful) if careful else 'none'}")
+                print("  " + _growth_parts(pairs, label, hi))
+    careful = [f"{r['case']} (N = {r['N']}, {label})" for r in rows
+               for label in ("pure", "smooth") if r.get(f"{label}_settings") == "careful"]
+    print(f"careful Clarabel retries (the fast attempt failed): "
+          f"{', '.join(careful) if careful else 'none'}")
 
 
-def _growth_parts(by, label, lo, hi) -> str:
-    """Where the growth of a plan's cost from N = lo to hi comes from (medians over the cases):
-    the solver's own time, split into iterations and time per iteration, and everything else."""
-    pairs = [(by[(c, lo)], by[(c, hi)]) for c, N in by if N == lo and (c, hi) in by]
+def size_pairs(rows, lo, hi) -> list:
+    """(record at N = lo, record at N = hi) of every case that has both."""
+    by = {(r["case"], r["N"]): r for r in rows}
+    return [(r, by[(r["case"], hi)]) for r in rows if r["N"] == lo and (r["case"], hi) in by]
+
+
+def _growth_parts(pairs, label, hi) -> str:
+    """Where the growth of a plan's cost from N = lo to hi comes from (medians over the case
+    ``pairs`` of :func:`size_pairs`): the solver's own time, split into iterations and time per
+    iteration, and everything else."""
     key = f"{label}_solver_time"
     if not pairs or key not in pairs[0][0]:
         return "(no solver times recorded)"

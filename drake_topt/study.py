@@ -74,12 +74,11 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     receives the simulations' progress lines.
     """
     from drake_topt import CartesianPath, Robot, plan
+    from drake_topt.options import PlanOptions
     from drake_topt.plotting import (plot_acceleration_profile, plot_joint_motion, plot_path,
                                      plot_speed, plot_torques)
     from drake_topt.robot_data import bundled_robot_data
     from drake_topt.toppra_check import compare_with_toppra
-
-    from drake_topt.options import PlanOptions
 
     PlanOptions(num_points=num_points)  # a bad grid is refused before the inverse kinematics
     say = progress or (lambda msg: None)

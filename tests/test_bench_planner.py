@@ -37,11 +37,11 @@ def test_growth_split(bench):
         return {"case": case, "N": N, "smooth_iterations": its, "smooth_solver_time": solver,
                 "smooth_total": total}
 
-    by = {}
-    for r in (rec("a", 1200, 30, 0.3, 0.5), rec("a", 4800, 45, 1.8, 2.4),
-              rec("b", 1200, 20, 0.2, 0.4), rec("b", 4800, 22, 0.88, 1.28)):
-        by[(r["case"], r["N"])] = r
-    text = bench._growth_parts(by, "smooth", 1200, 4800)
+    rows = [rec("a", 1200, 30, 0.3, 0.5), rec("a", 4800, 45, 1.8, 2.4),
+            rec("b", 1200, 20, 0.2, 0.4), rec("b", 4800, 22, 0.88, 1.28), rec("c", 1200, 9, 1, 2)]
+    pairs = bench.size_pairs(rows, 1200, 4800)
+    assert [(a["case"], b["case"]) for a, b in pairs] == [("a", "a"), ("b", "b")]  # c: one size
+    text = bench._growth_parts(pairs, "smooth", 4800)
     # a: solver 6.0 = 1.5 x 4.0, rest 0.6 / 0.2 = 3.0; b: solver 4.4 = 1.1 x 4.0, rest 2.0
     assert "solver time grows 5.20" in text
     assert "iterations 1.30 x time per iteration 4.00" in text
