@@ -271,8 +271,6 @@ def _growth_parts(pairs, label, hi) -> str:
     ``pairs`` of :func:`size_pairs`): the solver's own time, split into iterations and time per
     iteration, and everything else."""
     key = f"{label}_solver_time"
-    if not pairs or key not in pairs[0][0]:
-        return "(no solver times recorded)"
     its = [b[f"{label}_iterations"] / a[f"{label}_iterations"] for a, b in pairs]
     solver = [b[key] / a[key] for a, b in pairs]
     per_it = [(b[key] / b[f"{label}_iterations"]) / (a[key] / a[f"{label}_iterations"])
