@@ -20,7 +20,7 @@ import numpy as np
 
 from drake_topt.constraints import (AccelerationLimits, ConstraintFamily, PathData,
                                     families_from_keywords)
-from drake_topt.constraints.base import positive_number
+from drake_topt.constraints.base import KnotDynamics, positive_number
 from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
 from drake_topt.constraints.keywords import LIMIT_KEYWORDS
 from drake_topt.errors import InfeasiblePathError, PlanVerificationError, SolverFailedError
@@ -334,8 +334,7 @@ def _tightened(data: PathData, failing, current: _Attempt, opts) -> PathData:
     """``data`` with the failing families' bands narrowed (``PathData.margins``) at the grid
     points beside each failing segment by 1.5 times its measured excess (at most by half)."""
     sol = current.solution
-    excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance,
-                              opts.verify_samples)
+    excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance)
     at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
     margins = dict(data.margins or {})
     for fam in failing:
@@ -349,8 +348,7 @@ def _refined(problem: _Problem, data: PathData, tangent, current: _Attempt):
     relaxation tangent carried over, and the spans (M, 2) of s that were split; ``None`` when no
     segment is to be split. Resets the families (their linearizations belong to the old grid)."""
     opts, sol = problem.options, current.solution
-    excess = failing_segments(current.motion, problem.families, sol.t, opts.verify_tolerance,
-                              opts.verify_samples)
+    excess = failing_segments(current.motion, problem.families, sol.t, opts.verify_tolerance)
     if not excess.any():
         return None
     split = pieces(excess, opts.verify_tolerance)
@@ -577,9 +575,39 @@ def _path_data(problem: _Problem, grid: Grid) -> PathData:
     _check_position_limits(robot, samples)
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
     mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
+    knots = _knot_dynamics(robot, problem.path, grid, opts.friction) if opts.midpoint_rows else None
     return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
-                    midpoint_rows=opts.midpoint_rows, path=problem.path)
+                    midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots)
+
+
+def _knot_dynamics(robot, path, grid, friction):
+    """The path's breaks strictly inside grid segments, with the exact coefficients of (2) there
+    (:class:`~drake_topt.constraints.base.KnotDynamics`), or ``None`` (no such break, or a path
+    whose breaks are unknown)."""
+    s = knots_inside(path, grid.s)
+    if s.size == 0:
+        return None
+    seg = np.clip(np.searchsorted(grid.s, s, side="right") - 1, 0, grid.s.size - 2)
+    theta = (s - grid.s[seg]) / grid.ds[seg]
+    dyn = compute_path_dynamics(robot, path.evaluate(s), friction=friction)
+    return KnotDynamics(seg=seg, theta=theta, dyn=dyn)
+
+
+def knots_inside(path, s_grid) -> np.ndarray:
+    """Interior breaks of ``path`` (:meth:`~drake_topt.path.JointPath.breaks`) inside segments of
+    ``s_grid`` of positive length, more than 1e-9 of the segment from both of its ends; shape
+    (K,), increasing (empty for a path of unknown structure)."""
+    breaks = path.breaks()
+    if breaks is None or breaks.size == 0:
+        return np.zeros(0)
+    s_grid = np.asarray(s_grid, float)
+    seg = np.clip(np.searchsorted(s_grid, breaks, side="right") - 1, 0, s_grid.size - 2)
+    ds = s_grid[seg + 1] - s_grid[seg]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta = (breaks - s_grid[seg]) / ds
+    inside = (ds > 0) & (theta > 1e-9) & (theta < 1.0 - 1e-9)
+    return np.asarray(breaks[inside], float)
 
 
 def _free_ends(problem, data):

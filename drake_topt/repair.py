@@ -98,12 +98,14 @@ def gap_points(b, c, tolerance: float, *, fixed=None, spread: int = 2) -> np.nda
     return out
 
 
-def failing_segments(motion, families, t_grid, tolerance: float, per_segment: int) -> np.ndarray:
+def failing_segments(motion, families, t_grid, tolerance: float) -> np.ndarray:
     """The relative excess (ratio - 1) of the worst dense sample of each grid segment over the
     limits of the families that fail the check, shape (N - 1,) (0 where none exceeds
-    ``1 + tolerance / 2``, a margin so that one refinement usually suffices). A sample at a grid
-    point counts for both segments beside it; a family that gives no per-sample
-    :meth:`~drake_topt.constraints.base.ConstraintFamily.ratios` marks its worst sample only."""
+    ``1 + tolerance / 2``, a margin so that one refinement usually suffices). Samples are assigned
+    to segments by their time (the samples at the path's breaks and Coulomb reversals fall between
+    the regular ones); a sample at a grid point counts for both segments beside it. A family that
+    gives no per-sample :meth:`~drake_topt.constraints.base.ConstraintFamily.ratios` marks its
+    worst sample only."""
     K = motion.t.size
     num_seg = t_grid.size - 1
     excess = np.zeros(K)
@@ -118,11 +120,11 @@ def failing_segments(motion, families, t_grid, tolerance: float, per_segment: in
         else:
             excess = np.maximum(excess, np.where(np.asarray(r) > 1.0 + 0.5 * tolerance,
                                                  np.asarray(r) - 1.0, 0.0))
-    idx = np.arange(K)
     seg = np.zeros(num_seg)
-    np.maximum.at(seg, np.minimum(idx // per_segment, num_seg - 1), excess)
-    on_point = (idx % per_segment == 0) & (idx > 0)
-    np.maximum.at(seg, np.minimum(idx[on_point] // per_segment - 1, num_seg - 1), excess[on_point])
+    own = np.clip(np.searchsorted(t_grid, motion.t, side="right") - 1, 0, num_seg - 1)
+    np.maximum.at(seg, own, excess)
+    on_point = np.asarray(motion.grid_index)[1:]  # grid point k >= 1 also ends segment k - 1
+    np.maximum.at(seg, np.arange(1, t_grid.size) - 1, excess[on_point])
     return seg
 
 

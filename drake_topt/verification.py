@@ -78,15 +78,21 @@ def _composed(path, time_scaling, t):
 
 
 def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment: int = 4) -> DenseMotion:
-    """Sample the returned trajectory ``per_segment`` times per grid segment (grid points included).
+    """Sample the returned trajectory ``per_segment`` times per grid segment (grid points included),
+    at every break of the path (a knot of a joint spline, where the torque and q'' have a kink and
+    can peak between the regular samples) and on both sides of every Coulomb reversal (where a
+    joint's h' changes sign and its torque jumps by 2 Fc; the two samples are
+    :data:`REVERSAL_OFFSET` of the sample interval from the crossing).
 
     ``trajectory`` is h(u(t)) for the ``path`` h and the ``time_scaling`` u(t); where both have
     derivatives the samples are composed from them (the same values, fewer evaluations), else the
-    trajectory's own derivatives are evaluated.
+    trajectory's own derivatives are evaluated. The sample times are increasing; ``grid_index``
+    locates the grid points among them.
     """
     frac = np.arange(per_segment) / per_segment
     t = (t_grid[:-1, None] + np.diff(t_grid)[:, None] * frac[None, :]).ravel()
     t = np.append(t, t_grid[-1])
+    t = _with_path_events(path, time_scaling, t)
     u0, u1 = path.parameter_interval
     composed = _composed(path, time_scaling, t)
     if composed is not None:  # the composition must be the trajectory given (spot check)
@@ -108,7 +114,59 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
         s = (_values(time_scaling, t)[:, 0] - u0) / (u1 - u0)
         sign = np.sign(path.evaluate(np.clip(s, 0.0, 1.0)).dh)
     tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=sign)
-    return DenseMotion(t, s, q, v, vdot, tau, sign, np.arange(t_grid.size) * per_segment, jerk)
+    grid_index = np.searchsorted(t, t_grid)
+    return DenseMotion(t, s, q, v, vdot, tau, sign, grid_index, jerk)
+
+
+#: The samples beside a Coulomb reversal sit this fraction of their sample interval from it.
+REVERSAL_OFFSET = 1e-6
+#: Bisection steps that locate a break or a reversal in time: the bracket, one interval of the
+#: regular samples, shrinks to 2^-40 (1e-12) of it.
+_BISECTION_STEPS = 40
+
+
+def _with_path_events(path, time_scaling, t):
+    """The sample times ``t`` (increasing, the regular samples) with the times of the path's
+    breaks and both sides of every Coulomb reversal added (see :func:`sample_motion`)."""
+    u0, u1 = path.parameter_interval
+    u = np.asarray(time_scaling.vector_values(t))[0]
+    s = np.clip((u - u0) / (u1 - u0), 0.0, 1.0)
+    extra = []
+    breaks = path.breaks()
+    if breaks is not None and breaks.size:
+        # u(t) is non-decreasing: bracket each break between the samples around it.
+        ub = u0 + breaks * (u1 - u0)
+        k = np.clip(np.searchsorted(u, ub), 1, t.size - 1)
+        inside = (ub > u[0]) & (ub < u[-1])
+        lo, hi, ub = t[k[inside] - 1], t[k[inside]], ub[inside]
+        for _ in range(_BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            below = np.asarray(time_scaling.vector_values(mid))[0] < ub
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        extra.append(0.5 * (lo + hi))
+    dh = path.evaluate(s).dh
+    k, joint = np.nonzero(np.sign(dh[:-1]) * np.sign(dh[1:]) < 0)
+    if k.size:
+        lo, hi = t[k], t[k + 1]
+        start = np.sign(dh[k, joint])
+        for _ in range(_BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            um = np.asarray(time_scaling.vector_values(mid))[0]
+            sm = np.clip((um - u0) / (u1 - u0), 0.0, 1.0)
+            dm = path.evaluate(sm).dh[np.arange(k.size), joint]
+            same = np.sign(dm) == start
+            lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+        width = REVERSAL_OFFSET * (t[k + 1] - t[k])
+        extra += [np.maximum(lo - width, t[k]), np.minimum(hi + width, t[k + 1])]
+    if not extra:
+        return t
+    # Leave out an added time that (nearly) repeats another sample: dt would vanish in rate checks.
+    extra = np.sort(np.concatenate(extra))
+    tol = 1e-12 * max(t[-1] - t[0], 1e-300)
+    extra = extra[np.concatenate([[True], np.diff(extra) > tol])]
+    k = np.clip(np.searchsorted(t, extra), 1, t.size - 1)
+    keep = np.minimum(np.abs(t[k] - extra), np.abs(t[k - 1] - extra)) > tol
+    return np.sort(np.concatenate([t, extra[keep]]))
 
 
 #: Figures the families report that are explicit fields of :class:`Verification`.

@@ -375,3 +375,85 @@ def test_fine_grid_rest_end_keeps_a_positive_speed_next_to_the_end(m16ib):
     ds = np.diff(result.s)
     np.testing.assert_allclose(result.b[-1] - result.b[-2], ds[-1] * (result.a[-2] + result.a[-1]),
                                rtol=1e-3, atol=1e-9)
+
+
+def _default_path(robot):
+    from drake_topt import CartesianPath
+
+    cartesian, q_seed = CartesianPath.default_for(robot.name)
+    return cartesian.to_joint_path(robot, q_seed=q_seed)[0]
+
+
+def _times_at(result, path, s_values):
+    """Times at which the returned motion passes the path positions ``s_values`` (brentq on the
+    time scaling, independently of the verification's own search)."""
+    u0, u1 = path.parameter_interval
+    u = lambda t: result.time_scaling.value(t)[0, 0]  # noqa: E731
+    return np.array([brentq(lambda t: u(t) - (u0 + x * (u1 - u0)), 0.0, result.traversal_time,
+                            xtol=1e-14) for x in np.asarray(s_values)])
+
+
+@pytest.mark.parametrize("name, N", [("m16ib", 600), ("puma560", 1000)])
+def test_torque_at_path_knots_is_sampled_and_within_limits(name, N):
+    # The default paths are joint splines through IK samples: h''' jumps at every knot, the
+    # torque has a kink there and can peak on the knot itself, between the verification's regular
+    # samples (m16ib, N = 600: 1.0013 of a limit at s = 0.6288 while the library reported 1.0001).
+    robot = Robot.bundled(name)
+    path = _default_path(robot)
+    result = plan(robot, path, num_points=N)
+    knots = path.breaks()
+    assert knots.size > 100
+    t = _times_at(result, path, knots)
+    traj = result.trajectory
+    q = np.asarray(traj.vector_values(t)).T
+    v = np.asarray(traj.MakeDerivative(1).vector_values(t)).T
+    vdot = np.asarray(traj.MakeDerivative(2).vector_values(t)).T
+    dh = path.evaluate(knots).dh
+    tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=np.sign(dh))
+    ratio = np.max(np.maximum(tau / robot.torque_upper, tau / robot.torque_lower))
+    assert ratio <= 1.0 + result.verification.tolerance
+    # ... and the verification looked there (its samples include the knots).
+    assert result.verification.max_torque_ratio >= ratio - 1e-9
+
+
+def test_dense_samples_include_path_breaks_and_both_sides_of_coulomb_reversals(m16ib):
+    path = _default_path(m16ib)
+    result = plan(m16ib, path, num_points=300)
+    motion = sample_motion(m16ib, result.trajectory, result.time_scaling, path, result.t)
+    assert np.all(np.diff(motion.t) > 0)
+    np.testing.assert_array_equal(motion.t[motion.grid_index], result.t)
+    knots = path.breaks()
+    inside = (knots > 0) & (knots < 1)
+    assert np.max(np.min(np.abs(motion.s[:, None] - knots[None, inside]), axis=0)) < 1e-9
+    # Reversals: where a joint's sgn h' changes between consecutive samples, the two samples lie
+    # within a millionth of a regular sample interval of each other, one on each side.
+    flips = np.nonzero(motion.coulomb_sign[:-1] * motion.coulomb_sign[1:] < 0)
+    assert flips[0].size > 0
+    dt = np.diff(motion.t)[flips[0]]
+    regular = np.median(np.diff(result.t)) / 4
+    assert np.all(dt <= 3e-6 * regular)
+
+
+def test_failing_segments_assigns_samples_by_time(m16ib):
+    from drake_topt.repair import failing_segments
+
+    path = _default_path(m16ib)
+    result = plan(m16ib, path, num_points=300)
+    motion = sample_motion(m16ib, result.trajectory, result.time_scaling, path, result.t)
+    # A band 1 % narrower than the plan's: the worst sample fails by about 1 %.
+    fam = TorqueLimits(m16ib, 0.99 * m16ib.torque_lower, 0.99 * m16ib.torque_upper)
+    excess = failing_segments(motion, [fam], result.t, 1e-3)
+    ratios = fam.ratios(motion)
+    worst = int(np.argmax(ratios))
+    seg = int(np.searchsorted(result.t, motion.t[worst], side="right") - 1)
+    seg = min(seg, result.t.size - 2)
+    assert excess[seg] == pytest.approx(ratios[worst] - 1.0)
+    # Every failing sample marks its own segment and, on a grid point k >= 1, segment k - 1 too.
+    expected = np.zeros(result.t.size - 1)
+    on_point = {int(i): k for k, i in enumerate(motion.grid_index)}
+    for i in np.flatnonzero(ratios > 1.0 + 0.5e-3):
+        for j in {int(np.clip(np.searchsorted(result.t, motion.t[i], side="right") - 1, 0,
+                              result.t.size - 2)), on_point.get(int(i), 0) - 1}:
+            if j >= 0:
+                expected[j] = max(expected[j], ratios[i] - 1.0)
+    np.testing.assert_allclose(excess, expected)

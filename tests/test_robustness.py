@@ -237,7 +237,8 @@ def test_relaxation_gap_is_closed_by_tangent_rounds():
     """PUMA 560 (large published viscous friction), boundary speeds (0.12, 0.14), acceleration
     limits and a jerk weight: the single solve leaves c up to 4 % below sqrt(b) where the torque
     limit is active, and the returned motion needs more torque than allowed; the convex-concave
-    rounds close the gap and the plan verifies."""
+    rounds shrink the gap until the plan verifies (one round, 6.6e-2 to 3.3e-4, since the torque
+    rows at the path's knots; before them it took six rounds and a refinement)."""
     robot = Robot.bundled("puma560")
     problem = random_problem(robot, 1051)
     with pytest.warns(PlanVerificationWarning):
@@ -247,7 +248,7 @@ def test_relaxation_gap_is_closed_by_tangent_rounds():
     result = plan(robot, problem.path, **problem.keywords)
     assert result.verification.passed
     assert result.repair.relaxation_rounds >= 1
-    assert result.verification.relaxation_gap < 1e-6
+    assert result.verification.relaxation_gap < 1e-2 * single.verification.relaxation_gap
     lower, upper = problem.keywords["torque_lower"], problem.keywords["torque_upper"]
     ratio = independent_torque_ratio(robot, problem.path, result, lower, upper, np.arange(4) / 4)
     assert ratio <= 1.0 + result.verification.tolerance

@@ -9,9 +9,10 @@ and is limited by a per-joint profile qdd_max_i(s) = f(s) qdd_max_i, with f a ra
 time converges with the grid) or f = 1 without a ramp. A ramp makes the planned acceleration
 exactly zero at both ends.
 
-Rows are enforced at every grid point (the paper) and at every segment midpoint with the
-collocation's own interpolants of a (linear) and b (quadratic) and the path's exact h', h'' there,
-so the returned trajectory keeps the profile between grid points as well. Each row is divided by
+Rows are enforced at every grid point (the paper), at every segment midpoint and at every break
+of the path inside a segment (a spline knot, where q'' has a kink) with the collocation's own
+interpolants of a (linear) and b (quadratic) and the path's exact h', h'' there, so the returned
+trajectory keeps the profile between grid points as well. Each row is divided by
 the profile value at its point (by qdd_max where the profile is zero: those rows are equalities
 q'' = 0, which with b = s'(0)^2 fixed pins a at the end, e.g. a_1 = 0 at rest).
 
@@ -112,6 +113,15 @@ class AccelerationLimits(ConstraintFamily):
             lo.append(-bound_m.ravel())
             hi.append(bound_m.ravel())
             rows += (N - 1) * n
+            if data.knots is not None:  # the path's breaks inside segments, where q'' has a kink
+                kseg, kth, kdyn = data.knots.seg, data.knots.theta, data.knots.dyn
+                ca_k, cb_k, bound_k = self._scaled(kdyn.s, kdyn.dh, kdyn.ddh)
+                bound_k = bound_k * gm[kseg]
+                r = rows + np.arange(kseg.size * n).reshape(kseg.size, n)
+                entries += segment_entries(tp, r, kseg[:, None], kth[:, None], ca_k, cb_k, None)
+                lo.append(-bound_k.ravel())
+                hi.append(bound_k.ravel())
+                rows += kseg.size * n
         # Pooled with the torque rows of the same point: most sides are implied by others.
         add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, None), mid)
 

@@ -37,8 +37,29 @@ import numbers
 
 import numpy as np
 
-__all__ = ["ConstraintFamily", "PathData", "LimitCheck", "band_check", "band_ratios",
-           "margin_factors", "joint_vector", "positive_number", "joint_band"]
+__all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "LimitCheck", "band_check",
+           "band_ratios", "margin_factors", "joint_vector", "positive_number", "joint_band"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class KnotDynamics:
+    """The path's breaks inside grid segments (the knots of a joint spline, where h''' jumps).
+
+    There the torque and the joint acceleration of the motion have a kink, and their peak between
+    two grid points can sit on the knot itself, where neither the grid nor the midpoint rows look
+    (bundled m16ib default path, N = 600: 1.0013 of a torque limit at a knot while every row held).
+    Families enforce their limits at these points too.
+
+    Attributes:
+        seg: shape (K,), the grid segment j of each knot.
+        theta: shape (K,), its position s_j + theta ds_j, 0 < theta < 1.
+        dyn: :class:`~drake_topt.path_dynamics.PathDynamics` at the knots, exact (h, h', h'' and
+            a1..a4 of (2), N m, link side; the Coulomb sign is sgn h'(s) at the knot).
+    """
+
+    seg: np.ndarray
+    theta: np.ndarray
+    dyn: object
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -62,6 +83,8 @@ class PathData:
         tangent: ``None``, or in the relaxation repair of ``plan()`` the
             :class:`~drake_topt.repair.RelaxationTangent` (the previous solution's a, b at the grid
             and the points where families with a c term bound s' = sqrt(b) by its tangent).
+        knots: ``None``, or the :class:`KnotDynamics` of the path's breaks that fall inside grid
+            segments (with ``midpoint_rows``, families also enforce their limits there).
     """
 
     robot: object
@@ -75,6 +98,7 @@ class PathData:
     tangent: object = None
     path: object = None
     margins: dict | None = None
+    knots: object = None
 
     def boundaries(self):
         """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""

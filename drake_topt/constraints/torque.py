@@ -11,6 +11,9 @@ within the limits between grid points (with ``PlanOptions.midpoint_rows``, the d
   resting end with s' = c_other sqrt(theta) (exact for constant s''): there s' grows like the
   square root of the distance, which the linear c of the other rows misses, and viscous friction
   would exceed the limit between the grid points (by O(sqrt(ds))).
+* at every break of the path inside a segment (a knot of a joint spline, where h''' jumps), with
+  the path's exact coefficients there: the torque has a kink at a knot and can peak on it
+  (:class:`~drake_topt.constraints.base.KnotDynamics`).
 
 Rows are scaled by the half-width of each joint's band so that every row is O(1).
 
@@ -121,6 +124,28 @@ class TorqueLimits(ConstraintFamily):
                     lo.append(-1.0 - coef(offset))
                     hi.append(1.0 - coef(offset))
                     rows += n
+        knots = None
+        if data.midpoint_rows and data.knots is not None:
+            kseg, kth = data.knots.seg, data.knots.theta
+            ka, kb, kc, koff = self._coefficients(data.knots.dyn)
+            r = rows + np.arange(kseg.size * n).reshape(kseg.size, n)
+            # In a segment that starts or ends at rest s' grows like the square root of the
+            # distance from the resting end (see the rest-end rows above), not linearly.
+            rest = ((kseg == 0) & tp.rest_start) | ((kseg == N - 2) & tp.rest_end)
+            entries += segment_entries(tp, r[~rest], kseg[~rest, None], kth[~rest, None],
+                                       ka[~rest], kb[~rest], kc[~rest])
+            if np.any(rest):
+                j, th = kseg[rest], kth[rest]
+                entries += segment_entries(tp, r[rest], j[:, None], th[:, None], ka[rest],
+                                           kb[rest], None)
+                other = np.where(j == 0, 1, N - 2)
+                dist = np.where(j == 0, th, 1.0 - th)
+                cols = np.broadcast_to(tp.col(tp.C, other)[:, None], r[rest].shape)
+                entries.append((r[rest], cols, np.sqrt(dist)[:, None] * kc[rest]))
+            lo.append((-gm[kseg] - koff).ravel())
+            hi.append((gm[kseg] - koff).ravel())
+            rows += kseg.size * n
+            knots = (kseg, kth, ka, kb, kc, koff)
         coulomb = self.coulomb if data.friction else np.zeros_like(self.coulomb)
         seg, joint, theta = coulomb_crossings(dyn.dh)
         keep = coulomb[joint] > 0
@@ -147,6 +172,11 @@ class TorqueLimits(ConstraintFamily):
                 j = np.flatnonzero(data.tangent.points[:-1] | data.tangent.points[1:])
                 tangent_sites.append((j, np.full(j.size, 0.5), mid[0][j], mid[1][j], mid[2][j],
                                       moff[j]))
+            if knots is not None:
+                kseg, kth, ka, kb, kc, koff = knots
+                near = data.tangent.points[kseg] | data.tangent.points[kseg + 1]
+                tangent_sites.append((kseg[near], kth[near], ka[near], kb[near], kc[near],
+                                      koff[near]))
             if seg.size:
                 near = data.tangent.points[seg] | data.tangent.points[seg + 1]
                 for sign in (1.0, -1.0):
