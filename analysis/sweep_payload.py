@@ -90,7 +90,7 @@ def main(argv=None) -> int:
         {"num_points": args.num_points, "workers": args.workers, "wall_s": wall,
          "ik_max_position_error_m": ik.max_position_error, "rows": rows}, indent=2) + "\n")
 
-    from drake_topt.plotting import _save, new_figure
+    from drake_topt.plotting import new_figure, save_figure
 
     fig, axes = new_figure(1, 2, figsize=(11, 4.2))
     for k in deratings:
@@ -112,7 +112,7 @@ def main(argv=None) -> int:
     axes[0, 1].set_ylabel("(max |tau| / limit - 1) x 1e3, dense [-]")
     axes[0, 1].set_title("dense verification against (1)")
     axes[0, 1].legend()
-    png = _save(fig, args.out / "payload_sweep.png")
+    png = save_figure(fig, args.out / "payload_sweep.png")
     for r in rows:
         t = "-" if r["traversal_time_s"] is None else f"{r['traversal_time_s']:.4f} s"
         print(f"  {r['payload_kg']:5.1f} kg  x{r['torque_scale']:<4g} {r['status']:10s} {t}")

@@ -22,6 +22,7 @@ from drake_topt.robot import Robot
 from drake_topt.simulation import (DeflectionCompensation, FlexibleRobotSystems, SimulationResult,
                                    add_flexible_robot, simulate)
 from drake_topt.plotting import plot_simulation
+from drake_topt.verification import PlanVerificationWarning
 
 __all__ = [
     "Robot",
@@ -55,6 +56,7 @@ __all__ = [
     "SolverFailedError",
     "SimulationError",
     "PlanVerificationError",
+    "PlanVerificationWarning",
     "SimulationDivergedError",
     "SimulationTimeoutError",
 ]

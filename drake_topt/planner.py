@@ -107,7 +107,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          torque_midpoints: bool | None = None, s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
          verify_tolerance: float | None = None, max_rounds: int | None = None,
-         repair: bool | None = None) -> PlanResult:
+         repair: bool | None = None, row_screening: bool | str | None = None) -> PlanResult:
     """Plan the time-optimal motion of ``robot`` along ``path`` under the complete model (1).
 
     Args:
@@ -140,7 +140,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
     ``solver``, ``objective``, ``alpha``, ``friction``, ``torque_midpoints`` (the field
     ``midpoint_rows``), ``s_ddot_regularization``, ``fallback``, ``verify_samples``,
-    ``verify_tolerance``, ``max_rounds``, ``repair``.
+    ``verify_tolerance``, ``max_rounds``, ``repair``, ``row_screening``.
 
     The guarantee (``repair=True``, the default): the result is returned only when its dense
     verification against the complete model (1) passes for every family at ``verify_tolerance``.
@@ -167,7 +167,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
         torque_midpoints=torque_midpoints, s_ddot_regularization=s_ddot_regularization,
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
-        max_rounds=max_rounds, repair=repair)
+        max_rounds=max_rounds, repair=repair, row_screening=row_screening)
     limits = dict(torque_lower=torque_lower, torque_upper=torque_upper,
                   velocity_limits=velocity_limits, acceleration_limits=acceleration_limits,
                   acceleration_ramp=acceleration_ramp, jerk_weight=jerk_weight,

@@ -39,3 +39,11 @@ def test_every_third_party_import_is_a_declared_dependency():
                    if m not in sys.stdlib_module_names and m != "drake_topt"}
     missing = {m for m in third_party if names.get(m, m).lower() not in declared}
     assert missing == set()
+
+
+def test_plan_verification_warning_is_exported():
+    import drake_topt
+    from drake_topt.verification import PlanVerificationWarning
+
+    assert drake_topt.PlanVerificationWarning is PlanVerificationWarning
+    assert "PlanVerificationWarning" in drake_topt.__all__

@@ -662,3 +662,18 @@ def test_tool_accelerometer_matches_drakes_accelerometer_system():
         drake = sensor.get_measurement_output_port().Eval(
             sensor.GetMyContextFromRoot(context))
         np.testing.assert_allclose(ours[k], drake, rtol=1e-9, atol=1e-9)
+
+
+def test_bundled_robot_with_its_own_rotor_inertia_keeps_the_bundled_drive():
+    # simulate() takes the bundled drive.yaml for a bundled robot; with a rotor_inertia override
+    # the motors carry the robot's rotor inertia (before: a ValueError naming the mismatch).
+    from drake_topt.drive import DriveParameters
+    from drake_topt.simulation.runner import default_drive
+
+    robot = Robot.bundled("m16ib", rotor_inertia=2e-4)
+    drive = default_drive(robot)
+    bundled = DriveParameters.bundled("m16ib")
+    assert drive.motor_inertia == [2e-4] * 6
+    assert drive.stiffness == bundled.stiffness
+    np.testing.assert_allclose(drive.resolved(robot).motor_inertia, 2e-4)
+    assert default_drive(Robot.bundled("m16ib")).motor_inertia == bundled.motor_inertia

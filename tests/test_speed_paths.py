@@ -187,3 +187,16 @@ def test_stacked_solution_is_the_solution_of_every_block(m16ib, default_path):
     for block in blocks:
         np.testing.assert_array_equal(tp.block_values(x, block),
                                       result.GetSolution(tp.variables(block)))
+
+
+def test_plan_takes_row_screening_as_a_keyword(m16ib, m16ib_path):
+    kw = dict(acceleration_limits=np.full(6, 30.0), jerk_weight=0.02)
+    by_keyword = plan(m16ib, m16ib_path, num_points=600, row_screening=False, **kw)
+    by_options = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=False),
+                      **kw)
+    assert by_keyword.solver.screening_rounds == by_options.solver.screening_rounds == 0
+    assert by_keyword.traversal_time == by_options.traversal_time
+    assert plan(m16ib, m16ib_path, num_points=600, row_screening=True,
+                **kw).solver.screening_rounds >= 1
+    with pytest.raises(ValueError, match="row_screening"):
+        plan(m16ib, m16ib_path, num_points=600, row_screening="yes")

@@ -46,12 +46,23 @@ def default_simulator_config():
 def default_drive(robot):
     """The bundled robot's ``drive.yaml`` as :class:`~drake_topt.drive.DriveParameters`; for any
     other robot, the drive derived from its link inertias
-    (:meth:`~drake_topt.drive.DriveParameters.for_robot`)."""
+    (:meth:`~drake_topt.drive.DriveParameters.for_robot`).
+
+    A bundled robot loaded with its own ``rotor_inertia`` (an override) keeps the bundled drive
+    with that rotor inertia as the motors' (kg m^2, motor side), so that the simulated motors are
+    the ones the plan was made for."""
+    import dataclasses
+
     from drake_topt.drive import DriveParameters, bundled_drive_path
     from drake_topt.robot import BUNDLED_MODELS
 
     if robot.name in BUNDLED_MODELS and bundled_drive_path(robot.name).is_file():
-        return DriveParameters.bundled(robot.name)
+        drive = DriveParameters.bundled(robot.name)
+        rotor = np.asarray(robot.rotor_inertia, float)
+        if len(drive.motor_inertia) and not np.allclose(drive.motor_inertia, rotor, rtol=1e-9,
+                                                        atol=0.0):
+            drive = dataclasses.replace(drive, motor_inertia=[float(x) for x in rotor])
+        return drive
     return DriveParameters.for_robot(robot)
 
 
