@@ -63,8 +63,12 @@ class PlanProblem:
             self.acceleration_ramp.validate()
         if self.end_slopes not in ("", "zero"):
             raise ValueError(f"end_slopes must be '' or 'zero', got {self.end_slopes!r}")
-        if self.ik_samples < 2:
-            raise ValueError(f"ik_samples must be >= 2, got {self.ik_samples}")
+        if self.ik_samples < 4:  # CartesianPath.to_joint_path's num_samples
+            raise ValueError(f"ik_samples must be >= 4, got {self.ik_samples}")
+        model = self.robot.model if isinstance(self.robot, RobotSpec) else self.robot
+        if not isinstance(model, str):  # pydrake's loader reads a bare number as RobotSpec(model=5)
+            raise ValueError(f"robot must be a bundled model's name, a model file or a RobotSpec "
+                             f"mapping, got {model!r}")
         if self.waypoints and self.path_file:
             raise ValueError("give either waypoints or path_file, not both")
 
@@ -157,15 +161,31 @@ def load_yaml_file(schema, path, *, what: str = "problem file"):
         return yaml_load_typed(schema=schema, filename=str(path))
     except yaml.YAMLError as e:
         raise ValueError(f"{what} {path}: {_yaml_error_text(e)}") from None
-    except (RuntimeError, ValueError, TypeError) as e:
-        text = str(e).splitlines()[0]
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+        # pydrake's loader fails an assertion (its message: the value) on a value of the wrong
+        # form for a field that takes one of several types (e.g. a list for a mapping).
+        text = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if isinstance(e, AssertionError):
+            text = f"a field has a value of the wrong type or form: {text}"
         hint = ""
         if schema is PlanProblem:
+            top = _top_level_keys(path)
             for name in PlanOptions.field_names():
-                if f"'{name}'" in text and "options" not in text:
+                if name in top and name not in PlanProblem.__dataclass_fields__:
                     hint = f" (plan options such as {name!r} go under 'options:')"
                     break
         raise ValueError(f"{what} {path}: {text}{hint}") from None
+
+
+def _top_level_keys(path) -> set:
+    """The keys of a YAML file's top-level mapping (empty if it is not one)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError):
+        return set()
+    return set(data) if isinstance(data, dict) else set()
 
 
 def load_problem(path=None) -> PlanProblem:

@@ -21,9 +21,16 @@ SOLVER_NAMES = ("clarabel", "scs")
 OBJECTIVE_NAMES = ("segment", "paper")
 
 
-def _check_int(value, what, low):
+def _check_int(value, what, low, high=None):
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
         raise ValueError(f"{what} must be an integer >= {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{what} must be at most {high:,}, got {value:,}")
+
+
+#: The largest grid ``plan()`` accepts (its coefficients alone take N x n x 7 floats, and Clarabel
+#: needs about 50 ms per iteration at N = 4800 on a 2-core machine).
+MAX_NUM_POINTS = 1_000_000
 
 
 def _check_real(value, what, *, positive=False):
@@ -75,7 +82,7 @@ class PlanOptions:
         self.validate()
 
     def validate(self) -> None:
-        _check_int(self.num_points, "num_points", 4)
+        _check_int(self.num_points, "num_points", 4, MAX_NUM_POINTS)
         _check_int(self.verify_samples, "verify_samples", 1)
         _check_int(self.max_rounds, "max_rounds", 1)
         _check_int(self.max_repair_rounds, "max_repair_rounds", 0)

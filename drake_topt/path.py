@@ -11,6 +11,11 @@ import numpy as np
 
 __all__ = ["JointPath", "PathSamples", "chord_length_parameter"]
 
+#: Bounds on a spline's path parameters s given to :meth:`JointPath.from_waypoints`: |s| at most
+#: S_MAGNITUDE, consecutive values at least S_SPACING of the span (and of 1) apart.
+S_MAGNITUDE = 1e12
+S_SPACING = 1e-12
+
 
 def chord_length_parameter(points, *, what: str = "waypoints", hint: str = "give s explicitly"):
     """Cumulative chord length of ``points`` (K, m), normalized to [0, 1], shape (K,).
@@ -93,17 +98,30 @@ class JointPath:
         """
         from pydrake.trajectories import PiecewisePolynomial
 
-        Q = np.asarray(waypoints, dtype=float)
+        from drake_topt.arrays import real_array
+
+        Q = real_array(waypoints, "waypoints")
         if Q.ndim != 2 or Q.shape[0] < 2 or Q.shape[1] < 1:
             raise ValueError(f"waypoints must have shape (K, n) with K >= 2, got {Q.shape}")
         if not np.all(np.isfinite(Q)):
             row = int(np.flatnonzero(~np.all(np.isfinite(Q), axis=1))[0])
             raise ValueError(f"waypoint {row} is not finite: {Q[row]}")
         if s is None:
-            s = chord_length_parameter(Q, hint="remove repeated waypoints or give s explicitly")
-        s = np.asarray(s, dtype=float)
+            with np.errstate(over="ignore", invalid="ignore"):
+                s = chord_length_parameter(Q, hint="remove repeated waypoints or give s explicitly")
+            if not np.all(np.isfinite(s)):
+                raise ValueError(f"waypoints too large to parameterize by chord length (|q| up to "
+                                 f"{np.max(np.abs(Q)):.3g}); give s explicitly")
+        s = real_array(s, "s")
         if s.shape != (Q.shape[0],) or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0):
             raise ValueError(f"s must be {Q.shape[0]} strictly increasing finite values")
+        # Drake's spline needs breaks at least 2.2e-16 apart and aborts the process on huge ones.
+        span, gap = s[-1] - s[0], np.min(np.diff(s))
+        if np.max(np.abs(s)) > S_MAGNITUDE or gap < S_SPACING * max(span, 1.0):
+            raise ValueError(f"s must lie within +-{S_MAGNITUDE:g} with consecutive values at "
+                             f"least {S_SPACING:g} of its span apart (and of 1), got s from "
+                             f"{s[0]:.6g} to {s[-1]:.6g} with a smallest step {gap:.3g}; rescale "
+                             "it (e.g. to [0, 1])")
         if isinstance(end_slopes, str) and end_slopes != "zero":
             raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
         if Q.shape[0] == 2 and end_slopes is None:
@@ -116,9 +134,12 @@ class JointPath:
                     raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
                 slopes = np.zeros((2, Q.shape[1]))
             else:
-                slopes = np.asarray(end_slopes, dtype=float)
-                if slopes.shape != (2, Q.shape[1]) or not np.all(np.isfinite(slopes)):
-                    raise ValueError(f"end_slopes must have shape (2, {Q.shape[1]}), got {slopes.shape}")
+                slopes = real_array(end_slopes, "end_slopes")
+                if slopes.shape != (2, Q.shape[1]):
+                    raise ValueError(f"end_slopes must have shape (2, {Q.shape[1]}), got "
+                                     f"{slopes.shape}")
+                if not np.all(np.isfinite(slopes)):
+                    raise ValueError(f"end_slopes must be finite, got {slopes.tolist()}")
             pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
                 s, Q.T, slopes[0].reshape(-1, 1), slopes[1].reshape(-1, 1))
         return cls(pp)

@@ -163,6 +163,9 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         SolverFailedError: the solver(s) failed, with their status.
     """
     t_start = time.perf_counter()
+    if options is not None and not isinstance(options, PlanOptions):
+        raise ValueError(f"options must be a PlanOptions (e.g. PlanOptions(**{{...}})), got "
+                         f"{type(options).__name__}")
     opts = (options or PlanOptions()).replace(
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
         torque_midpoints=torque_midpoints, s_ddot_regularization=s_ddot_regularization,
@@ -485,6 +488,10 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
                          f"at s = {breaks[0]:.6g} (of {breaks.size} such breaks), whatever the "
                          "time law")
     for fam in families:
+        names = getattr(fam, "joint_names", None)
+        if names is not None and tuple(names) != tuple(robot.joint_names):
+            raise ValueError(f"constraint family {fam.name!r} was built for the joints "
+                             f"{list(names)}, not this robot's {list(robot.joint_names)}")
         fam.reset()
     return _Problem(robot, path, tuple(families), options, s_dot_start, s_dot_end)
 
@@ -498,16 +505,23 @@ def _is_default(value, default) -> bool:
 
 
 # ------------------------------------------------------------------------------------ path data
-def _check_position_limits(robot, samples) -> None:
-    """The path must stay within the joint position limits (rad)."""
-    low = samples.h < robot.position_lower
-    high = samples.h > robot.position_upper
+def _check_position_limits(robot, path, grid) -> None:
+    """The path must stay within the joint position limits (rad), between grid points too: it is
+    checked at 16 points per grid segment (at least 4001 in all) and at every break of the path
+    (a spline can overshoot its waypoints between them)."""
+    N = grid.s.size
+    breaks = path.breaks()
+    s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(16 * (N - 1), 4000) + 1),
+                                  [] if breaks is None else breaks]))
+    h = path.evaluate(s).h
+    low = h < robot.position_lower
+    high = h > robot.position_upper
     if np.any(low | high):
-        k, i = (int(x[0]) for x in np.nonzero(low | high))
+        excess = np.maximum(robot.position_lower - h, h - robot.position_upper)
+        k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
         bound = robot.position_lower[i] if low[k, i] else robot.position_upper[i]
         raise ValueError(f"the path leaves the position limits of joint {robot.joint_names[i]!r} "
-                         f"at s = {samples.s[k]:.6g}: q = {samples.h[k, i]:.6g} rad, limit "
-                         f"{bound:.6g} rad")
+                         f"at s = {s[k]:.6g}: q = {h[k, i]:.6g} rad, limit {bound:.6g} rad")
 
 
 def _midpoint_dynamics(robot, path, grid, dyn, friction):
@@ -572,7 +586,10 @@ def _path_data(problem: _Problem, grid: Grid) -> PathData:
     left = np.flatnonzero(np.diff(grid.s) == 0.0)
     if left.size:
         samples.ddh[left] = problem.path.left_limits(grid.s[left]).ddh
-    _check_position_limits(robot, samples)
+    _check_position_limits(robot, problem.path, grid)
+    if np.max(np.abs(samples.dh)) <= 1e-12 * max(1.0, float(np.max(np.abs(samples.h)))):
+        raise ValueError("the path does not move: h'(s) = 0 at every grid point (the joints stay "
+                         f"at {np.round(samples.h[0], 6).tolist()}); there is nothing to plan")
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
     mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
     knots = _knot_dynamics(robot, problem.path, grid, opts.friction) if opts.midpoint_rows else None

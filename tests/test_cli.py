@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from drake_topt.cli import main
 
 
@@ -208,3 +210,21 @@ def test_plan_prints_the_toppra_line(tmp_path, capsys):
     main(["plan", str(problem), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert "Drake Toppra (rigid model, same grid, torque, velocity)" in err
+
+
+def test_problem_files_of_the_wrong_form_give_one_line_errors(tmp_path):
+    from drake_topt.config import load_problem
+
+    cases = {"acceleration_ramp: [0.1, 0.9]\n": "wrong type or form",
+             "robot: 5\n": "robot must be a bundled model's name",
+             "ik_samples: 3\n": "ik_samples must be >= 4",
+             "num_points: 100\n": "go under 'options:'"}
+    for text, match in cases.items():
+        f = tmp_path / "p.yaml"
+        f.write_text(text)
+        with pytest.raises(ValueError, match=match):
+            load_problem(f)
+    f.write_text("options: {num_points: true}\n")
+    with pytest.raises(ValueError, match="num_points") as info:
+        load_problem(f)
+    assert "go under" not in str(info.value)  # it is under options: already

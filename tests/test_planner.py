@@ -457,3 +457,57 @@ def test_failing_segments_assigns_samples_by_time(m16ib):
             if j >= 0:
                 expected[j] = max(expected[j], ratios[i] - 1.0)
     np.testing.assert_allclose(excess, expected)
+
+
+def test_non_numbers_and_badly_scaled_inputs_are_refused_naming_the_argument(m16ib, m16ib_path):
+    # Booleans, complex numbers, strings, dicts and ragged lists used to be taken as numbers or to
+    # fail inside numpy (velocity_limits=True planned at 1 rad/s); huge path parameters aborted
+    # the interpreter inside Drake's spline.
+    Q = np.array([[-0.6, 0.1, -0.2, 0.3, -0.7, 0.2], [0.0, 0.4, -0.5, 0.6, -0.2, -0.3],
+                  [0.5, 0.2, -0.1, 0.1, 0.4, 0.1]])
+    for kw, match in ((dict(velocity_limits=True), "velocity_limits must be real numbers"),
+                      (dict(torque_upper=np.full(6, 10 + 1j)), "torque_upper must be real"),
+                      (dict(torque_upper=["a"] * 6), "torque_upper must hold real numbers"),
+                      (dict(torque_upper={"joint_1": 5.0}), "torque_upper must be a number"),
+                      (dict(acceleration_limits=[1.0, [2.0, 3.0]]), "acceleration_limits must"),
+                      (dict(options={"num_points": 100}), "options must be a PlanOptions"),
+                      (dict(num_points=10**8), "num_points must be at most 1,000,000")):
+        with pytest.raises(ValueError, match=match):
+            plan(m16ib, m16ib_path, **kw)
+    with pytest.raises(ValueError, match="torque_limits must be real numbers"):
+        Robot.bundled("m16ib", torque_limits=True)
+    for kw, match in ((dict(s=[0.0, 1e200, 2e200]), "rescale it"),
+                      (dict(s=[0.0, 1e-300, 2e-300]), "rescale it"),
+                      (dict(s=["a", "b", "c"]), "s must be real numbers"),
+                      (dict(end_slopes=np.full((2, 6), np.nan)), "end_slopes must be finite")):
+        with pytest.raises(ValueError, match=match):
+            JointPath.from_waypoints(Q, **kw)
+    with pytest.raises(ValueError, match="waypoints must be a number or a rectangular"):
+        JointPath.from_waypoints([[0, 1, 2, 3, 4, 5], [0, 1, 2]])
+    with pytest.raises(ValueError, match="too large to parameterize by chord length"):
+        JointPath.from_waypoints(Q * 1e200)
+
+
+def test_a_path_that_does_not_move_and_families_of_another_robot_are_refused(m16ib, m16ib_path):
+    from pydrake.trajectories import PiecewisePolynomial
+
+    q0 = np.array([-0.6, 0.1, -0.2, 0.3, -0.7, 0.2])
+    still = JointPath(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.vstack([q0, q0]).T))
+    with pytest.raises(ValueError, match="the path does not move"):
+        plan(m16ib, still, num_points=150)
+    two = Robot.from_urdf(one_joint_urdf())  # one joint, not the m16ib's six
+    with pytest.raises(ValueError, match="was built for the joints"):
+        plan(m16ib, m16ib_path, num_points=150, constraints=[TorqueLimits(two)])
+
+
+def test_position_limits_are_checked_between_grid_points(m16ib):
+    # joint_2's spline through 2.0, 2.787, 1.0 (limit 2.7925) overshoots between its waypoints:
+    # at N = 20 every grid point is inside, the path between them is not.
+    Q = np.array([[-0.6, 2.0, -0.2, 0.3, -0.7, 0.2], [0.0, 2.787, -0.5, 0.6, -0.2, -0.3],
+                  [0.5, 1.0, -0.1, 0.1, 0.4, 0.1]])
+    path = JointPath.from_waypoints(Q, s=[0.0, 0.36, 1.0])
+    s = np.linspace(0, 1, 20)
+    assert np.all(path.evaluate(s).h[:, 1] <= m16ib.position_upper[1])
+    assert path.evaluate(np.linspace(0, 1, 20001)).h[:, 1].max() > m16ib.position_upper[1]
+    with pytest.raises(ValueError, match="position limits of joint 'joint_2'"):
+        plan(m16ib, path, num_points=20)

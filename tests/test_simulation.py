@@ -677,3 +677,19 @@ def test_bundled_robot_with_its_own_rotor_inertia_keeps_the_bundled_drive():
     assert drive.stiffness == bundled.stiffness
     np.testing.assert_allclose(drive.resolved(robot).motor_inertia, 2e-4)
     assert default_drive(Robot.bundled("m16ib")).motor_inertia == bundled.motor_inertia
+
+
+def test_simulate_refuses_bad_arguments_before_running():
+    robot = make_robot()
+    result = make_smooth_plan(robot)
+    for kw, match in ((dict(settle_time="1"), "settle_time must be a finite number"),
+                      (dict(max_wall_time="5"), "max_wall_time must be > 0 s or None"),
+                      (dict(saturate_motor_torque="no"), "saturate_motor_torque must be True"),
+                      (dict(drive={}), "drive must be DriveParameters"),
+                      (dict(meshcat_html="/nonexistent_dir/x.html"), "does not exist")):
+        with pytest.raises(ValueError, match=match):
+            simulate(robot, result, **kw)
+    with pytest.raises(ValueError, match="result must be a plan"):
+        simulate(robot, {})
+    with pytest.raises(ValueError, match="robot must be a drake_topt Robot"):
+        simulate(None, result)

@@ -59,7 +59,9 @@ def _per_joint(value, what: str, names: tuple) -> dict:
             raise ValueError(f"{what}: unknown joints {unknown}; the joints are {list(names)}")
         items = list(value.items())
     else:
-        arr = np.asarray(value, dtype=float)
+        from drake_topt.arrays import real_array
+
+        arr = real_array(value, what)
         if arr.ndim == 0:
             arr = np.full(len(names), float(arr))
         if arr.shape != (len(names),):
@@ -68,6 +70,8 @@ def _per_joint(value, what: str, names: tuple) -> dict:
         items = list(zip(names, arr))
     out = {}
     for name, v in items:
+        if isinstance(v, (bool, np.bool_)):
+            raise ValueError(f"{what}[{name!r}] must be a number ({unit}), got {v!r}")
         try:
             v = float(v)
         except (TypeError, ValueError):
@@ -569,7 +573,9 @@ class Robot:
 
     def check_joint_vector(self, value, what: str, *, positive: bool = False) -> np.ndarray:
         """Validate a per-joint vector argument; returns it as a float array of shape (n,)."""
-        arr = np.asarray(value, dtype=float)
+        from drake_topt.arrays import real_array
+
+        arr = real_array(value, what)
         if arr.ndim == 0:
             arr = np.full(self.num_joints, float(arr))
         if arr.shape != (self.num_joints,):

@@ -157,12 +157,33 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
 
     from drake_topt.systems import DivergenceMonitor
 
+    import numbers
+
+    def real(name, value):
+        return (isinstance(value, numbers.Real) and not isinstance(value, bool)
+                and np.isfinite(value))
+
     for name, value in (("settle_time", settle_time),
                         ("divergence_threshold", divergence_threshold)):
-        if not np.isfinite(value) or value < 0 or (value == 0 and name != "settle_time"):
-            raise ValueError(f"{name} must be finite and > 0, got {value}")
-    if max_wall_time is not None and not (max_wall_time > 0):
-        raise ValueError(f"max_wall_time must be > 0 s or None, got {max_wall_time}")
+        if not real(name, value) or value < 0 or (value == 0 and name != "settle_time"):
+            raise ValueError(f"{name} must be a finite number "
+                             f"{'>= 0' if name == 'settle_time' else '> 0'}, got {value!r}")
+    if max_wall_time is not None and not (real("max_wall_time", max_wall_time)
+                                          and max_wall_time > 0):
+        raise ValueError(f"max_wall_time must be > 0 s or None, got {max_wall_time!r}")
+    for name, flag in (("saturate_motor_torque", saturate_motor_torque),):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {flag!r}")
+    missing = [a for a in ("trajectory", "torque", "traversal_time") if not hasattr(result, a)]
+    if missing:
+        raise ValueError(f"result must be a plan (the PlanResult of plan(), or an object with "
+                         f"trajectory, torque and traversal_time), got {type(result).__name__} "
+                         f"without {missing}")
+    if not hasattr(robot, "joint_names") or not hasattr(robot, "rotor_inertia"):
+        raise ValueError(f"robot must be a drake_topt Robot, got {type(robot).__name__}")
+    if meshcat_html is not None and not Path(meshcat_html).parent.is_dir():
+        raise ValueError(f"meshcat_html: the folder {str(Path(meshcat_html).parent)!r} does not "
+                         "exist")
     if simulator_config is None:
         simulator_config = default_simulator_config()
     elif not isinstance(simulator_config, SimulatorConfig):
@@ -170,6 +191,12 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
                          f"{type(simulator_config).__name__}")
     if drive is None:
         drive = default_drive(robot)
+    else:
+        from drake_topt.drive import DriveParameters
+
+        if not isinstance(drive, DriveParameters):
+            raise ValueError(f"drive must be DriveParameters (e.g. DriveParameters.bundled() or "
+                             f"load_drive_parameters(file)), got {type(drive).__name__}")
     if progress is not None and plant_time_step != 0.0:
         from drake_topt.systems.arm_step import arm_update
 
