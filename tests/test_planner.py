@@ -478,7 +478,7 @@ def test_non_numbers_and_badly_scaled_inputs_are_refused_naming_the_argument(m16
         Robot.bundled("m16ib", torque_limits=True)
     for kw, match in ((dict(s=[0.0, 1e200, 2e200]), "rescale it"),
                       (dict(s=[0.0, 1e-300, 2e-300]), "rescale it"),
-                      (dict(s=["a", "b", "c"]), "s must be real numbers"),
+                      (dict(s=["a", "b", "c"]), "s must hold real numbers"),
                       (dict(end_slopes=np.full((2, 6), np.nan)), "end_slopes must be finite")):
         with pytest.raises(ValueError, match=match):
             JointPath.from_waypoints(Q, **kw)
