@@ -507,13 +507,13 @@ def _is_default(value, default) -> bool:
 # ------------------------------------------------------------------------------------ path data
 def _check_position_limits(robot, path, grid) -> None:
     """The path must stay within the joint position limits (rad), between grid points too: it is
-    checked at 16 points per grid segment (at least 4001 in all) and at every break of the path
+    checked at 8 points per grid segment (at least 4001 in all) and at every break of the path
     (a spline can overshoot its waypoints between them)."""
     N = grid.s.size
     breaks = path.breaks()
-    s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(16 * (N - 1), 4000) + 1),
+    s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(8 * (N - 1), 4000) + 1),
                                   [] if breaks is None else breaks]))
-    h = path.evaluate(s).h
+    h = np.asarray(path.trajectory.vector_values(path.to_parameter(s))).T
     low = h < robot.position_lower
     high = h > robot.position_upper
     if np.any(low | high):

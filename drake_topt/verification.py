@@ -53,24 +53,33 @@ def _values(traj, t):
     return np.asarray(traj.vector_values(t)).T
 
 
-def _composed(path, time_scaling, t):
+class _Derivatives:
+    """The path h(u) and the time scaling u(t) with their first three derivatives, made once
+    (``MakeDerivative`` costs about 1.7 ms per call on the bundled paths)."""
+
+    def __init__(self, path, time_scaling):
+        self.h = [path.trajectory] + [path.trajectory.MakeDerivative(k) for k in (1, 2, 3)]
+        self.u = [time_scaling] + [time_scaling.MakeDerivative(k) for k in (1, 2, 3)]
+
+
+def _composed(path, time_scaling, t, derivatives=None):
     """q and its first three time derivatives of q(t) = h(u(t)) at times ``t`` (each (K, n)), u(t)
     (K,) and dh/du (K, n); ``None`` when the path or the time scaling has no derivatives.
 
     The returned trajectory is a ``PathParameterizedTrajectory`` of the path h(u) and the time
     scaling u(t). Evaluating each of them once per derivative order and composing by the chain
     rule gives the values of the trajectory's own derivatives (identical to rounding) at about
-    40 % of the cost (bundled m16ib, 4800 samples).
+    40 % of the cost (bundled m16ib, 4800 samples). ``derivatives``: a :class:`_Derivatives` of
+    the two (made here if not given).
     """
-    h = path.trajectory
-    if not (h.has_derivative() and time_scaling.has_derivative()):
+    if not (path.trajectory.has_derivative() and time_scaling.has_derivative()):
         return None
+    d = derivatives or _Derivatives(path, time_scaling)
     u0, u1 = path.parameter_interval
     u = np.asarray(time_scaling.vector_values(t))[0]
-    du1, du2, du3 = (np.asarray(time_scaling.MakeDerivative(k).vector_values(t))[0][:, None]
-                     for k in (1, 2, 3))
+    du1, du2, du3 = (np.asarray(x.vector_values(t))[0][:, None] for x in d.u[1:])
     uc = np.clip(u, u0, u1)
-    h0, h1, h2, h3 = (_values(x, uc) for x in (h, *(h.MakeDerivative(k) for k in (1, 2, 3))))
+    h0, h1, h2, h3 = (_values(x, uc) for x in d.h)
     v = h1 * du1
     vdot = h2 * du1**2 + h1 * du2
     jerk = h3 * du1**3 + 3.0 * h2 * du1 * du2 + h1 * du3
@@ -92,27 +101,41 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
     frac = np.arange(per_segment) / per_segment
     t = (t_grid[:-1, None] + np.diff(t_grid)[:, None] * frac[None, :]).ravel()
     t = np.append(t, t_grid[-1])
-    t = _with_path_events(path, time_scaling, t)
     u0, u1 = path.parameter_interval
-    composed = _composed(path, time_scaling, t)
+    derivatives = (_Derivatives(path, time_scaling) if path.trajectory.has_derivative()
+                   and time_scaling.has_derivative() else None)
+    composed = _composed(path, time_scaling, t, derivatives)
     if composed is not None:  # the composition must be the trajectory given (spot check)
         probe = np.unique(np.linspace(0, t.size - 1, 5).astype(int))
         q_probe = _values(trajectory, t[probe])
         if not np.allclose(composed[0][probe], q_probe, rtol=1e-9, atol=1e-9):
             composed = None
-    # Direction of motion along the path, sgn(h'(s)): sgn(q') while moving, and its one-sided
-    # limit at a start or end at rest, where Coulomb friction acts as the motion begins.
+
+    def evaluate(t):
+        """(q, v, vdot, jerk or None, s, sgn h'(s)) at times ``t``. The sign is the direction of
+        motion along the path: sgn(q') while moving, and its one-sided limit at a start or end
+        at rest, where Coulomb friction acts as the motion begins."""
+        if composed is not None:
+            q, v, vdot, jerk, u, dh_du = _composed(path, time_scaling, t, derivatives)
+            return q, v, vdot, jerk, (u - u0) / (u1 - u0), np.sign(dh_du)  # ds/du > 0
+        s = (_values(time_scaling, t)[:, 0] - u0) / (u1 - u0)
+        return (_values(trajectory, t), _values(trajectory.MakeDerivative(1), t),
+                _values(trajectory.MakeDerivative(2), t), None, s,
+                np.sign(path.evaluate(np.clip(s, 0.0, 1.0)).dh))
+
     if composed is not None:
         q, v, vdot, jerk, u, dh_du = composed
-        s = (u - u0) / (u1 - u0)
-        sign = np.sign(dh_du)  # ds/du = 1 / (u1 - u0) > 0
+        regular = (q, v, vdot, jerk, (u - u0) / (u1 - u0), np.sign(dh_du))
     else:
-        q = _values(trajectory, t)
-        v = _values(trajectory.MakeDerivative(1), t)
-        vdot = _values(trajectory.MakeDerivative(2), t)
-        jerk = None
-        s = (_values(time_scaling, t)[:, 0] - u0) / (u1 - u0)
-        sign = np.sign(path.evaluate(np.clip(s, 0.0, 1.0)).dh)
+        regular = evaluate(t)
+    extra = _path_event_times(path, time_scaling, t, regular[4], regular[5], derivatives)
+    if extra.size:
+        added = evaluate(extra)
+        order = np.argsort(np.concatenate([t, extra]), kind="stable")
+        t = np.concatenate([t, extra])[order]
+        regular = tuple(None if a is None else np.concatenate([a, b])[order]
+                        for a, b in zip(regular, added))
+    q, v, vdot, jerk, s, sign = regular
     tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=sign)
     grid_index = np.searchsorted(t, t_grid)
     return DenseMotion(t, s, q, v, vdot, tau, sign, grid_index, jerk)
@@ -121,16 +144,46 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
 #: The samples beside a Coulomb reversal sit this fraction of their sample interval from it.
 REVERSAL_OFFSET = 1e-6
 #: Bisection steps that locate a break or a reversal in time: the bracket, one interval of the
-#: regular samples, shrinks to 2^-40 (1e-12) of it.
-_BISECTION_STEPS = 40
+#: regular samples, shrinks to 2^-32 (2e-10) of it.
+_BISECTION_STEPS = 32
 
 
-def _with_path_events(path, time_scaling, t):
-    """The sample times ``t`` (increasing, the regular samples) with the times of the path's
-    breaks and both sides of every Coulomb reversal added (see :func:`sample_motion`)."""
+def _solve_time(time_scaling, du, target, lo, hi, u_lo, u_hi):
+    """Times in [lo, hi] where the non-decreasing u(t) reaches ``target`` (u(lo) = u_lo <= target
+    <= u_hi = u(hi); ``du`` its derivative u'(t)): Newton's method from the linear interpolation,
+    kept inside the bracket;
+    where it has not converged to 1e-12 of the bracket after 4 steps (e.g. where u' vanishes,
+    at a rest end), bisection."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(u_hi > u_lo, lo + (hi - lo) * (target - u_lo) / (u_hi - u_lo), 0.5 * (lo + hi))
+    for _ in range(4):
+        f = np.asarray(time_scaling.vector_values(x))[0] - target
+        d = np.asarray(du.vector_values(x))[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.clip(np.where(d > 0, x - f / d, x), lo, hi)
+    f = np.asarray(time_scaling.vector_values(x))[0] - target
+    bad = np.abs(f) > 1e-12 * np.maximum(np.abs(u_hi - u_lo), 1e-300)
+    if np.any(bad):
+        a, b, tb = lo[bad], hi[bad], target[bad]
+        for _ in range(_BISECTION_STEPS):
+            mid = 0.5 * (a + b)
+            below = np.asarray(time_scaling.vector_values(mid))[0] < tb
+            a, b = np.where(below, mid, a), np.where(below, b, mid)
+        x[bad] = 0.5 * (a + b)
+    return x
+
+
+def _path_event_times(path, time_scaling, t, s, sign, derivatives=None):
+    """Times of the path's breaks and of both sides of every Coulomb reversal (see
+    :func:`sample_motion`) between the regular samples ``t`` (increasing; ``s`` and ``sign`` the
+    path position and sgn h' there), leaving out any within 1e-12 of the motion's duration of a
+    regular sample or of each other; shape (E,), sorted. ``derivatives``: a :class:`_Derivatives`
+    of the path and the time scaling, or None (then they are made here)."""
     u0, u1 = path.parameter_interval
-    u = np.asarray(time_scaling.vector_values(t))[0]
-    s = np.clip((u - u0) / (u1 - u0), 0.0, 1.0)
+    d = derivatives
+    if d is None and path.trajectory.has_derivative() and time_scaling.has_derivative():
+        d = _Derivatives(path, time_scaling)
+    u = u0 + s * (u1 - u0)
     extra = []
     breaks = path.breaks()
     if breaks is not None and breaks.size:
@@ -139,34 +192,31 @@ def _with_path_events(path, time_scaling, t):
         k = np.clip(np.searchsorted(u, ub), 1, t.size - 1)
         inside = (ub > u[0]) & (ub < u[-1])
         lo, hi, ub = t[k[inside] - 1], t[k[inside]], ub[inside]
-        for _ in range(_BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            below = np.asarray(time_scaling.vector_values(mid))[0] < ub
-            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
-        extra.append(0.5 * (lo + hi))
-    dh = path.evaluate(s).dh
-    k, joint = np.nonzero(np.sign(dh[:-1]) * np.sign(dh[1:]) < 0)
+        du = d.u[1] if d is not None else time_scaling.MakeDerivative(1)
+        extra.append(_solve_time(time_scaling, du, ub, lo, hi, u[k[inside] - 1], u[k[inside]]))
+    k, joint = np.nonzero(sign[:-1] * sign[1:] < 0)
     if k.size:
         lo, hi = t[k], t[k + 1]
-        start = np.sign(dh[k, joint])
+        start = sign[k, joint]
         for _ in range(_BISECTION_STEPS):
             mid = 0.5 * (lo + hi)
-            um = np.asarray(time_scaling.vector_values(mid))[0]
-            sm = np.clip((um - u0) / (u1 - u0), 0.0, 1.0)
-            dm = path.evaluate(sm).dh[np.arange(k.size), joint]
+            um = np.clip(np.asarray(time_scaling.vector_values(mid))[0], u0, u1)
+            if d is not None:
+                dm = np.asarray(d.h[1].vector_values(um))[joint, np.arange(k.size)]
+            else:
+                dm = path.evaluate((um - u0) / (u1 - u0)).dh[np.arange(k.size), joint]
             same = np.sign(dm) == start
             lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
         width = REVERSAL_OFFSET * (t[k + 1] - t[k])
         extra += [np.maximum(lo - width, t[k]), np.minimum(hi + width, t[k + 1])]
     if not extra:
-        return t
+        return np.zeros(0)
     # Leave out an added time that (nearly) repeats another sample: dt would vanish in rate checks.
     extra = np.sort(np.concatenate(extra))
     tol = 1e-12 * max(t[-1] - t[0], 1e-300)
     extra = extra[np.concatenate([[True], np.diff(extra) > tol])]
     k = np.clip(np.searchsorted(t, extra), 1, t.size - 1)
-    keep = np.minimum(np.abs(t[k] - extra), np.abs(t[k - 1] - extra)) > tol
-    return np.sort(np.concatenate([t, extra[keep]]))
+    return extra[np.minimum(np.abs(t[k] - extra), np.abs(t[k - 1] - extra)) > tol]
 
 
 #: Figures the families report that are explicit fields of :class:`Verification`.

@@ -511,3 +511,25 @@ def test_position_limits_are_checked_between_grid_points(m16ib):
     assert path.evaluate(np.linspace(0, 1, 20001)).h[:, 1].max() > m16ib.position_upper[1]
     with pytest.raises(ValueError, match="position limits of joint 'joint_2'"):
         plan(m16ib, path, num_points=20)
+
+
+def test_knot_rows_that_other_rows_imply_are_left_out_without_changing_the_plan(m16ib,
+                                                                                monkeypatch):
+    # The pooled reduction drops the knot rows' sides that the other rows of their knot imply
+    # (B and C there bounded through (8)); the optimum is the same as with every knot row.
+    from drake_topt.constraints import acceleration, torque
+
+    path = _default_path(m16ib)
+    kw = dict(num_points=600, acceleration_limits=np.full(6, 40.0))
+    reduced = plan(m16ib, path, **kw)
+
+    real = torque.add_pointwise_family_rows
+    monkeypatch.setattr(torque, "add_pointwise_family_rows",
+                        lambda *a: real(*a[:8], None))
+    monkeypatch.setattr(acceleration, "add_pointwise_family_rows",
+                        lambda *a: real(*a[:8], None))
+    complete = plan(m16ib, path, **kw)
+    knots = path.breaks().size
+    assert complete.solver.num_constraint_rows - reduced.solver.num_constraint_rows > knots
+    assert reduced.traversal_time == pytest.approx(complete.traversal_time, rel=1e-6)
+    assert reduced.verification.passed and complete.verification.passed

@@ -45,8 +45,8 @@ from drake_topt.constraints.base import (ConstraintFamily, band_check, band_rati
                                          margin_factors)
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp, ramp_from
 from drake_topt.errors import InfeasiblePathError
-from drake_topt.transcription.rows import (add_pointwise_family_rows, pointwise_entries,
-                                           segment_entries)
+from drake_topt.transcription.rows import (KnotRows, add_pointwise_family_rows,
+                                           pointwise_entries, segment_entries)
 
 __all__ = ["AccelerationLimits", "acceleration_profile", "ZERO_FLOOR", "LinearRamp", "PowerRamp"]
 
@@ -102,7 +102,7 @@ class AccelerationLimits(ConstraintFamily):
         entries = pointwise_entries(tp, 0, ca, cb, None)
         lo, hi = [-bound.ravel()], [bound.ravel()]
         rows = N * n
-        mid = None
+        mid = knot_rows = None
         if data.midpoint_rows:
             ca_m, cb_m, bound_m = self._scaled(data.mid.s, data.mid.dh, data.mid.ddh)
             bound_m = bound_m * gm
@@ -119,11 +119,13 @@ class AccelerationLimits(ConstraintFamily):
                 bound_k = bound_k * gm[kseg]
                 r = rows + np.arange(kseg.size * n).reshape(kseg.size, n)
                 entries += segment_entries(tp, r, kseg[:, None], kth[:, None], ca_k, cb_k, None)
+                knot_rows = KnotRows(rows, kseg, kth, 1.0 - kth, kth, (ca_k, cb_k, None))
                 lo.append(-bound_k.ravel())
                 hi.append(bound_k.ravel())
                 rows += kseg.size * n
         # Pooled with the torque rows of the same point: most sides are implied by others.
-        add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, None), mid)
+        add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, None), mid,
+                                  knot_rows)
 
     def check_boundary_speeds(self, data) -> None:
         """With a ramp, q'' = h'' b + h' a = 0 at an end with b = speed^2 > 0 fixes a only when

@@ -40,8 +40,8 @@ import numpy as np
 from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
                                          margin_factors)
 from drake_topt.errors import InfeasiblePathError
-from drake_topt.transcription.rows import (add_pointwise_family_rows, lerp, pointwise_entries,
-                                           segment_entries)
+from drake_topt.transcription.rows import (KnotRows, add_pointwise_family_rows, lerp,
+                                           pointwise_entries, segment_entries)
 
 __all__ = ["TorqueLimits", "coulomb_crossings"]
 
@@ -124,11 +124,12 @@ class TorqueLimits(ConstraintFamily):
                     lo.append(-1.0 - coef(offset))
                     hi.append(1.0 - coef(offset))
                     rows += n
-        knots = None
+        knots = knot_rows = None
         if data.midpoint_rows and data.knots is not None:
             kseg, kth = data.knots.seg, data.knots.theta
             ka, kb, kc, koff = self._coefficients(data.knots.dyn)
             r = rows + np.arange(kseg.size * n).reshape(kseg.size, n)
+            wc0, wc1 = 1.0 - kth, kth.copy()  # the weights of c_j, c_{j+1} in the rows' c
             # In a segment that starts or ends at rest s' grows like the square root of the
             # distance from the resting end (see the rest-end rows above), not linearly.
             rest = ((kseg == 0) & tp.rest_start) | ((kseg == N - 2) & tp.rest_end)
@@ -142,6 +143,9 @@ class TorqueLimits(ConstraintFamily):
                 dist = np.where(j == 0, th, 1.0 - th)
                 cols = np.broadcast_to(tp.col(tp.C, other)[:, None], r[rest].shape)
                 entries.append((r[rest], cols, np.sqrt(dist)[:, None] * kc[rest]))
+                wc0[rest] = np.where(j == 0, 0.0, np.sqrt(dist))
+                wc1[rest] = np.where(j == 0, np.sqrt(dist), 0.0)
+            knot_rows = KnotRows(rows, kseg, kth, wc0, wc1, (ka, kb, kc))
             lo.append((-gm[kseg] - koff).ravel())
             hi.append((gm[kseg] - koff).ravel())
             rows += kseg.size * n
@@ -185,7 +189,7 @@ class TorqueLimits(ConstraintFamily):
                     tangent_sites.append((seg[near], theta[near], full(pick(ca)), full(pick(cb)),
                                           full(pick(cc)), full(gravity + sign * fc)))
             self._add_tangent_rows(tp, data, tangent_sites)
-        add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, cc), mid)
+        add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, cc), mid, knot_rows)
 
     def _add_tangent_rows(self, tp, data, sites) -> None:
         """The harder side of the rows at ``sites`` [(seg, theta, ca, cb, cc, offset)] with the

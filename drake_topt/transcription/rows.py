@@ -178,6 +178,7 @@ class PointwiseRows:
         A, lo, hi: the rows and their bounds.
         grid: ``(ca, cb, cc)`` shape (N, m) each (``cc`` may be None) of the grid rows.
         mid: the same, shape (N - 1, m), of the midpoint rows, or None.
+        knots: the rows at the path's breaks inside segments (:class:`KnotRows`), or None.
         done: called with the number of rows kept, after the binding is updated.
     """
 
@@ -188,11 +189,38 @@ class PointwiseRows:
     grid: tuple
     mid: tuple | None = None
     done: object = None
+    knots: "KnotRows | None" = None
+
+
+@dataclasses.dataclass(eq=False)
+class KnotRows:
+    """A family's rows at the K path breaks inside segments, for the pooled reduction: rows
+    ``[row0, row0 + K m)`` (knot k, column i at ``row0 + k m + i``), in the collocation's
+    interpolants at s_j + theta ds_j: A and B as in :func:`segment_entries`, and
+    C = wc0 c_j + wc1 c_{j+1} (linear, or sqrt(distance) times the moving end's c in a segment that
+    starts or ends at rest).
+
+    Attributes:
+        row0: the first knot row.
+        seg, theta, wc0, wc1: shape (K,) each.
+        coef: ``(ca, cb, cc)`` shape (K, m) each (``cc`` may be None).
+    """
+
+    row0: int
+    seg: np.ndarray
+    theta: np.ndarray
+    wc0: np.ndarray
+    wc1: np.ndarray
+    coef: tuple
+
+
+def _block_of(mem, which):
+    return mem.knots.coef if which == "knots" else getattr(mem, which)
 
 
 def _pool(members, which):
     """Stack the members' coefficient blocks along the joint axis (cc None -> 0)."""
-    blocks = [getattr(m, which) for m in members]
+    blocks = [_block_of(m, which) for m in members]
     ca = np.concatenate([b[0] for b in blocks], axis=1)
     cb = np.concatenate([b[1] for b in blocks], axis=1)
     cc = np.concatenate([np.zeros_like(b[0]) if b[2] is None else b[2] for b in blocks], axis=1)
@@ -203,8 +231,8 @@ def _split_apply(members, which, offset, drop_lo, drop_hi, lo_all, hi_all):
     """Set the dropped sides of the pooled block ``which`` to -inf / inf in each member's lo/hi."""
     col = 0
     for mem, lo, hi in zip(members, lo_all, hi_all):
-        K, m = getattr(mem, which)[0].shape
-        r = slice(offset(K, m)[0], offset(K, m)[1])
+        K, m = _block_of(mem, which)[0].shape
+        r = slice(*offset(mem, K, m))
         mem.lo[r] = np.where(drop_lo[:, col:col + m], -np.inf, lo).ravel()
         mem.hi[r] = np.where(drop_hi[:, col:col + m], np.inf, hi).ravel()
         col += m
@@ -242,7 +270,7 @@ def reduce_pointwise(tp, members) -> None:
     sides = _sides(ca, cb, cc, LO, HI, _test_vectors(b_lo, b_hi, c_lo, c_hi))  # computed once
     a_lo, a_hi = _implied_of(sides)
     d_lo, d_hi = _dominated_of(sides)
-    _split_apply(members, "grid", lambda K, m: (0, K * m), d_lo, d_hi, lo_g, hi_g)
+    _split_apply(members, "grid", lambda mem, K, m: (0, K * m), d_lo, d_hi, lo_g, hi_g)
 
     # midpoints
     with_mid = [m for m in members if m.mid is not None]
@@ -260,7 +288,41 @@ def reduce_pointwise(tp, members) -> None:
         hi_m = [block(m, N - 1, False)[1] for m in with_mid]
         LO, HI = np.concatenate(lo_m, axis=1), np.concatenate(hi_m, axis=1)
         d_lo, d_hi = dominated_sides(ca, cb, cc, LO, HI, bm_lo, bm_hi, cm_lo, cm_hi)
-        _split_apply(with_mid, "mid", lambda K, m: (N * m, N * m + K * m), d_lo, d_hi, lo_m, hi_m)
+        _split_apply(with_mid, "mid", lambda mem, K, m: (N * m, N * m + K * m), d_lo, d_hi,
+                     lo_m, hi_m)
+
+    # the path's breaks inside segments (every member with knot rows has the same knots)
+    with_knots = [m for m in members if m.knots is not None and m.knots.seg.size]
+    if with_knots:
+        kn = with_knots[0].knots
+        j, th = kn.seg, kn.theta
+        dsj = tp.grid.ds[j]
+        with np.errstate(invalid="ignore"):
+            # B = b_j + ds ((2 th - th^2) a_j + th^2 a_{j+1}) = b_{j+1} - ds ((1 - th)^2 a_j
+            # + (1 - th^2) a_{j+1}), with the bounds on a that the grid rows imply
+            p0, p1, q0, q1 = 2 * th - th**2, th**2, (1 - th)**2, 1 - th**2
+            bk_lo = np.fmax(b_lo[j] + dsj * (p0 * a_lo[j] + p1 * a_lo[j + 1]),
+                            b_lo[j + 1] - dsj * (q0 * a_hi[j] + q1 * a_hi[j + 1]))
+            bk_hi = np.fmin(b_hi[j] + dsj * (p0 * a_hi[j] + p1 * a_hi[j + 1]),
+                            b_hi[j + 1] - dsj * (q0 * a_lo[j] + q1 * a_lo[j + 1]))
+            ck_lo = kn.wc0 * c_lo[j] + kn.wc1 * c_lo[j + 1]
+            ck_hi = kn.wc0 * c_hi[j] + kn.wc1 * c_hi[j + 1]
+        bk_lo = np.where(np.isnan(bk_lo), -np.inf, bk_lo)
+        bk_hi = np.where(np.isnan(bk_hi), np.inf, bk_hi)
+        ck_lo = np.where(np.isnan(ck_lo), -np.inf, ck_lo)
+        ck_hi = np.where(np.isnan(ck_hi), np.inf, ck_hi)
+        ca, cb, cc = _pool(with_knots, "knots")
+
+        def knot_rows(mem):
+            K, m = mem.knots.coef[0].shape
+            return mem.knots.row0, mem.knots.row0 + K * m
+
+        lo_k = [m.lo[slice(*knot_rows(m))].reshape(m.knots.coef[0].shape) for m in with_knots]
+        hi_k = [m.hi[slice(*knot_rows(m))].reshape(m.knots.coef[0].shape) for m in with_knots]
+        LO, HI = np.concatenate(lo_k, axis=1), np.concatenate(hi_k, axis=1)
+        d_lo, d_hi = dominated_sides(ca, cb, cc, LO, HI, bk_lo, bk_hi, ck_lo, ck_hi)
+        _split_apply(with_knots, "knots", lambda mem, K, m: knot_rows(mem), d_lo, d_hi, lo_k,
+                     hi_k)
 
     import scipy.sparse as sp
 
@@ -272,15 +334,17 @@ def reduce_pointwise(tp, members) -> None:
             mem.done(int(keep.sum()))
 
 
-def add_pointwise_family_rows(tp, family, num_rows, entries, lo, hi, grid, mid) -> None:
+def add_pointwise_family_rows(tp, family, num_rows, entries, lo, hi, grid, mid,
+                              knots=None) -> None:
     """Add a family's rows ``lo <= A x <= hi`` (from ``entries``, blocks of ``lo`` / ``hi``) and
     register them for the pooled reduction; ``family.num_rows`` counts the rows kept.
 
-    ``grid`` / ``mid``: the (ca, cb, cc) coefficients of the grid and midpoint rows (see
-    :class:`PointwiseRows`)."""
+    ``grid`` / ``mid``: the (ca, cb, cc) coefficients of the grid and midpoint rows, ``knots`` the
+    :class:`KnotRows` (see :class:`PointwiseRows`)."""
     A = tp.prefix(tp.sparse_rows(num_rows, entries))  # over the binding's own variables
     lo, hi = np.concatenate(lo), np.concatenate(hi)
     family.num_rows = int(lo.size)
     binding = tp.add_linear(A, lo, hi)
     tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, grid, mid,
-                                        done=lambda k: setattr(family, "num_rows", k)))
+                                        done=lambda k: setattr(family, "num_rows", k),
+                                        knots=knots))
