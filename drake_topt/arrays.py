@@ -25,14 +25,18 @@ def real_array(value, what: str) -> np.ndarray:
     """
     if value is None or isinstance(value, (str, bytes, dict, set)):
         raise ValueError(f"{what} must be a number or an array of numbers, got {value!r}")
-    if isinstance(value, (list, tuple)) and any(
-            isinstance(v, _NOT_REAL) for v in np.asarray(value, dtype=object).ravel()):
-        raise ValueError(f"{what} must hold real numbers only, got {value!r}")
     try:
+        if isinstance(value, (list, tuple)) and any(
+                v is None or isinstance(v, _NOT_REAL)
+                or (isinstance(v, np.ndarray) and v.dtype.kind not in "iuf")
+                for v in np.asarray(value, dtype=object).ravel()):
+            raise ValueError(f"{what} must hold real numbers only, got {value!r}")
         arr = np.asarray(value)
         if arr.dtype == object and not any(isinstance(v, _NOT_REAL) for v in arr.ravel()):
             arr = arr.astype(float)  # e.g. numbers of mixed Python and numpy types
-    except (TypeError, ValueError):
+    except (TypeError, ValueError) as e:
+        if str(e).startswith(f"{what} must hold"):
+            raise
         raise ValueError(f"{what} must be a number or a rectangular array of numbers, got "
                          f"{value!r}") from None
     if arr.dtype.kind not in "iuf":

@@ -181,8 +181,12 @@ def _top_level_keys(path) -> set:
     """The keys of a YAML file's top-level mapping (empty if it is not one)."""
     import yaml
 
+    class _Loader(yaml.SafeLoader):
+        """Reads Drake's tagged values (``!LinearRamp``, ...) as plain data."""
+
+    _Loader.add_multi_constructor("!", lambda loader, tag, node: None)
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.load(Path(path).read_text(), Loader=_Loader)  # noqa: S506 (a SafeLoader)
     except (OSError, yaml.YAMLError):
         return set()
     return set(data) if isinstance(data, dict) else set()

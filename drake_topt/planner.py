@@ -487,9 +487,14 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
         raise ValueError(f"torque_rate_limits need a C2 path: the torque jumps where h'' jumps, "
                          f"at s = {breaks[0]:.6g} (of {breaks.size} such breaks), whatever the "
                          "time law")
+    from drake_topt import constraints as builtin
+
     for fam in families:
         names = getattr(fam, "joint_names", None)
-        if names is not None and tuple(names) != tuple(robot.joint_names):
+        # The library's families carry one value per joint; a user's family may name a subset.
+        ours = type(fam).__module__.startswith(builtin.__name__)
+        if names is not None and (tuple(names) != tuple(robot.joint_names) if ours
+                                  else not set(names) <= set(robot.joint_names)):
             raise ValueError(f"constraint family {fam.name!r} was built for the joints "
                              f"{list(names)}, not this robot's {list(robot.joint_names)}")
         fam.reset()
@@ -514,8 +519,11 @@ def _check_position_limits(robot, path, grid) -> None:
     s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(8 * (N - 1), 4000) + 1),
                                   [] if breaks is None else breaks]))
     h = np.asarray(path.trajectory.vector_values(path.to_parameter(s))).T
-    low = h < robot.position_lower
-    high = h > robot.position_upper
+    # a path that ends exactly on a limit evaluates a few ulps beyond it
+    slack = 1e-12 * np.maximum(1.0, np.maximum(np.abs(robot.position_lower),
+                                               np.abs(robot.position_upper)))
+    low = h < robot.position_lower - slack
+    high = h > robot.position_upper + slack
     if np.any(low | high):
         excess = np.maximum(robot.position_lower - h, h - robot.position_upper)
         k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)

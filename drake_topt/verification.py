@@ -195,7 +195,7 @@ def _path_event_times(path, time_scaling, t, s, sign, derivatives=None):
         du = d.u[1] if d is not None else time_scaling.MakeDerivative(1)
         extra.append(_solve_time(time_scaling, du, ub, lo, hi, u[k[inside] - 1], u[k[inside]]))
     k, joint = np.nonzero(sign[:-1] * sign[1:] < 0)
-    if k.size:
+    if k.size:  # a reversal between two samples: locate it
         lo, hi = t[k], t[k + 1]
         start = sign[k, joint]
         for _ in range(_BISECTION_STEPS):
@@ -209,7 +209,16 @@ def _path_event_times(path, time_scaling, t, s, sign, derivatives=None):
             lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
         width = REVERSAL_OFFSET * (t[k + 1] - t[k])
         extra += [np.maximum(lo - width, t[k]), np.minimum(hi + width, t[k + 1])]
-    if not extra:
+    # A reversal on a sample (h'_i exactly 0 there, e.g. a spline's slope at a peak waypoint):
+    # that sample has no Coulomb term; add one just before it and one just after it, on the
+    # sides where the joint moves.
+    zero = sign == 0
+    zero[[0, -1]] = False
+    left = np.flatnonzero(np.any(zero[1:-1] & (sign[:-2] != 0), axis=1)) + 1
+    right = np.flatnonzero(np.any(zero[1:-1] & (sign[2:] != 0), axis=1)) + 1
+    extra += [t[left] - REVERSAL_OFFSET * (t[left] - t[left - 1]),
+              t[right] + REVERSAL_OFFSET * (t[right + 1] - t[right])]
+    if not any(e.size for e in extra):
         return np.zeros(0)
     # Leave out an added time that (nearly) repeats another sample: dt would vanish in rate checks.
     extra = np.sort(np.concatenate(extra))

@@ -224,6 +224,9 @@ def test_problem_files_of_the_wrong_form_give_one_line_errors(tmp_path):
         f.write_text(text)
         with pytest.raises(ValueError, match=match):
             load_problem(f)
+    f.write_text("acceleration_ramp: !LinearRamp {s_lo: 0.1, s_hi: 0.9}\nnum_points: 100\n")
+    with pytest.raises(ValueError, match="go under 'options:'"):  # with a tagged value too
+        load_problem(f)
     f.write_text("options: {num_points: true}\n")
     with pytest.raises(ValueError, match="num_points") as info:
         load_problem(f)

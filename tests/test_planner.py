@@ -533,3 +533,43 @@ def test_knot_rows_that_other_rows_imply_are_left_out_without_changing_the_plan(
     assert complete.solver.num_constraint_rows - reduced.solver.num_constraint_rows > knots
     assert reduced.traversal_time == pytest.approx(complete.traversal_time, rel=1e-6)
     assert reduced.verification.passed and complete.verification.passed
+
+
+def test_a_reversal_on_a_grid_point_holds_the_torque_on_both_sides():
+    # A shape-preserving spline has slope exactly 0 at its peak waypoint, which is a grid point:
+    # there the grid row had no Coulomb term and no sample saw either side of the jump (the
+    # returned plan was 15 % over its torque limit just after the peak, reported 1.0005).
+    from pydrake.trajectories import PiecewisePolynomial
+
+    robot = Robot.from_urdf(one_joint_urdf())
+    pp = PiecewisePolynomial.CubicShapePreserving([0.0, 0.7, 1.0], np.array([[0.0, 1.0, -1.0]]),
+                                                  zero_end_point_derivatives=False)
+    path = JointPath(pp)
+    result = plan(robot, path, num_points=200)
+    t_peak = _times_at(result, path, [0.7])[0]
+    t = np.array([t_peak - 1e-9, t_peak + 1e-9])
+    traj = result.trajectory
+    q = np.asarray(traj.vector_values(t)).T
+    v = np.asarray(traj.MakeDerivative(1).vector_values(t)).T
+    vdot = np.asarray(traj.MakeDerivative(2).vector_values(t)).T
+    # rising to the peak, then falling: Coulomb friction +Fc just before it, -Fc just after
+    tau = inverse_dynamics(robot, q, v, vdot, friction=True,
+                           coulomb_sign=np.array([[1.0], [-1.0]]))
+    assert np.abs(tau).max() / robot.torque_upper[0] <= 1.0 + result.verification.tolerance
+    motion = sample_motion(robot, traj, result.time_scaling, path, result.t)
+    near = np.abs(motion.t - t_peak) < 1e-5 * result.traversal_time
+    assert {1.0, -1.0} <= set(motion.coulomb_sign[near, 0].tolist())
+
+
+def test_the_knot_reduction_does_not_depend_on_the_order_of_the_families(m16ib):
+    # With acceleration limits given as a keyword and the torque family passed in, acceleration
+    # comes first; its knot rows have no C term, and the pooled box for C must be the torque rows'.
+    path = _default_path(m16ib)
+    kw = dict(num_points=10, repair=False, acceleration_limits=np.full(6, 40.0))
+    with warnings.catch_warnings():  # the single solve at N = 10 fails its dense check
+        warnings.simplefilter("ignore", PlanVerificationWarning)
+        torque_first = plan(m16ib, path, **kw)
+        acceleration_first = plan(m16ib, path, constraints=[TorqueLimits(m16ib)], **kw)
+    assert acceleration_first.solver.num_constraint_rows == torque_first.solver.num_constraint_rows
+    assert acceleration_first.traversal_time == pytest.approx(torque_first.traversal_time,
+                                                              rel=1e-9)

@@ -43,7 +43,7 @@ from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import (KnotRows, add_pointwise_family_rows, lerp,
                                            pointwise_entries, segment_entries)
 
-__all__ = ["TorqueLimits", "coulomb_crossings"]
+__all__ = ["TorqueLimits", "coulomb_crossings", "coulomb_reversal_rows"]
 
 
 def coulomb_crossings(dh):
@@ -57,6 +57,43 @@ def coulomb_crossings(dh):
     seg, joint = np.nonzero(sg[:-1] * sg[1:] < 0)
     d0, d1 = dh[seg, joint], dh[seg + 1, joint]
     return seg, joint, d0 / (d0 - d1)
+
+
+def coulomb_reversal_rows(dh):
+    """Where and with which Coulomb sign the torque must hold on either side of a reversal of a
+    joint's path speed h'_i: inside a segment where h'_i changes sign (both signs, at the
+    crossing of :func:`coulomb_crossings`), and at an interior grid point where h'_i is exactly
+    zero (a spline's slope at a peak waypoint, a symmetric path's middle), where the grid row
+    has no Coulomb term: there the sign of the nonzero neighbour on each side (the ends of a run
+    of zeros; inside it the joint does not move).
+
+    Returns:
+        (seg, joint, theta, sign): shape (R,) each, one row each at s_j + theta ds_j.
+    """
+    N = dh.shape[0]
+    seg, joint, theta = coulomb_crossings(dh)
+    out = [np.repeat(seg, 2), np.repeat(joint, 2), np.repeat(theta, 2),
+           np.tile([1.0, -1.0], seg.size)]
+    sg = np.sign(dh)
+    idx = np.arange(N)[:, None]
+    # the last nonzero sign at or before each point, and the first at or after it (0: none)
+    before = np.where(sg != 0, idx, -1)
+    before = np.maximum.accumulate(before, axis=0)
+    after = np.where(sg != 0, idx, N)
+    after = np.minimum.accumulate(after[::-1], axis=0)[::-1]
+    cols = np.arange(dh.shape[1])[None, :]
+    prev_sign = np.where(before >= 0, sg[np.maximum(before, 0), cols], 0.0)
+    next_sign = np.where(after < N, sg[np.minimum(after, N - 1), cols], 0.0)
+    zero = sg == 0
+    zero[[0, -1]] = False  # the ends: stationary ends are handled by the planner
+    for side, nonzero_neighbour in ((prev_sign, np.roll(~zero & (sg != 0), 1, axis=0)),
+                                    (next_sign, np.roll(~zero & (sg != 0), -1, axis=0))):
+        k, i = np.nonzero(zero & nonzero_neighbour & (side != 0))
+        out[0] = np.append(out[0], np.minimum(k, N - 2))
+        out[1] = np.append(out[1], i)
+        out[2] = np.append(out[2], np.where(k == N - 1, 1.0, 0.0))
+        out[3] = np.append(out[3], side[k, i])
+    return out[0].astype(int), out[1].astype(int), out[2].astype(float), out[3].astype(float)
 
 
 class TorqueLimits(ConstraintFamily):
@@ -151,24 +188,23 @@ class TorqueLimits(ConstraintFamily):
             rows += kseg.size * n
             knots = (kseg, kth, ka, kb, kc, koff)
         coulomb = self.coulomb if data.friction else np.zeros_like(self.coulomb)
-        seg, joint, theta = coulomb_crossings(dyn.dh)
+        seg, joint, theta, side = coulomb_reversal_rows(dyn.dh)
         keep = coulomb[joint] > 0
-        seg, joint, theta = seg[keep], joint[keep], theta[keep]
+        seg, joint, theta, side = seg[keep], joint[keep], theta[keep], side[keep]
         if seg.size:
             centre = 0.5 * (self.upper + self.lower)
             half = 0.5 * (self.upper - self.lower)
-            # Both sides of the jump: gravity interpolated, Coulomb term with either sign.
+            # Each side of the jump: gravity interpolated, the Coulomb term with that side's sign.
             gravity = (lerp(dyn.gravity, seg, theta[:, None])[np.arange(seg.size), joint]
                        - centre[joint]) / half[joint]
             fc = coulomb[joint] / half[joint]
             pick = lambda x: lerp(x, seg, theta[:, None])[np.arange(seg.size), joint]  # noqa: E731
-            for sign in (1.0, -1.0):
-                r = rows + np.arange(seg.size)
-                entries += segment_entries(tp, r, seg, theta, pick(ca), pick(cb), pick(cc))
-                lo.append(-gm[seg, 0] - gravity - sign * fc)
-                hi.append(gm[seg, 0] - gravity - sign * fc)
-                rows += seg.size
-        self.num_crossings = int(seg.size)
+            r = rows + np.arange(seg.size)
+            entries += segment_entries(tp, r, seg, theta, pick(ca), pick(cb), pick(cc))
+            lo.append(-gm[seg, 0] - gravity - side * fc)
+            hi.append(gm[seg, 0] - gravity - side * fc)
+            rows += seg.size
+        self.num_crossings = int(seg.size)  # one-sided rows at reversals
         if data.tangent is not None:
             tangent_sites = [(np.minimum(k, N - 2), np.where(k == N - 1, 1.0, 0.0), ca[k], cb[k],
                               cc[k], offset[k]) for k in [np.flatnonzero(data.tangent.points)]]
@@ -183,11 +219,10 @@ class TorqueLimits(ConstraintFamily):
                                       koff[near]))
             if seg.size:
                 near = data.tangent.points[seg] | data.tangent.points[seg + 1]
-                for sign in (1.0, -1.0):
-                    full = lambda x: np.where(np.arange(n)[None, :] == joint[near, None],  # noqa
-                                              x[near, None], 0.0)
-                    tangent_sites.append((seg[near], theta[near], full(pick(ca)), full(pick(cb)),
-                                          full(pick(cc)), full(gravity + sign * fc)))
+                full = lambda x: np.where(np.arange(n)[None, :] == joint[near, None],  # noqa
+                                          x[near, None], 0.0)
+                tangent_sites.append((seg[near], theta[near], full(pick(ca)), full(pick(cb)),
+                                      full(pick(cc)), full(gravity + side * fc)))
             self._add_tangent_rows(tp, data, tangent_sites)
         add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, cc), mid, knot_rows)
 

@@ -294,7 +294,14 @@ def reduce_pointwise(tp, members) -> None:
     # the path's breaks inside segments (every member with knot rows has the same knots)
     with_knots = [m for m in members if m.knots is not None and m.knots.seg.size]
     if with_knots:
-        kn = with_knots[0].knots
+        # The knots are the same for every member; C only matters for rows with a C term, and
+        # those all define it alike (the torque rows, sqrt(distance) weights next to a rest end).
+        with_c = [m.knots for m in with_knots if m.knots.coef[2] is not None]
+        for other in with_c[1:]:
+            if not (np.array_equal(other.wc0, with_c[0].wc0)
+                    and np.array_equal(other.wc1, with_c[0].wc1)):
+                raise ValueError("knot rows with a C term must use the same C interpolation")
+        kn = with_c[0] if with_c else with_knots[0].knots
         j, th = kn.seg, kn.theta
         dsj = tp.grid.ds[j]
         with np.errstate(invalid="ignore"):
