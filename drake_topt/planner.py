@@ -607,32 +607,23 @@ def _path_data(problem: _Problem, grid: Grid) -> PathData:
 
 
 def _knot_dynamics(robot, path, grid, friction):
-    """The path's breaks strictly inside grid segments, with the exact coefficients of (2) there
-    (:class:`~drake_topt.constraints.base.KnotDynamics`), or ``None`` (no such break, or a path
-    whose breaks are unknown)."""
-    s = knots_inside(path, grid.s)
-    if s.size == 0:
-        return None
-    seg = np.clip(np.searchsorted(grid.s, s, side="right") - 1, 0, grid.s.size - 2)
-    theta = (s - grid.s[seg]) / grid.ds[seg]
-    dyn = compute_path_dynamics(robot, path.evaluate(s), friction=friction)
-    return KnotDynamics(seg=seg, theta=theta, dyn=dyn)
-
-
-def knots_inside(path, s_grid) -> np.ndarray:
-    """Interior breaks of ``path`` (:meth:`~drake_topt.path.JointPath.breaks`) inside segments of
-    ``s_grid`` of positive length, more than 1e-9 of the segment from both of its ends; shape
-    (K,), increasing (empty for a path of unknown structure)."""
+    """The path's breaks (:meth:`~drake_topt.path.JointPath.breaks`) inside grid segments of
+    positive length, more than 1e-9 of the segment from both of its ends, with the exact
+    coefficients of (2) there (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when
+    there is none, or for a path whose breaks are unknown."""
     breaks = path.breaks()
     if breaks is None or breaks.size == 0:
-        return np.zeros(0)
-    s_grid = np.asarray(s_grid, float)
+        return None
+    s_grid = grid.s
     seg = np.clip(np.searchsorted(s_grid, breaks, side="right") - 1, 0, s_grid.size - 2)
-    ds = s_grid[seg + 1] - s_grid[seg]
+    ds = grid.ds[seg]
     with np.errstate(divide="ignore", invalid="ignore"):
         theta = (breaks - s_grid[seg]) / ds
     inside = (ds > 0) & (theta > 1e-9) & (theta < 1.0 - 1e-9)
-    return np.asarray(breaks[inside], float)
+    if not np.any(inside):
+        return None
+    dyn = compute_path_dynamics(robot, path.evaluate(breaks[inside]), friction=friction)
+    return KnotDynamics(seg=seg[inside], theta=theta[inside], dyn=dyn)
 
 
 def _free_ends(problem, data):

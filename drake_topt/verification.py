@@ -62,19 +62,20 @@ class _Derivatives:
         self.u = [time_scaling] + [time_scaling.MakeDerivative(k) for k in (1, 2, 3)]
 
 
-def _composed(path, time_scaling, t, derivatives=None):
+def _composed(path, time_scaling, t, derivatives):
     """q and its first three time derivatives of q(t) = h(u(t)) at times ``t`` (each (K, n)), u(t)
-    (K,) and dh/du (K, n); ``None`` when the path or the time scaling has no derivatives.
+    (K,) and dh/du (K, n); ``None`` when the path or the time scaling has no derivatives
+    (``derivatives`` None).
 
     The returned trajectory is a ``PathParameterizedTrajectory`` of the path h(u) and the time
     scaling u(t). Evaluating each of them once per derivative order and composing by the chain
     rule gives the values of the trajectory's own derivatives (identical to rounding) at about
-    40 % of the cost (bundled m16ib, 4800 samples). ``derivatives``: a :class:`_Derivatives` of
-    the two (made here if not given).
+    40 % of the cost (bundled m16ib, 4800 samples). ``derivatives``: the :class:`_Derivatives` of
+    the two, or None.
     """
-    if not (path.trajectory.has_derivative() and time_scaling.has_derivative()):
+    if derivatives is None:
         return None
-    d = derivatives or _Derivatives(path, time_scaling)
+    d = derivatives
     u0, u1 = path.parameter_interval
     u = np.asarray(time_scaling.vector_values(t))[0]
     du1, du2, du3 = (np.asarray(x.vector_values(t))[0][:, None] for x in d.u[1:])
@@ -148,12 +149,22 @@ REVERSAL_OFFSET = 1e-6
 _BISECTION_STEPS = 32
 
 
+def _bisect(before, lo, hi):
+    """Shrink the brackets [lo, hi] (arrays) by :data:`_BISECTION_STEPS` halvings, keeping the
+    half that holds the change: where ``before(mid)`` (bool array) is true the change lies after
+    ``mid``. Returns the shrunk (lo, hi)."""
+    for _ in range(_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        b = before(mid)
+        lo, hi = np.where(b, mid, lo), np.where(b, hi, mid)
+    return lo, hi
+
+
 def _solve_time(time_scaling, du, target, lo, hi, u_lo, u_hi):
     """Times in [lo, hi] where the non-decreasing u(t) reaches ``target`` (u(lo) = u_lo <= target
     <= u_hi = u(hi); ``du`` its derivative u'(t)): Newton's method from the linear interpolation,
-    kept inside the bracket;
-    where it has not converged to 1e-12 of the bracket after 4 steps (e.g. where u' vanishes,
-    at a rest end), bisection."""
+    kept inside the bracket; where it has not converged to 1e-12 of the bracket after 4 steps
+    (e.g. where u' vanishes, at a rest end), bisection."""
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(u_hi > u_lo, lo + (hi - lo) * (target - u_lo) / (u_hi - u_lo), 0.5 * (lo + hi))
     for _ in range(4):
@@ -164,25 +175,20 @@ def _solve_time(time_scaling, du, target, lo, hi, u_lo, u_hi):
     f = np.asarray(time_scaling.vector_values(x))[0] - target
     bad = np.abs(f) > 1e-12 * np.maximum(np.abs(u_hi - u_lo), 1e-300)
     if np.any(bad):
-        a, b, tb = lo[bad], hi[bad], target[bad]
-        for _ in range(_BISECTION_STEPS):
-            mid = 0.5 * (a + b)
-            below = np.asarray(time_scaling.vector_values(mid))[0] < tb
-            a, b = np.where(below, mid, a), np.where(below, b, mid)
+        tb = target[bad]
+        a, b = _bisect(lambda m: np.asarray(time_scaling.vector_values(m))[0] < tb, lo[bad],
+                       hi[bad])
         x[bad] = 0.5 * (a + b)
     return x
 
 
-def _path_event_times(path, time_scaling, t, s, sign, derivatives=None):
+def _path_event_times(path, time_scaling, t, s, sign, d):
     """Times of the path's breaks and of both sides of every Coulomb reversal (see
     :func:`sample_motion`) between the regular samples ``t`` (increasing; ``s`` and ``sign`` the
     path position and sgn h' there), leaving out any within 1e-12 of the motion's duration of a
-    regular sample or of each other; shape (E,), sorted. ``derivatives``: a :class:`_Derivatives`
-    of the path and the time scaling, or None (then they are made here)."""
+    regular sample or of each other; shape (E,), sorted. ``d``: the :class:`_Derivatives` of the
+    path and the time scaling, or None (they have no derivatives)."""
     u0, u1 = path.parameter_interval
-    d = derivatives
-    if d is None and path.trajectory.has_derivative() and time_scaling.has_derivative():
-        d = _Derivatives(path, time_scaling)
     u = u0 + s * (u1 - u0)
     extra = []
     breaks = path.breaks()
@@ -196,17 +202,15 @@ def _path_event_times(path, time_scaling, t, s, sign, derivatives=None):
         extra.append(_solve_time(time_scaling, du, ub, lo, hi, u[k[inside] - 1], u[k[inside]]))
     k, joint = np.nonzero(sign[:-1] * sign[1:] < 0)
     if k.size:  # a reversal between two samples: locate it
-        lo, hi = t[k], t[k + 1]
-        start = sign[k, joint]
-        for _ in range(_BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
+        def before(mid):  # h'_i at mid still has the sign it has at t[k]
             um = np.clip(np.asarray(time_scaling.vector_values(mid))[0], u0, u1)
             if d is not None:
                 dm = np.asarray(d.h[1].vector_values(um))[joint, np.arange(k.size)]
             else:
                 dm = path.evaluate((um - u0) / (u1 - u0)).dh[np.arange(k.size), joint]
-            same = np.sign(dm) == start
-            lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
+            return np.sign(dm) == sign[k, joint]
+
+        lo, hi = _bisect(before, t[k], t[k + 1])
         width = REVERSAL_OFFSET * (t[k + 1] - t[k])
         extra += [np.maximum(lo - width, t[k]), np.minimum(hi + width, t[k + 1])]
     # A reversal on a sample (h'_i exactly 0 there, e.g. a spline's slope at a peak waypoint):

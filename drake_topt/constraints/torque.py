@@ -70,30 +70,29 @@ def coulomb_reversal_rows(dh):
     Returns:
         (seg, joint, theta, sign): shape (R,) each, one row each at s_j + theta ds_j.
     """
-    N = dh.shape[0]
     seg, joint, theta = coulomb_crossings(dh)
     out = [np.repeat(seg, 2), np.repeat(joint, 2), np.repeat(theta, 2),
            np.tile([1.0, -1.0], seg.size)]
     sg = np.sign(dh)
-    idx = np.arange(N)[:, None]
-    # the last nonzero sign at or before each point, and the first at or after it (0: none)
-    before = np.where(sg != 0, idx, -1)
-    before = np.maximum.accumulate(before, axis=0)
-    after = np.where(sg != 0, idx, N)
-    after = np.minimum.accumulate(after[::-1], axis=0)[::-1]
-    cols = np.arange(dh.shape[1])[None, :]
-    prev_sign = np.where(before >= 0, sg[np.maximum(before, 0), cols], 0.0)
-    next_sign = np.where(after < N, sg[np.minimum(after, N - 1), cols], 0.0)
-    zero = sg == 0
-    zero[[0, -1]] = False  # the ends: stationary ends are handled by the planner
-    for side, nonzero_neighbour in ((prev_sign, np.roll(~zero & (sg != 0), 1, axis=0)),
-                                    (next_sign, np.roll(~zero & (sg != 0), -1, axis=0))):
-        k, i = np.nonzero(zero & nonzero_neighbour & (side != 0))
-        out[0] = np.append(out[0], np.minimum(k, N - 2))
+    zero = sg[1:-1] == 0  # interior points only: stationary ends are handled by the planner
+    for neighbour in (sg[:-2], sg[2:]):  # the point before, the point after
+        k, i = np.nonzero(zero & (neighbour != 0))
+        out[0] = np.append(out[0], k + 1)
         out[1] = np.append(out[1], i)
-        out[2] = np.append(out[2], np.where(k == N - 1, 1.0, 0.0))
-        out[3] = np.append(out[3], side[k, i])
+        out[2] = np.append(out[2], np.zeros(k.size))
+        out[3] = np.append(out[3], neighbour[k, i])
     return out[0].astype(int), out[1].astype(int), out[2].astype(float), out[3].astype(float)
+
+
+def _rest_end_c(j, theta):
+    """In a segment j that starts (j = 0) or ends (j = N - 2) at rest, s' at s_j + theta ds_j
+    grows like the square root of the distance from the resting end: sqrt(distance) times the
+    moving end's c (exact for constant s''), where the linear c of the other rows falls short
+    and viscous friction would exceed the limit by O(sqrt(ds)). Returns (the moving end's grid
+    index, that factor)."""
+    j, theta = np.asarray(j), np.asarray(theta, float)
+    start = j == 0
+    return np.where(start, j + 1, j), np.sqrt(np.where(start, theta, 1.0 - theta))
 
 
 class TorqueLimits(ConstraintFamily):
@@ -155,9 +154,8 @@ class TorqueLimits(ConstraintFamily):
                     coef = lambda x: lerp(x, j, theta)  # noqa: E731
                     r = rows + np.arange(n)
                     entries += segment_entries(tp, r, j, theta, coef(ca), coef(cb), None)
-                    # c at theta from the moving end's c: sqrt(dist) c_{other}
-                    other = j + 1 if j == 0 else j
-                    entries.append((r, np.full(n, tp.col(tp.C, other)), np.sqrt(dist) * coef(cc)))
+                    other, w = _rest_end_c(j, theta)
+                    entries.append((r, np.full(n, tp.col(tp.C, int(other))), w * coef(cc)))
                     lo.append(-1.0 - coef(offset))
                     hi.append(1.0 - coef(offset))
                     rows += n
@@ -167,8 +165,7 @@ class TorqueLimits(ConstraintFamily):
             ka, kb, kc, koff = self._coefficients(data.knots.dyn)
             r = rows + np.arange(kseg.size * n).reshape(kseg.size, n)
             wc0, wc1 = 1.0 - kth, kth.copy()  # the weights of c_j, c_{j+1} in the rows' c
-            # In a segment that starts or ends at rest s' grows like the square root of the
-            # distance from the resting end (see the rest-end rows above), not linearly.
+            # In a segment that starts or ends at rest s' is not linear in s (_rest_end_c).
             rest = ((kseg == 0) & tp.rest_start) | ((kseg == N - 2) & tp.rest_end)
             entries += segment_entries(tp, r[~rest], kseg[~rest, None], kth[~rest, None],
                                        ka[~rest], kb[~rest], kc[~rest])
@@ -176,12 +173,11 @@ class TorqueLimits(ConstraintFamily):
                 j, th = kseg[rest], kth[rest]
                 entries += segment_entries(tp, r[rest], j[:, None], th[:, None], ka[rest],
                                            kb[rest], None)
-                other = np.where(j == 0, 1, N - 2)
-                dist = np.where(j == 0, th, 1.0 - th)
+                other, w = _rest_end_c(j, th)
                 cols = np.broadcast_to(tp.col(tp.C, other)[:, None], r[rest].shape)
-                entries.append((r[rest], cols, np.sqrt(dist)[:, None] * kc[rest]))
-                wc0[rest] = np.where(j == 0, 0.0, np.sqrt(dist))
-                wc1[rest] = np.where(j == 0, np.sqrt(dist), 0.0)
+                entries.append((r[rest], cols, w[:, None] * kc[rest]))
+                wc0[rest] = np.where(j == 0, 0.0, w)
+                wc1[rest] = np.where(j == 0, w, 0.0)
             knot_rows = KnotRows(rows, kseg, kth, wc0, wc1, (ka, kb, kc))
             lo.append((-gm[kseg] - koff).ravel())
             hi.append((gm[kseg] - koff).ravel())

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_topt.errors import SimulationDivergedError, SimulationTimeoutError
+from drake_topt.options import _check_real
 from drake_topt.simulation.diagram import DEFAULT_PLANT_TIME_STEP, add_flexible_robot
 from drake_topt.simulation.reference import DeflectionCompensation
 from drake_topt.simulation.result import SimulationResult, collect_result, tool_kinematics
@@ -157,23 +158,17 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
 
     from drake_topt.systems import DivergenceMonitor
 
-    import numbers
-
-    def real(name, value):
-        return (isinstance(value, numbers.Real) and not isinstance(value, bool)
-                and np.isfinite(value))
-
-    for name, value in (("settle_time", settle_time),
-                        ("divergence_threshold", divergence_threshold)):
-        if not real(name, value) or value < 0 or (value == 0 and name != "settle_time"):
-            raise ValueError(f"{name} must be a finite number "
-                             f"{'>= 0' if name == 'settle_time' else '> 0'}, got {value!r}")
-    if max_wall_time is not None and not (real("max_wall_time", max_wall_time)
-                                          and max_wall_time > 0):
-        raise ValueError(f"max_wall_time must be > 0 s or None, got {max_wall_time!r}")
-    for name, flag in (("saturate_motor_torque", saturate_motor_torque),):
-        if not isinstance(flag, (bool, np.bool_)):
-            raise ValueError(f"{name} must be True or False, got {flag!r}")
+    _check_real(settle_time, "settle_time")
+    _check_real(divergence_threshold, "divergence_threshold", positive=True)
+    if max_wall_time is not None:
+        try:
+            _check_real(max_wall_time, "max_wall_time", positive=True)
+        except ValueError:
+            raise ValueError(f"max_wall_time must be > 0 s or None, got "
+                             f"{max_wall_time!r}") from None
+    if not isinstance(saturate_motor_torque, (bool, np.bool_)):
+        raise ValueError(f"saturate_motor_torque must be True or False, got "
+                         f"{saturate_motor_torque!r}")
     missing = [a for a in ("trajectory", "torque", "traversal_time") if not hasattr(result, a)]
     if missing:
         raise ValueError(f"result must be a plan (the PlanResult of plan(), or an object with "
