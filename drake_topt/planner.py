@@ -214,7 +214,7 @@ def _plan(problem: _Problem, t_start: float) -> PlanResult:
         verification=attempt.verification, solver=attempt.stats, timings=timings,
         options=_options_record(problem, attempt.data), paper_time=solution.paper_time,
         constraints=problem.families, attempts=tuple(attempt.tried), rounds=attempt.rounds,
-        repair=record)
+        repair=record, robot=problem.robot, path=problem.path)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

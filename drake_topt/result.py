@@ -45,6 +45,8 @@ class PlanResult:
             for more).
         repair: :class:`~drake_topt.repair.RepairRecord`, what ``plan()`` did after the first
             solve (relaxation and refinement rounds, grid points added, gap, times).
+        robot: the :class:`~drake_topt.robot.Robot` the plan was made for.
+        path: the :class:`~drake_topt.path.JointPath` h(s) it follows.
     """
 
     robot_name: str
@@ -72,6 +74,8 @@ class PlanResult:
     attempts: tuple = ()
     rounds: int = 1
     repair: object = None
+    robot: object = None
+    path: object = None
 
     @property
     def num_points(self) -> int:

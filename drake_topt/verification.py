@@ -16,7 +16,7 @@ import numpy as np
 
 from drake_topt.path_dynamics import inverse_dynamics
 
-__all__ = ["DenseMotion", "Verification", "sample_motion", "verify", "PlanVerificationWarning",
+__all__ = ["DenseMotion", "Verification", "sample_motion", "motion_at", "verify", "PlanVerificationWarning",
            "FIGURE_FIELDS"]
 
 
@@ -140,6 +140,29 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
     tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=sign)
     grid_index = np.searchsorted(t, t_grid)
     return DenseMotion(t, s, q, v, vdot, tau, sign, grid_index, jerk)
+
+
+def motion_at(robot, trajectory, time_scaling, path, t) -> DenseMotion:
+    """The returned motion at exactly the times ``t`` (increasing, s): q, q', q'' and the jerk
+    from the trajectory (composed from the path and the time scaling where both have
+    derivatives), the torque (1) of that motion with the Coulomb sign sgn h'(s) (its one-sided
+    limit at a rest end), and s. No samples are added; ``grid_index`` is empty. This is what a
+    controller that receives the motion at those times is sent."""
+    t = np.asarray(t, float)
+    u0, u1 = path.parameter_interval
+    derivatives = (_Derivatives(path, time_scaling) if path.trajectory.has_derivative()
+                   and time_scaling.has_derivative() else None)
+    composed = _composed(path, time_scaling, t, derivatives)
+    if composed is not None:
+        q, v, vdot, jerk, u, dh_du = composed
+        s, sign = (u - u0) / (u1 - u0), np.sign(dh_du)
+    else:
+        s = (_values(time_scaling, t)[:, 0] - u0) / (u1 - u0)
+        q, v, vdot = (_values(trajectory, t), _values(trajectory.MakeDerivative(1), t),
+                      _values(trajectory.MakeDerivative(2), t))
+        jerk, sign = None, np.sign(path.evaluate(np.clip(s, 0.0, 1.0)).dh)
+    tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=sign)
+    return DenseMotion(t, s, q, v, vdot, tau, sign, np.zeros(0, dtype=int), jerk)
 
 
 #: The samples beside a Coulomb reversal sit this fraction of their sample interval from it.
