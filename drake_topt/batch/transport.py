@@ -136,7 +136,7 @@ class ResultData:
 
     Attributes:
         fields: the result's fields by name, ``PiecewisePolynomial`` values as
-            :class:`PolynomialData`, ``trajectory`` left out (rebuilt by :func:`decode_result`).
+            :class:`PolynomialData`, ``trajectory`` and ``path`` left out (rebuilt by :func:`decode_result`).
     """
 
     fields: dict
@@ -156,7 +156,7 @@ def encode_result(result) -> ResultData:
                         "PathParameterizedTrajectory that decode_result rebuilds")
     fields = {}
     for f in dataclasses.fields(result):
-        if f.name == "trajectory":
+        if f.name in ("trajectory", "path"):
             continue
         value = getattr(result, f.name)
         fields[f.name] = PolynomialData.encode(value) if isinstance(value, PiecewisePolynomial) \
@@ -174,6 +174,7 @@ def decode_result(data: ResultData, path):
     fields = {k: v.decode() if isinstance(v, PolynomialData) else v
               for k, v in data.fields.items()}
     fields["trajectory"] = PathParameterizedTrajectory(path.trajectory, fields["time_scaling"])
+    fields["path"] = path
     return PlanResult(**fields)
 
 
