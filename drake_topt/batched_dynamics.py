@@ -85,6 +85,21 @@ class _Link:
     inertia_B: np.ndarray  # (3, 3): I_BBo_B, about Bo
 
 
+def _pack(links):
+    """The links' constants as the arrays of :func:`drake_topt._rnea_kernel.rnea` (kind, parent,
+    dof, C, u, p_PF, axis_P, axis_B, p_MoBo_B, com_B, mass, inertia_B)."""
+    kinds = {"revolute": 0, "prismatic": 1, "weld": 2}
+    vec = lambda name: np.array([getattr(L, name)[:, 0] for L in links], float)  # noqa: E731
+    return (np.array([kinds[L.kind] for L in links], np.int64),
+            np.array([L.parent for L in links], np.int64),
+            np.array([L.dof for L in links], np.int64),
+            np.ascontiguousarray(np.array([L.C[..., 0] for L in links], float)),
+            np.ascontiguousarray(np.array([L.u[..., 0] for L in links], float)),
+            vec("p_PF"), vec("axis_P"), vec("axis_B"), vec("p_MoBo_B"), vec("com_B"),
+            np.array([L.mass for L in links], float),
+            np.ascontiguousarray(np.array([L.inertia_B for L in links], float)))
+
+
 class BatchedInverseDynamics:
     """tau = M(q) q'' + C(q, q') q' - tau_g(q) + D q' (+ J_m r^2 q'', in M) for (K, n) samples.
 
@@ -95,6 +110,7 @@ class BatchedInverseDynamics:
 
     def __init__(self, links, num_velocities, gravity_W, reflected, damping, link_of_body):
         self._links = links
+        self._packed = (None, None)  # (the links packed, their arrays)
         self._link_of_body = link_of_body
         self.num_velocities = num_velocities
         self._gravity = np.asarray(gravity_W, dtype=float)
@@ -261,32 +277,17 @@ class BatchedInverseDynamics:
 
     def __call__(self, q, v, vdot) -> np.ndarray:
         """Joint torques, shape (K, n), N m, for q, v, vdot of shape (K, n) (rad, rad/s,
-        rad/s^2; velocity order = the plant's)."""
-        q, v, vdot = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, vdot))
-        K, count = q.shape[0], len(self._links)
-        rotation, offset, omega, alpha, accel = self._forward(q, v, vdot)
-        # Backward: the wrench each body needs about its origin Bo (in B), summed to the base.
-        force, moment = [None] * count, [None] * count
-        tau = np.zeros((self.num_velocities, K))
-        for i in range(count - 1, -1, -1):
-            L = self._links[i]
-            w, dw, a, c = omega[i], alpha[i], accel[i], L.com_B
-            f = L.mass * (a + _cross(dw, c) + _cross(w, _cross(w, c)))
-            m = L.inertia_B @ dw + _cross(w, L.inertia_B @ w) + L.mass * _cross(c, a)
-            if force[i] is not None:  # the children's wrenches, already about Bo, in B
-                f = f + force[i]
-                m = m + moment[i]
-            if L.kind == "revolute":  # moment about the axis through Mo
-                tau[L.dof] += (L.axis_B * (m + _cross(L.p_MoBo_B, f))).sum(axis=0)
-            elif L.kind == "prismatic":
-                tau[L.dof] += (L.axis_B * f).sum(axis=0)
-            k = L.parent
-            if k >= 0:
-                f_P = _apply(rotation[i], f)
-                m_P = _apply(rotation[i], m) + _cross(offset[i], f_P)
-                force[k] = f_P if force[k] is None else force[k] + f_P
-                moment[k] = m_P if moment[k] is None else moment[k] + m_P
-        tau = tau.T
+        rad/s^2; velocity order = the plant's): the Newton-Euler pass compiled by Numba
+        (:mod:`drake_topt._rnea_kernel`), sample by sample."""
+        from drake_topt._rnea_kernel import rnea
+
+        q, v, vdot = (np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float)))
+                      for x in (q, v, vdot))
+        packed = self._packed[0]  # the links are replaced, not changed, when edited
+        if packed is None or len(packed) != len(self._links) or any(
+                a is not b for a, b in zip(packed, self._links)):
+            self._packed = (tuple(self._links), _pack(self._links))
+        tau = rnea(q, v, vdot, self.num_velocities, *self._packed[1], self._gravity)
         return tau + self._reflected * vdot + self._damping * v
 
     def frame_kinematics(self, body_index, X_BT, q, v, vdot):

@@ -14,6 +14,8 @@ __all__ = ["main"]
 
 #: Default wall-clock budget of each simulation run from the command line, s.
 DEFAULT_MAX_WALL_TIME = 600.0
+#: Default period of the setpoint stream the plan command writes, s (drake_topt.stream).
+DEFAULT_PERIOD = 1e-3
 
 
 class Progress:
@@ -100,7 +102,9 @@ def cmd_plan(args) -> int:
         print(EXAMPLE, end="")
         return 0
     problem = _problem(args)
+    targets = _stream_targets(args)  # a bad --period or --export is refused before planning
     out = _out_dir(args)
+    targets = [out / "trajectory.csv"] + [t if t.is_absolute() else out / t for t in targets]
     check = not args.no_toppra and problem.toppra_check
     progress = Progress(5 if check else 4)
     progress(f"loading robot {robot_label(problem.robot)!r} and the path")
@@ -114,7 +118,12 @@ def cmd_plan(args) -> int:
     if result is None:
         return 3
     print(result, file=sys.stderr)
-    progress(f"writing {out}/result.json, trajectory.csv and plots")
+    progress(f"writing {out}/result.json, the stream every {args.period:g} s (trajectory.csv"
+             f"{''.join(', ' + str(t) for t in targets[1:])}) and plots")
+    result.write_json(out / "result.json", **extra)
+    stream_check = result.verify_stream(args.period)  # a period longer than the plan: exit 2
+    extra["stream_check"] = stream_check.as_dict()
+    print(stream_check, file=sys.stderr)
     result.write_json(out / "result.json", **extra)
     if check:
         progress("cross-checking with Drake's Toppra (friction off, same grid and limits)")
@@ -126,11 +135,34 @@ def cmd_plan(args) -> int:
             extra["toppra"] = {"error": str(e)}
             print(f"Drake Toppra cross-check failed: {e}", file=sys.stderr)
         result.write_json(out / "result.json", **extra)
-    result.write_csv(out / "trajectory.csv")
     plot_plan(result, robot, out, label=_label(problem))
+    try:
+        for target in targets:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            result.write_trajectory(target, args.period)
+    except ValueError as e:  # the stream is refused (its finite differences break a limit)
+        print(f"drake-topt: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 3
+    if not stream_check.passed:
+        print(f"drake-topt: warning: the stream every {args.period:g} s fails its check: "
+              + "; ".join(repr(c) for c in stream_check.failures()), file=sys.stderr)
     progress(f"done: t_f = {result.traversal_time:.4f} s, verification "
-             f"{'passed' if result.verification.passed else 'FAILED'}")
-    return 0 if result.verification.passed else 3
+             f"{'passed' if result.verification.passed else 'FAILED'}, stream "
+             f"{'passed' if stream_check.passed else 'FAILED'}")
+    return 0 if result.verification.passed and stream_check.passed else 3
+
+
+def _stream_targets(args) -> list:
+    """The ``--export`` files as paths (relative ones are taken in ``--out`` by the caller), after
+    checking ``--period`` and the formats."""
+    from drake_topt.stream import export_format, period_ns
+
+    period_ns(args.period, "--period")
+    targets = []
+    for name in args.export:
+        export_format(name)
+        targets.append(Path(name))
+    return targets
 
 
 def cmd_simulate(args) -> int:
@@ -204,6 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth", action="store_true",
                    help="the paper's Section V: acceleration ramps and total-jerk penalty")
     p.add_argument("--no-toppra", action="store_true", help="skip the Drake Toppra cross-check")
+    p.add_argument("--period", type=float, default=DEFAULT_PERIOD,
+                   help="period of the setpoint stream, s: trajectory.csv and every --export file "
+                        "hold the plan at exactly t_k = k * period, checked against the plan's "
+                        f"limits (result.json: stream_check; default {DEFAULT_PERIOD:g})")
+    p.add_argument("--export", action="append", default=[], metavar="FILE",
+                   help="also write the stream to FILE, the format by suffix: .csv, .npz, .json "
+                        "or .yaml (the last two: ROS 2 trajectory_msgs/JointTrajectory fields); "
+                        "a relative FILE goes in the --out directory; repeatable")
     p.add_argument("--print-example", action="store_true",
                    help="print a problem file that sets every field, and exit")
     p.set_defaults(func=cmd_plan)

@@ -127,6 +127,7 @@ options:
   row_screening: auto         # solve with the rows that can bind, re-add violated ones (exact):
                               # true, false or auto (the plans with a jerk penalty)
   verify_samples: 4           # dense verification samples per segment
+  control_period: 0.001       # s; the verification also samples at the controller's rate
   verify_tolerance: 0.001     # relative excess over a limit that still passes
   repair: true                # repair a failed verification (false: the paper's single solve)
   relaxation_gap_tolerance: 1.0e-6  # relative gap (sqrt(b) - c) / sqrt(b) that is repaired

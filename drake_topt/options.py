@@ -67,6 +67,8 @@ class PlanOptions:
     row_screening: typing.Union[bool, str] = "auto"
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
+    control_period: float = 1e-3  # s; the dense verification also samples every control_period
+    #   from the start (the rate at which a controller receives the motion; 1 kHz: Franka)
     verify_tolerance: float = 1e-3  # relative excess over a limit that still passes
     # --- repair (drake_topt.repair): what plan() does when the dense verification fails
     repair: bool = True  # repair, then return a verified plan or raise PlanVerificationError;
@@ -107,6 +109,7 @@ class PlanOptions:
             raise ValueError(f"alpha must be in (0, 1), got {self.alpha!r}")
         _check_real(self.s_ddot_regularization, "s_ddot_regularization")
         _check_real(self.verify_tolerance, "verify_tolerance")
+        _check_real(self.control_period, "control_period (s)", positive=True)
 
     @classmethod
     def field_names(cls) -> tuple:

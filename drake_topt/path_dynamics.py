@@ -128,4 +128,4 @@ def static_torque(robot, q) -> np.ndarray:
 
 #: Fewest samples for which :func:`inverse_dynamics` uses the batched model (below, Drake's
 #: per-sample call is as fast).
-_BATCH_FROM = 64
+_BATCH_FROM = 8

@@ -209,7 +209,7 @@ def _plan(problem: _Problem, t_start: float) -> PlanResult:
         robot_name=problem.robot.name, joint_names=problem.robot.joint_names, s=solution.s,
         a=solution.a, b=solution.b, c=solution.c, t=solution.t, tau=parts["tau"],
         qd=parts["qd"], qdd=parts["qdd"], traversal_time=solution.traversal_time,
-        trajectory=parts["trajectory"], torque=parts["torque"], motor_torque=parts["motor"],
+        trajectory=parts["trajectory"],
         time_scaling=solution.time_scaling, objective_time=solution.objective_time,
         verification=attempt.verification, solver=attempt.stats, timings=timings,
         options=_options_record(problem, attempt.data), paper_time=solution.paper_time,
@@ -280,7 +280,10 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
         fixed = np.zeros(sol.s.size, dtype=bool)
         fixed[[0, -1]] = True  # fixed speeds, or free stationary ends (a3 = 0 there)
         points = gap_points(sol.b, sol.c, opts.relaxation_gap_tolerance, fixed=fixed)
-        relaxed = any(f.uses_relaxed_speed for f in failing)
+        # A relaxation round pays only where the gap explains the excess (elsewhere it moved t_f
+        # by 1e-6 and the excess not at all: two wasted solves before the tightening on long
+        # taught paths).
+        relaxed = _gap_explains(current, failing, points, opts.verify_tolerance)
         improving = (last_kind == "relaxation" and previous_time - sol.traversal_time
                      > opts.repair_improvement * previous_time)
         if (not v.passed and relaxed and points.any() and relax_stalled < 2) or (
@@ -331,6 +334,30 @@ def _repair(problem: _Problem, first: _Attempt, record: RepairRecord, timings: d
                 or not best.verification.passed):
             best = current
     return best if best is not None else current
+
+
+def _gap_explains(current: _Attempt, failing, points, tolerance: float) -> bool:
+    """Whether the relaxation gap can explain the excess of a failing family that uses the
+    relaxed speed: at a gap point (``points``) within two grid points of a segment where that
+    family fails, the family's :meth:`relaxation_error` is at least a quarter of the excess
+    there (a family that does not say counts as explained)."""
+    sol = current.solution
+    for fam in failing:
+        if not fam.uses_relaxed_speed:
+            continue
+        excess = failing_segments(current.motion, [fam], sol.t, tolerance)
+        near = np.zeros(sol.s.size)  # the largest excess of a segment within two points
+        for shift in range(-2, 4):  # segment j touches points j and j + 1
+            idx = np.arange(excess.size) + shift
+            ok = (idx >= 0) & (idx < near.size)
+            np.maximum.at(near, idx[ok], excess[ok])
+        error = fam.relaxation_error(current.data, sol.b, sol.c)
+        mask = points & (near > 0)
+        if error is None and np.any(mask):
+            return True
+        if error is not None and np.any(mask & (np.asarray(error) >= 0.25 * near)):
+            return True
+    return False
 
 
 def _tightened(data: PathData, failing, current: _Attempt, opts) -> PathData:
@@ -729,7 +756,16 @@ def _collocate_near_rest(tp, a, b) -> None:
             continue
         ks = np.arange(k0 + step, k0 + step * (N - 1), step)  # inner points, from the rest end
         stop = np.flatnonzero(b[ks] >= small)
-        if stop.size == 0 or stop[0] == 0:
+        if stop.size == 0:
+            continue
+        if stop[0] == 0:
+            # b is large at the first inner point already (a slow motion, b small everywhere):
+            # the end segment still takes (8) exactly, else the solver's residual (2e-8 of a
+            # b_{N-2} of 1.7e-4 on a long taught PUMA 560 path) puts the root of b inside it.
+            seg0 = min(ks[0], ks[0] - step)
+            one = b[k0] + step * ds[seg0] * (a[seg0] + a[seg0 + 1])
+            if one > 0.0:
+                b[ks[0]] = one
             continue
         ks = ks[:stop[0] + 1]  # ... up to the first point at or above ``small`` (kept)
         seg = np.minimum(ks, ks - step)  # segment between ks - step and ks
@@ -759,6 +795,12 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
                            (-1, tp.free_end, problem.s_dot_end)):
         if not free:
             b[k], c[k] = value**2, value
+    # The program holds s'' >= 0 where the motion leaves rest and <= 0 where it reaches rest;
+    # a violation at the solver's tolerance would make b vanish inside the end segment.
+    if tp.rest_start:
+        a[0] = max(a[0], 0.0)
+    if tp.rest_end:
+        a[-1] = min(a[-1], 0.0)
     _collocate_near_rest(tp, a, b)
     u0, u1 = problem.path.parameter_interval
     # A ramp pins q'' = 0 at the ends; at a rest end that is a = 0 (a zero-acceleration start).
@@ -786,28 +828,20 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
 
 # ------------------------------------------------------------------------------------ result
 def _assemble(problem: _Problem, data: PathData, solution: _GridSolution) -> dict:
-    """The pydrake trajectories and the planned grid torques and joint rates."""
-    from pydrake.trajectories import PathParameterizedTrajectory, PiecewisePolynomial
+    """The returned trajectory and the planned grid torques and joint rates (the torque
+    trajectory tau(t) of that motion is built on first use: ``PlanResult.torque``)."""
+    from pydrake.trajectories import PathParameterizedTrajectory
 
-    robot, dyn = problem.robot, data.dyn
+    dyn = data.dyn
     trajectory = PathParameterizedTrajectory(problem.path.trajectory, solution.time_scaling)
     # The returned motion moves at s' = sqrt(b) (the time law); its torque and speeds are
     # reported for that motion. c differs from sqrt(b) only by the relaxation gap (verified).
     speed = np.sqrt(solution.b)
-    tau = dyn.torque(solution.a, solution.b, speed)
-    # At a break of a C1 path two grid points share one time (the torque jumps there): the
-    # first-order hold takes the left value an instant (1e-9 of t_f) earlier.
-    t_hold = np.array(solution.t, float)
-    same = np.flatnonzero(np.diff(t_hold) <= 0.0)
-    t_hold[same] = t_hold[same + 1] - 1e-9 * max(float(t_hold[-1]), 1e-9)
     return {
         "trajectory": trajectory,
-        "tau": tau,
+        "tau": dyn.torque(solution.a, solution.b, speed),
         "qd": dyn.dh * speed[:, None],
         "qdd": dyn.joint_acceleration(solution.a, solution.b),
-        "torque": PiecewisePolynomial.FirstOrderHold(t_hold, tau.T),
-        "motor": (PiecewisePolynomial.FirstOrderHold(t_hold, (tau / robot.gear_ratio).T)
-                  if robot.has_gears else None),
     }
 
 
@@ -825,7 +859,8 @@ def _verify(problem: _Problem, data: PathData, solution: _GridSolution, parts: d
     """Dense verification against (1); an inaccurate solve that fails it is a solver failure."""
     opts = problem.options
     motion = sample_motion(problem.robot, parts["trajectory"], solution.time_scaling,
-                           problem.path, solution.t, per_segment=opts.verify_samples)
+                           problem.path, solution.t, per_segment=opts.verify_samples,
+                           control_period=opts.control_period, families=problem.families)
     figures = jerk_figures(parts["trajectory"], motion)
     # The normalized total acceleration change of (15), for any plan with acceleration limits
     # (whether or not it is penalized), so jerk sweeps can compare lambda = 0 too.

@@ -25,8 +25,18 @@ class PlanResult:
 
     Trajectories (pydrake ``Trajectory``, time in s from 0 to ``traversal_time``):
         trajectory: q_d(t) = h(s(t)), rad; its first and second derivatives are the planned q', q''.
-        torque: tau_d(t), N m link side (first-order hold through the grid torques).
-        motor_torque: R^-1 tau_d(t), N m motor side, or ``None`` when the robot has no gear data.
+        torque: tau(t), N m, link side, an n x 1 ``PiecewisePolynomial`` (built on first use, about
+            40 ms at N = 1200, from ``robot``, ``path`` and ``time_scaling``): the torque of the
+            complete model (1) of ``trajectory`` itself, not an interpolation of ``tau`` (it
+            equals ``tau`` at the grid points, up to rounding), within 1e-6 of the robot's
+            max(|torque_lower|, |torque_upper|) of each joint at every time
+            (:func:`~drake_topt.torque_trajectory.torque_trajectory`).
+            It breaks at every grid time, path break and Coulomb reversal (where a joint's h'
+            changes sign and tau jumps by 2 Fc); each piece is exact up to its ends, so at a jump
+            the value is the right-hand one and the left-hand one is the limit from the left. At
+            a rest end its Coulomb term is the one-sided Fc sgn h'.
+        motor_torque: R^-1 tau(t), N m, motor side (the same pieces divided by the gear ratios),
+            or ``None`` when the robot has no gear data.
         time_scaling: u(t), the path trajectory's own parameter as a function of time.
 
     Other attributes:
@@ -47,6 +57,11 @@ class PlanResult:
             solve (relaxation and refinement rounds, grid points added, gap, times).
         robot: the :class:`~drake_topt.robot.Robot` the plan was made for.
         path: the :class:`~drake_topt.path.JointPath` h(s) it follows.
+
+    What a controller receives (:mod:`drake_topt.stream`): :meth:`sample` ``(period)``, the
+    setpoints at exactly t_k = k * period; :meth:`verify_stream` ``(period)``, their check;
+    :meth:`write_trajectory` ``(path, period)``, the file (CSV, npz, or the fields of ROS 2's
+    ``trajectory_msgs/JointTrajectory`` as JSON or YAML).
     """
 
     robot_name: str
@@ -61,8 +76,6 @@ class PlanResult:
     qdd: np.ndarray
     traversal_time: float
     trajectory: object
-    torque: object
-    motor_torque: object
     time_scaling: object
     objective_time: float
     verification: object
@@ -76,6 +89,30 @@ class PlanResult:
     repair: object = None
     robot: object = None
     path: object = None
+
+    @property
+    def torque(self):
+        """tau(t) of the complete model (1) along ``trajectory``, N m, link side (see the class
+        docstring); built on first use and kept."""
+        return self._torques().torque
+
+    @property
+    def motor_torque(self):
+        """tau(t) / gear ratio, N m, motor side, or ``None`` when the robot has no gear data."""
+        return self._torques().motor_torque
+
+    def _torques(self):
+        record = self.__dict__.get("_torque_record")
+        if record is None:
+            if self.robot is None or self.path is None:
+                raise ValueError("this PlanResult has no robot and path to compute its torque "
+                                 "trajectory from")
+            from drake_topt.torque_trajectory import torque_trajectory
+
+            record = torque_trajectory(self.robot, self.path, self.time_scaling, self.t,
+                                       trajectory=self.trajectory)
+            object.__setattr__(self, "_torque_record", record)
+        return record
 
     @property
     def num_points(self) -> int:
@@ -111,32 +148,50 @@ class PlanResult:
         path.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
         return path
 
-    def sample(self, num: int | None = None, dt: float | None = None) -> dict:
-        """Uniform time samples of q, q', q'' and tau_d: dict of arrays (t (K,), others (K, n))."""
-        if dt is not None:
-            t = np.arange(0.0, self.traversal_time, dt)
-            t = np.append(t, self.traversal_time)
-        else:
-            t = np.linspace(0.0, self.traversal_time, num or 4 * self.num_points)
-        values = lambda traj: np.asarray(traj.vector_values(t)).T  # noqa: E731
-        return {
-            "t": t,
-            "q": values(self.trajectory),
-            "qd": values(self.trajectory.MakeDerivative(1)),
-            "qdd": values(self.trajectory.MakeDerivative(2)),
-            "tau": values(self.torque),
-        }
+    def sample(self, period: float | None = None, *, num: int | None = None,
+               dt: float | None = None) -> dict:
+        """The setpoint stream at ``period`` s: samples at exactly t_k = k * period.
 
-    def write_csv(self, path, dt: float = 1e-3) -> Path:
-        """The trajectory sampled every ``dt`` seconds: t, q_i, qd_i, qdd_i, tau_i columns."""
-        path = Path(path)
-        data = self.sample(dt=dt)
-        names = self.joint_names
-        header = (["t [s]"] + [f"q_{j} [rad]" for j in names] + [f"qd_{j} [rad/s]" for j in names]
-                  + [f"qdd_{j} [rad/s^2]" for j in names] + [f"tau_{j} [N m]" for j in names])
-        table = np.column_stack([data["t"], data["q"], data["qd"], data["qdd"], data["tau"]])
-        np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.9g")
-        return path
+        Returns a dict of arrays: ``t`` (K,) s, ``t_ns`` (K,) integer nanoseconds, ``q``, ``qd``,
+        ``qdd`` (K, n) rad, rad/s, rad/s^2, ``tau`` (K, n) the torque of the complete model (1)
+        of the motion, N m link side, and ``motor_tau`` (K, n) tau / gear ratio, N m motor side
+        (only when ``robot.has_gears``). A plan that ends at rest is padded: its last sample, at
+        the first multiple of the period >= t_f, holds q(t_f) at rest with the static holding
+        torque; one that ends moving has its last sample at t_f. Refuses (``ValueError``) a
+        stream whose finite differences exceed the plan's velocity or acceleration limits by
+        more than ``verify_tolerance``. Details: :mod:`drake_topt.stream`.
+
+        ``dt`` is an alias of ``period``; ``num=K`` (the old form, for plots) gives K uniform
+        samples over [0, t_f] (same keys but ``t_ns``; not padded, not checked), and no argument
+        ``num = 4 N``.
+        """
+        from drake_topt import stream
+
+        return stream.sample(self, period, num=num, dt=dt)
+
+    def verify_stream(self, period: float):
+        """The :class:`~drake_topt.stream.StreamCheck` of the stream at ``period`` s: every
+        constraint family measured on its samples, the finite-difference velocity and
+        acceleration against the plan's limits, the finite-difference jerk, ``passed`` at
+        ``verify_tolerance``. Reports a failing stream rather than refusing it."""
+        from drake_topt import stream
+
+        return stream.verify_stream(self, period)
+
+    def write_trajectory(self, path, period: float = 1e-3) -> Path:
+        """The stream at ``period`` s written to ``path``; the format by suffix: ``.csv``,
+        ``.npz``, ``.json`` or ``.yaml``/``.yml`` (the last two: the fields of ROS 2's
+        ``trajectory_msgs/JointTrajectory``). Refuses what :meth:`sample` refuses."""
+        from drake_topt import stream
+
+        return stream.write_trajectory(self, path, period)
+
+    def write_csv(self, path, period: float = 1e-3, *, dt: float | None = None) -> Path:
+        """The stream at ``period`` s (``dt``: its old name) as CSV whatever the suffix: t, q_i,
+        qd_i, qdd_i, tau_i (and tau_motor_i when geared) columns, units in the names."""
+        from drake_topt import stream
+
+        return stream.write_csv(self, path, period if dt is None else dt)
 
 
 def _json_default(x):

@@ -7,10 +7,19 @@ Within segment j the collocation fixes a(s) linear and b(s) quadratic (b' = 2a):
 The time to cross it is integral ds / sqrt(b(s)), computed here with Gauss-Legendre quadrature after
 the substitutions theta = u^2/2 and theta = 1 - u^2/2, which remove the 1/sqrt singularity of a
 zero end speed. The traversal time handed out is always this integral of the planned motion
-(never the objective's estimate). s(t) is then the quintic Hermite interpolant of
-(s_k, s'_k = sqrt(b_k), s''_k = a_k) at the times t_k: C2, matching the plan at every grid point.
-The one exception is an end segment that leaves or reaches rest with zero acceleration (the
-acceleration ramp): see :data:`REST_END_KAPPA`.
+(never the objective's estimate).
+
+Inside a segment the collocation's motion is known in closed form: s'' = a(s) is linear in s, so
+sigma = s - s_j obeys the linear equation sigma'' = a_j + kappa_j sigma, kappa_j = (a_{j+1} -
+a_j) / ds_j, with sigma(0) = 0 and sigma'(0) = sqrt(b_j) (:func:`collocation_motion`). s(t) is
+the quintic Hermite interpolant of (s, s', s'') of that motion at the grid times t_k and, in
+every segment where one quintic would not follow it to about 1e-6 of s'' (z_j = kappa_j dt_j^2
+above :data:`SUBDIVIDE_Z`, which always holds next to a rest end, where b is small), at
+sub-break times inside the segment as well: C2, matching the plan at every grid point, and the
+motion that the rows of the program describe (next to a rest end a single quintic had a third
+derivative of its own at the rest point, and its torque left the collocation's by several per
+cent). The one exception is an end segment that leaves or reaches rest with zero acceleration
+(the acceleration ramp): see :data:`REST_END_KAPPA`.
 """
 
 from __future__ import annotations
@@ -19,7 +28,8 @@ import math
 
 import numpy as np
 
-__all__ = ["segment_durations", "time_scaling", "quintic_hermite", "REST_END_KAPPA"]
+__all__ = ["segment_durations", "time_scaling", "quintic_hermite", "collocation_motion",
+           "REST_END_KAPPA", "SUBDIVIDE_Z"]
 
 #: Duration of an end segment that starts (or ends) at rest with zero acceleration, in units of
 #: ds / s'(inner grid point). There the collocation's interpolant (a linear, a = 0 at the end)
@@ -28,6 +38,42 @@ __all__ = ["segment_durations", "time_scaling", "quintic_hermite", "REST_END_KAP
 #: (ds, s', s'') over KAPPA ds / s' is monotone with s'' >= 0 for KAPPA >= 2 and keeps
 #: s'' / s^(1/3) below its end value for KAPPA >= 3.5 (the constant-jerk start has KAPPA = 3).
 REST_END_KAPPA = 3.5
+
+
+#: A segment whose z = kappa dt^2 exceeds this in size is split into sub-pieces of the
+#: quintic, about sqrt(|z| / SUBDIVIDE_Z) of them (at most :data:`MAX_SUBPIECES`): the first
+#: term a quintic misses is a_j kappa^2 t^6 / 720, so one sub-piece follows s'' to ~z^2 / 30.
+SUBDIVIDE_Z = 1e-3
+MAX_SUBPIECES = 64
+
+
+def _stumpff(z):
+    """C(z) = (cosh sqrt(z) - 1) / z and S(z) = sinh(sqrt(z)) / sqrt(z) (cos and sin for z < 0),
+    by their series near 0."""
+    z = np.asarray(z, float)
+    C, S = np.empty_like(z), np.empty_like(z)
+    small = np.abs(z) < 1e-2
+    x = z[small]
+    C[small] = 0.5 + x / 24.0 + x**2 / 720.0 + x**3 / 40320.0
+    S[small] = 1.0 + x / 6.0 + x**2 / 120.0 + x**3 / 5040.0
+    pos, neg = ~small & (z > 0), ~small & (z < 0)
+    r = np.sqrt(np.minimum(z[pos], 1e4))
+    C[pos], S[pos] = (np.cosh(r) - 1.0) / r**2, np.sinh(r) / r
+    r = np.sqrt(-z[neg])
+    C[neg], S[neg] = (1.0 - np.cos(r)) / r**2, np.sin(r) / r
+    return C, S
+
+
+def collocation_motion(a0, c0, kappa, tau):
+    """The collocation's motion inside a segment, from its left grid point: sigma = s - s_j,
+    sigma', sigma'' at times ``tau`` (s) after t_j, for s''(s_j) = ``a0`` (1/s^2), s'(s_j) =
+    ``c0`` (1/s) and the slope ``kappa`` = (a_{j+1} - a_j) / ds_j (1/s^2) of s'' = a(s), i.e.
+    sigma'' = a0 + kappa sigma (arrays broadcast)."""
+    tau = np.asarray(tau, float)
+    z = kappa * tau**2
+    C, S = _stumpff(z)
+    sigma = a0 * tau**2 * C + c0 * tau * S
+    return sigma, a0 * tau * S + c0 * (1.0 + z * C), a0 + kappa * sigma
 
 
 _GAUSS_U, _GAUSS_W = np.polynomial.legendre.leggauss(12)
@@ -109,8 +155,57 @@ def time_scaling(s, a, b, *, u0: float = 0.0, length: float = 1.0, rest_start: b
                                  "motion never leaves (or reaches) rest")
             dt[j] = REST_END_KAPPA * ds[j] / math.sqrt(b[inner])
     t = np.concatenate([[0.0], np.cumsum(dt)])
-    u = quintic_hermite(t, u0 + length * s, length * np.sqrt(b), length * a)
+    tk, sk, vk, wk = _with_sub_breaks(t, s, a, b, lo, hi)
+    u = quintic_hermite(tk, u0 + length * sk, length * vk, length * wk)
     return t, u
+
+
+def _with_sub_breaks(t, s, a, b, lo, hi):
+    """Times and (s, s', s'') of the time law's breaks: the grid points, and inside each
+    segment j in lo..hi-1 with |z_j| = |kappa_j| dt_j^2 > :data:`SUBDIVIDE_Z` the sub-break
+    times where :func:`collocation_motion` gives the values (see the module docstring)."""
+    ds, dt = np.diff(s), np.diff(t)
+    c = np.sqrt(b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.where(ds > 0, (a[1:] - a[:-1]) / ds, 0.0)
+    z = np.abs(kappa) * dt**2
+    pieces = np.ones(dt.size, dtype=int)
+    inner = np.arange(dt.size)
+    kept = (inner >= lo) & (inner < hi) & (ds > 0) & (z > SUBDIVIDE_Z)
+    pieces[kept] = np.minimum(np.ceil(np.sqrt(z[kept] / SUBDIVIDE_Z)), MAX_SUBPIECES)
+    if not np.any(pieces > 1):
+        return t, s, c, a
+    seg = np.repeat(inner, pieces - 1)
+    # the m-th sub-break of segment j, m = 1 .. pieces_j - 1
+    first = np.cumsum(pieces - 1) - (pieces - 1)
+    m = np.arange(seg.size) - np.repeat(first, pieces - 1) + 1
+    tau = dt[seg] * m / pieces[seg]
+    # The motion from the left grid point, and (backwards in time) from the right one: the two
+    # differ by the residual of (8) in the solver's a, b, which the blend spreads over the
+    # segment (ending all of it in the last sub-piece bent s'' by 0.2 % of the acceleration
+    # ramp there on a random m16ib problem).
+    sig_l, v_l, w_l = collocation_motion(a[seg], c[seg], kappa[seg], tau)
+    sig_r, v_r, w_r = collocation_motion(-a[seg + 1], c[seg + 1], kappa[seg], dt[seg] - tau)
+    # s = (1 - w) s_left + w s_right with the smoothstep w(x) = 10 x^3 - 15 x^4 + 6 x^5,
+    # x = tau / dt (w', w'' vanish at both ends, so the grid points keep their own s' and s''),
+    # and the exact derivatives of that blend: derivatives blended alone would not be those of
+    # the blended s, and the quintic pieces between the sub-breaks would bend s'' to make up
+    # the difference.
+    x, T = m / pieces[seg], dt[seg]
+    w = x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
+    dw = 30.0 * x**2 * (1.0 - x) ** 2 / T
+    ddw = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / T**2
+    s_l, s_r = s[seg] + sig_l, s[seg + 1] - sig_r
+    sub_s = (1.0 - w) * s_l + w * s_r
+    sub_v = (1.0 - w) * v_l + w * v_r + dw * (s_r - s_l)
+    sub_a = (1.0 - w) * w_l - w * w_r + 2.0 * dw * (v_r - v_l) + ddw * (s_r - s_l)
+    order = np.argsort(np.concatenate([t, t[seg] + tau]), kind="stable")
+
+    def join(grid, sub):
+        return np.concatenate([grid, sub])[order]
+
+    return (join(t, t[seg] + tau), join(s, np.clip(sub_s, s[seg], s[seg + 1])),
+            join(c, np.maximum(sub_v, 0.0)), join(a, sub_a))
 
 
 def _drop_zero_segments(t, y, yd, ydd):

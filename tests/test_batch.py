@@ -177,6 +177,14 @@ def test_plan_many_checks_its_arguments(client):
         plan_many("m16ib", _paths(), client=client, workers=2)
     with pytest.raises(ValueError, match="csv_dt must be a time step > 0"):
         plan_many("m16ib", _paths(), client=client, csv_dt=0.0)
+    with pytest.raises(ValueError, match="period must be a finite number of seconds > 0"):
+        plan_many("m16ib", _paths(), client=client, period=0.0)
+    with pytest.raises(ValueError, match="exports must be a sequence of file names"):
+        plan_many("m16ib", _paths(), client=client, exports="traj.yaml")
+    with pytest.raises(ValueError, match=r"suffix '\.txt': use one of \.csv"):
+        plan_many("m16ib", _paths(), client=client, exports=["traj.txt"])
+    with pytest.raises(ValueError, match="csv_dt is the old name of period"):
+        plan_many("m16ib", _paths(), client=client, csv_dt=1e-3, period=1e-3)
 
 
 def test_plan_many_equals_serial_plan_with_failures(client, m16ib):
@@ -320,6 +328,91 @@ tasks:
     assert "traversal_time [s]" in header and "torque_ratio [-]" in header
 
 
+def test_plan_many_streams_are_made_on_the_workers(client, m16ib):
+    """A task's period and exports: the stream check and the files come back from the worker,
+    the same numbers as the caller's own stream of the same plan."""
+    import io
+
+    import yaml
+
+    path = _paths()[0]
+    tasks = [PlanTask(path, name="plain"),
+             PlanTask(path, name="streamed", period=0.004, exports=("s.yaml", "s.npz")),
+             PlanTask(path, name="batch_period", exports=("s.json",))]
+    plain, streamed, batch_period = plan_many(m16ib, tasks=tasks, client=client, num_points=N,
+                                              period=0.002)
+    serial = plan(m16ib, path, num_points=N)
+    assert plain.ok and plain.files == {} and plain.stream_check.period == 0.002
+    assert streamed.ok and streamed.stream_check.period == 0.004
+    assert streamed.stream_check.passed and streamed.stream_check.rest_end
+    assert set(streamed.files) == {"s.yaml", "s.npz"} and batch_period.stream_check.period == 0.002
+    mine = serial.sample(0.004)
+    with np.load(io.BytesIO(streamed.files["s.npz"])) as data:
+        np.testing.assert_array_equal(data["t_ns"], mine["t_ns"])
+        np.testing.assert_allclose(data["tau"], mine["tau"], rtol=1e-9, atol=1e-9)
+    points = yaml.safe_load(streamed.files["s.yaml"].decode())["points"]
+    np.testing.assert_allclose([p["positions"] for p in points], mine["q"], rtol=0, atol=1e-12)
+    row = streamed.summary()
+    assert row["stream_passed"] and row["stream_period [s]"] == 0.004
+    assert row["stream_worst"] == "torque"
+
+
+def test_plan_many_fails_a_task_whose_stream_is_refused(client, m16ib):
+    """The plan stays the result; the refusal is the error; no files."""
+    from drake_topt import PlanOptions
+
+    # The CLI tests' coarse single solve: 6 % over the velocity limit between grid points.
+    path = JointPath.from_waypoints(np.array([[-0.6, 0.1, -0.2, 0.3, -0.7, 0.2],
+                                              [0.2, 0.4, 0.0, 0.5, -0.9, 0.8],
+                                              [0.9, 0.25, -0.1, -0.5, -0.5, 0.7]]))
+    with pytest.warns(Warning):
+        (o,) = plan_many(m16ib, tasks=[PlanTask(path, name="coarse", exports=("s.csv",))],
+                         client=client, options=PlanOptions(num_points=12, midpoint_rows=False,
+                                                            repair=False))
+    assert o.status == "failed" and o.result is not None and o.files == {}
+    assert type(o.error) is ValueError and "is refused" in str(o.error)
+    assert not o.stream_check.passed
+
+
+def test_cli_batch_period_and_export(client, tmp_path):
+    import yaml
+
+    from drake_topt.cli import main
+
+    waypoints = json.dumps(BASE.tolist())
+    (tmp_path / "tasks.yaml").write_text(f"""
+robot: m16ib
+defaults: {{options: {{num_points: {N}}}, period: 0.004}}
+tasks:
+  - name: a
+    waypoints: {waypoints}
+    export: [traj.yaml, sub/traj.npz]
+  - name: b
+    waypoints: {waypoints}
+    period: 0.002
+    export: traj.json
+""")
+    out = tmp_path / "out"
+    assert main(["batch", str(tmp_path / "tasks.yaml"), "--out", str(out),
+                 "--scheduler", client.scheduler.address]) == 0
+    points = yaml.safe_load((out / "a" / "traj.yaml").read_text())["points"]
+    ns = [p["time_from_start"]["sec"] * 10**9 + p["time_from_start"]["nanosec"] for p in points]
+    assert ns == [4_000_000 * k for k in range(len(ns))]
+    with np.load(out / "a" / "sub" / "traj.npz") as npz:
+        assert npz["t_ns"].tolist() == ns and float(npz["period"]) == 0.004
+    for task, period in (("a", 0.004), ("b", 0.002)):
+        t = np.loadtxt(out / task / "trajectory.csv", delimiter=",", skiprows=1)[:, 0]
+        np.testing.assert_allclose(np.diff(t), period, rtol=1e-6)
+        check = json.loads((out / task / "result.json").read_text())["stream_check"]
+        assert check["period_s"] == period and check["passed"]
+    b = json.loads((out / "b" / "traj.json").read_text())["points"]
+    assert [p["time_from_start"]["nanosec"] % 2_000_000 for p in b] == [0] * len(b)
+    assert len(b) - 1 in (2 * (len(points) - 1) - 1, 2 * (len(points) - 1))  # same t_f
+    rows = json.loads((out / "summary.json").read_text())
+    assert [(r["task"], r["stream_period [s]"], r["stream_passed"]) for r in rows] == [
+        ("a", 0.004, True), ("b", 0.002, True)]
+
+
 @needs_dask
 @pytest.mark.parametrize("text, message", [
     ("tasks: []", "lists no tasks"),
@@ -330,6 +423,10 @@ tasks:
     ("defaults: {jerk_weight: [1]}\ntasks: [{name: a}]", "jerk_weight"),
     ("tasks: [{name: a, waypoints: [[0, 1]}]", "malformed YAML"),
     ("robot: {model: nowhere.urdf}\ntasks: [{path_file: x.csv}]", "neither a bundled model"),
+    ("tasks: [{name: a, path_file: x.csv, export: a.txt}]", "cannot tell the format"),
+    ("tasks: [{name: a, path_file: x.csv, export: ../a.csv}]", "plain relative file name"),
+    ("defaults: {period: 0}\ntasks: [{name: a}]", "defaults: period must be a finite number"),
+    ("tasks: [{name: a, period: fast}]", "task 'a': period must be a finite number"),
 ])
 def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):
     from drake_topt.cli import main

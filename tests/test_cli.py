@@ -212,6 +212,70 @@ def test_plan_prints_the_toppra_line(tmp_path, capsys):
     assert "Drake Toppra (rigid model, same grid, torque, velocity)" in err
 
 
+# ---------------------------------------------------------------------------- the stream
+def test_plan_writes_the_stream_at_its_period_and_exports(tmp_path, capsys):
+    import numpy as np
+    import yaml
+
+    problem = tmp_path / "problem.yaml"
+    problem.write_text(PROBLEM)
+    out = tmp_path / "o"
+    elsewhere = tmp_path / "elsewhere" / "traj.npz"
+    code = main(["plan", str(problem), "--out", str(out), "--no-toppra", "--period", "0.004",
+                 "--export", "traj.yaml", "--export", "sub/traj.json", "--export", str(elsewhere)])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "StreamCheck(passed at 0.004 s" in err
+    data = json.loads((out / "result.json").read_text())
+    check = data["stream_check"]
+    assert check["passed"] and check["period_s"] == 0.004 and check["rest_end"]
+    assert set(check["finite_differences"]) == {"velocity_fd"}
+    assert check["checks"]["torque"]["max_ratio"] <= 1.0 + 1e-3
+    trajectory = yaml.safe_load((out / "traj.yaml").read_text())  # relative: in --out
+    ns = [p["time_from_start"]["sec"] * 10**9 + p["time_from_start"]["nanosec"]
+          for p in trajectory["points"]]
+    assert ns == [4_000_000 * k for k in range(len(ns))] and len(ns) == check["num_samples"]
+    assert json.loads((out / "sub" / "traj.json").read_text()) == trajectory
+    with np.load(elsewhere) as npz:  # absolute: where it says
+        assert npz["t_ns"].tolist() == ns
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, 0], np.array(ns) / 1e9, rtol=1e-9)  # the same stream
+
+
+def test_plan_checks_the_stream_arguments_in_one_line(tmp_path, capsys):
+    problem = tmp_path / "problem.yaml"
+    problem.write_text(PROBLEM)
+    out = str(tmp_path / "o")
+    # Refused before planning (no planning step printed).
+    assert main(["plan", str(problem), "--out", out, "--export", "traj.txt"]) == 2
+    err = capsys.readouterr().err
+    assert "planning" not in err and "Traceback" not in err
+    errors = [ln for ln in err.splitlines() if ln.startswith("drake-topt: error: ")]
+    assert len(errors) == 1 and ".csv, .npz, .json, .yaml" in errors[0]
+    for period in ("0", "-1", "inf"):
+        assert main(["plan", str(problem), "--out", out, "--period", period]) == 2
+        assert "--period must be a finite number of seconds > 0" in _one_error_line(capsys)
+    assert main(["plan", str(problem), "--out", out, "--period", "0.0003333333"]) == 2
+    assert "whole number of nanoseconds" in _one_error_line(capsys)
+    # After planning: longer than the motion.
+    assert main(["plan", str(problem), "--out", out, "--no-toppra", "--period", "30"]) == 2
+    assert "longer than the plan's traversal time" in _one_error_line(capsys)
+
+
+def test_a_refused_stream_is_one_error_line(tmp_path, capsys):
+    problem = tmp_path / "coarse.yaml"
+    problem.write_text(PROBLEM.replace("num_points: 150", COARSE + "\n  repair: false"))
+    out = tmp_path / "o"
+    assert main(["plan", str(problem), "--out", str(out), "--no-toppra",
+                 "--export", "traj.yaml"]) == 3
+    line = _one_error_line(capsys)
+    assert "period = 0.001 s is refused" in line and "finite-difference velocity" in line
+    data = json.loads((out / "result.json").read_text())
+    assert not data["stream_check"]["passed"]
+    assert data["stream_check"]["finite_differences"]["velocity_fd"]["max_ratio"] > 1.03
+    assert not (out / "traj.yaml").exists() and not (out / "trajectory.csv").exists()
+
+
 def test_problem_files_of_the_wrong_form_give_one_line_errors(tmp_path):
     from drake_topt.config import load_problem
 

@@ -1,10 +1,13 @@
 """``drake-topt batch TASKS.yaml --out DIR [--scheduler ADDRESS] [--workers N]``.
 
-Writes, for each task, ``DIR/<task>/result.json`` and ``trajectory.csv`` (as ``drake-topt plan``
-does; ``error.json`` for a task that raised), and ``DIR/summary.csv`` and ``DIR/summary.json``:
-task, status, traversal time, dense ratios per constraint family, timings (units in the column
-names). Progress: one line per finished task on stderr. Exit status 0 when every task is ``ok``,
-3 when some are not (their rows say why), 2 for a bad tasks file or command line.
+Writes, for each task, ``DIR/<task>/result.json`` (with the ``stream_check`` of its setpoint
+stream), ``trajectory.csv`` (the stream at the task's ``period``, default 0.001 s, as ``drake-topt
+plan`` does) and the task's ``export`` files (``error.json`` for a task that raised), and
+``DIR/summary.csv`` and ``DIR/summary.json``: task, status, traversal time, dense ratios per
+constraint family, the stream check, timings (units in the column names). The streams are
+sampled and written on the workers. Progress: one line per finished task on stderr. Exit status 0
+when every task is ``ok``, 3 when some are not (their rows say why), 2 for a bad tasks file or
+command line.
 """
 
 from __future__ import annotations
@@ -17,8 +20,10 @@ from pathlib import Path
 
 __all__ = ["add_batch_parser", "cmd_batch", "write_outcome", "write_summary"]
 
-#: Sampling step of ``trajectory.csv``, s (as ``drake-topt plan`` writes it).
+#: Default period of the stream in ``trajectory.csv``, s (as ``drake-topt plan`` writes it).
 CSV_DT = 1e-3
+#: The stream file every task folder gets.
+TRAJECTORY_CSV = "trajectory.csv"
 
 
 def add_batch_parser(subparsers) -> None:
@@ -77,7 +82,8 @@ def cmd_batch(args) -> int:
             spec = robot_spec(entry.problem.robot)
             path, _ = load_path(entry.problem)
             tasks.append(PlanTask(path, entry.problem.plan_keywords(), robot=spec,
-                                  name=entry.name))
+                                  name=entry.name, period=entry.period,
+                                  exports=(TRAJECTORY_CSV, *entry.export)))
             index.append(i)
         except ValueError as e:
             finish(i, outcome_of_error(i, entry.name, e))
@@ -91,8 +97,7 @@ def cmd_batch(args) -> int:
                 raise ValueError(f"cannot reach the Dask scheduler at {args.scheduler}: "
                                  f"{e}") from None
         try:
-            for outcome in plan_iter(robot, tasks=tasks, client=client, workers=args.workers,
-                                     csv_dt=CSV_DT):
+            for outcome in plan_iter(robot, tasks=tasks, client=client, workers=args.workers):
                 finish(index[outcome.index], outcome)
         finally:
             if client is not None:
@@ -105,18 +110,28 @@ def cmd_batch(args) -> int:
 
 
 def write_outcome(outcome, folder: Path, **extra) -> None:
-    """``result.json`` and ``trajectory.csv`` of a plan; ``error.json`` for a task that raised."""
+    """``result.json`` (with the stream check), ``trajectory.csv`` and the other exported files
+    of a plan (``outcome.files``, made on the worker; without any, the caller samples
+    ``trajectory.csv`` at :data:`CSV_DT` unless the task failed or its stream was checked, i.e.
+    refused); ``error.json`` for a task that raised."""
     from drake_topt.result import _json_default
 
     folder.mkdir(parents=True, exist_ok=True)
     info = {"task": outcome.name, "status": outcome.status, "batch_timings": outcome.timings,
             "worker": outcome.worker, **extra}
+    if outcome.stream_check is not None:
+        info["stream_check"] = outcome.stream_check.as_dict()
     if outcome.result is not None:
         outcome.result.write_json(folder / "result.json", **info)
-        if outcome.trajectory_csv is not None:
-            (folder / "trajectory.csv").write_text(outcome.trajectory_csv)
-        else:
-            outcome.result.write_csv(folder / "trajectory.csv", dt=CSV_DT)
+        for name, data in outcome.files.items():
+            target = folder / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        if not outcome.files and outcome.stream_check is None and outcome.error is None:
+            try:
+                outcome.result.write_csv(folder / TRAJECTORY_CSV, CSV_DT)
+            except ValueError:  # a stream refused: result.json says why the plan is not ok
+                pass
     if outcome.error is not None:
         e = outcome.error
         attributes = {k: v for k, v in vars(e).items() if k not in ("remote_traceback", "result")}

@@ -23,14 +23,16 @@ import warnings
 from drake_topt.batch.description import as_description, build_count, cached_robot
 from drake_topt.batch.transport import (decode_error, decode_path, decode_result, encode_error,
                                         encode_path, encode_result)
+from drake_topt.stream import period_ns
 
 __all__ = ["PlanTask", "PlanOutcome", "plan_many", "plan_iter", "STATUSES", "require_distributed",
            "local_cluster", "outcome_of_error"]
 
-#: Outcome statuses: ``ok`` (a plan that passed its dense verification), ``infeasible``
-#: (:class:`~drake_topt.errors.InfeasiblePathError`), ``failed`` (another
-#: :class:`~drake_topt.errors.PlanningError`, e.g. the solver failed, or a plan whose verification
-#: failed), ``error`` (anything else: bad input, a path that cannot travel, a bug).
+#: Outcome statuses: ``ok`` (a plan that passed its dense verification, and its stream check
+#: when it has a stream), ``infeasible`` (:class:`~drake_topt.errors.InfeasiblePathError`),
+#: ``failed`` (another :class:`~drake_topt.errors.PlanningError`, e.g. the solver failed, or a plan
+#: whose verification or stream check failed), ``error`` (anything else: bad input, a path that
+#: cannot travel, a bug).
 STATUSES = ("ok", "infeasible", "failed", "error")
 
 #: Descriptions whose model text is longer than this (bytes) are scattered to the cluster once.
@@ -62,12 +64,19 @@ class PlanTask:
         robot: this task's robot (a description, model string or ``Robot``), e.g. for payload
             sweeps; ``None``: the batch's robot.
         name: a label for reports (default ``task_<index>``).
+        period: s, the period of this task's setpoint stream (:mod:`drake_topt.stream`);
+            ``None``: the batch's ``period``.
+        exports: file names (the format by suffix: ``.csv``, ``.npz``, ``.json``, ``.yaml``)
+            that the worker writes this task's stream to, returned as
+            :attr:`PlanOutcome.files`; added to the batch's ``exports``.
     """
 
     path: object
     options: dict = dataclasses.field(default_factory=dict)
     robot: object = None
     name: str | None = None
+    period: float | None = None
+    exports: tuple = ()
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -94,8 +103,13 @@ class PlanOutcome:
             on a cluster.
         worker: ``host:pid`` of the process that ran it.
         warnings: warnings the task raised on the worker (also re-issued to the caller).
-        trajectory_csv: with ``csv_dt``, the text of ``result.write_csv(file, dt=csv_dt)``,
-            made on the worker (sampling is the costliest part of writing a result), else None.
+        stream_check: for a task with a stream (a ``period`` or ``exports``), the
+            :class:`~drake_topt.stream.StreamCheck` of its plan's stream, made on the worker; else
+            None. A plan whose stream fails its check, or is refused, is ``failed`` (a refusal's
+            ``ValueError`` is the ``error``, the plan still the ``result``).
+        files: export file name -> its bytes, ``result.write_trajectory(name, period)`` made on
+            the worker (sampling is the costliest part of writing a result); empty without
+            exports, or when the stream was refused.
     """
 
     index: int
@@ -106,7 +120,14 @@ class PlanOutcome:
     timings: dict = dataclasses.field(default_factory=dict)
     worker: str = ""
     warnings: tuple = ()
-    trajectory_csv: str | None = None
+    stream_check: object = None
+    files: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def trajectory_csv(self) -> str | None:
+        """The text of the ``trajectory.csv`` export (``csv_dt``), else None."""
+        data = self.files.get("trajectory.csv")
+        return None if data is None else data.decode()
 
     @property
     def ok(self) -> bool:
@@ -131,6 +152,13 @@ class PlanOutcome:
             row["relaxation_gap [-]"] = r.verification.relaxation_gap
             row["solver_iterations"] = r.solver.iterations
             row["plan_time [s]"] = r.timings["plan"]
+        if self.stream_check is not None:
+            c = self.stream_check
+            row["stream_period [s]"] = c.period
+            row["stream_passed"] = c.passed
+            worst = c.worst
+            row["stream_worst_ratio [-]"] = None if worst is None else worst.max_ratio
+            row["stream_worst"] = "" if worst is None else worst.name
         for key in ("worker", "worker_cpu", "robot_build", "queued", "returned", "round_trip",
                     "overhead"):
             if key in self.timings:
@@ -180,23 +208,34 @@ def run_task(payload: dict) -> dict:
                                 for w in caught]
         envelope["status"] = "ok" if result.verification.passed else "failed"
         envelope["result"] = encode_result(result)
-        if payload.get("csv_dt") is not None:
-            envelope["csv"] = _csv_text(result, payload["csv_dt"])
+        stream = payload.get("stream")
+        if stream is not None:
+            check = result.verify_stream(stream["period"])
+            envelope["stream_check"] = check
+            if not check.passed:
+                envelope["status"] = "failed"
+            envelope["files"] = _export_bytes(result, stream["period"], stream["files"])
     except Exception as e:  # noqa: BLE001 - every task failure becomes an outcome
-        envelope["status"] = _status_of(e)
+        # A stream refused after the plan keeps the plan (the result) and fails the task.
+        envelope["status"] = "failed" if "result" in envelope else _status_of(e)
         envelope["error"] = encode_error(e)
     envelope["cpu"] = time.process_time() - cpu
     envelope["end"] = time.time()
     return envelope
 
 
-def _csv_text(result, dt) -> str:
-    """``result.write_csv(..., dt)``'s file as text (written where the plan was made)."""
+def _export_bytes(result, period, names) -> dict:
+    """name -> the bytes of ``result.write_trajectory(name, period)`` (written where the plan was
+    made; the format by each name's suffix)."""
     import tempfile
     from pathlib import Path
 
+    files = {}
     with tempfile.TemporaryDirectory() as tmp:
-        return result.write_csv(Path(tmp) / "trajectory.csv", dt=dt).read_text()
+        for i, name in enumerate(names):
+            target = Path(tmp) / f"{i}{Path(name).suffix}"
+            files[name] = result.write_trajectory(target, period).read_bytes()
+    return files
 
 
 def _reissue(records, label):
@@ -229,7 +268,8 @@ def _outcome(index, name, envelope, path, submitted) -> PlanOutcome:
     return PlanOutcome(index=index, name=name, status=envelope["status"], result=result,
                        error=error, timings=timings, worker=envelope["worker"],
                        warnings=tuple(m for _, _, m in envelope["warnings"]),
-                       trajectory_csv=envelope.get("csv"))
+                       stream_check=envelope.get("stream_check"),
+                       files=envelope.get("files") or {})
 
 
 def outcome_of_error(index, name, error) -> PlanOutcome:
@@ -238,7 +278,8 @@ def outcome_of_error(index, name, error) -> PlanOutcome:
 
 
 def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
-              progress=None, csv_dt: float | None = None, **plan_options) -> list:
+              progress=None, period: float | None = None, exports=(),
+              csv_dt: float | None = None, **plan_options) -> list:
     """Plan many paths (or a sweep of option sets) on a Dask cluster; one outcome per task.
 
     Two forms::
@@ -262,8 +303,14 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
         workers: worker processes of the ``LocalCluster`` (only with ``client=None``).
         progress: optional callable ``progress(done, total, outcome)``, called on the caller's
             side as each task completes (in completion order).
-        csv_dt: s; when given, each worker also samples its plan every ``csv_dt`` seconds into
-            ``PlanResult.write_csv``'s text (``PlanOutcome.trajectory_csv``).
+        period: s; when given (or with ``exports``), each worker also checks its plan's setpoint
+            stream at this period (default 0.001 s with ``exports``; a task's own ``period``
+            overrides it): :attr:`PlanOutcome.stream_check`.
+        exports: file names (format by suffix, :mod:`drake_topt.stream`) every worker writes its
+            stream to, returned as bytes in :attr:`PlanOutcome.files` (with each task's own
+            ``exports``).
+        csv_dt: the old form of ``period=csv_dt, exports=["trajectory.csv"]`` (the text is
+            ``PlanOutcome.trajectory_csv``).
         **plan_options: keyword arguments of :func:`drake_topt.plan` common to all tasks.
 
     Returns:
@@ -276,8 +323,8 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
             ``PlanTask``, or a bad ``workers``/``client``/``robot``.
         ImportError: Dask is not installed (``pip install drake_topt[batch]``).
     """
-    stream = plan_iter(robot, paths, tasks=tasks, client=client, workers=workers, csv_dt=csv_dt,
-                       **plan_options)
+    stream = plan_iter(robot, paths, tasks=tasks, client=client, workers=workers, period=period,
+                       exports=exports, csv_dt=csv_dt, **plan_options)
     outcomes = [None] * stream.total
     for done, outcome in enumerate(stream, 1):
         outcomes[outcome.index] = outcome
@@ -305,7 +352,8 @@ class _OutcomeStream:
 
 
 def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
-              csv_dt: float | None = None, **plan_options):
+              period: float | None = None, exports=(), csv_dt: float | None = None,
+              **plan_options):
     """:func:`plan_many` as an iterator of :class:`PlanOutcome` in completion order.
 
     Arguments as :func:`plan_many` (checked at the call, before any task runs). The outcomes of
@@ -333,9 +381,16 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
             raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if client is not None and not isinstance(client, distributed.Client):
         raise ValueError(f"client must be a distributed.Client, got {type(client).__name__}")
-    if csv_dt is not None and (isinstance(csv_dt, bool) or not isinstance(csv_dt, (int, float))
-                               or not 0 < csv_dt < float("inf")):
-        raise ValueError(f"csv_dt must be a time step > 0 in s, or None; got {csv_dt!r}")
+    if csv_dt is not None:
+        if isinstance(csv_dt, bool) or not isinstance(csv_dt, (int, float)) \
+                or not 0 < csv_dt < float("inf"):
+            raise ValueError(f"csv_dt must be a time step > 0 in s, or None; got {csv_dt!r}")
+        if period is not None:
+            raise ValueError("csv_dt is the old name of period: give one of them")
+        period, exports = csv_dt, ("trajectory.csv", *_names(exports, "exports"))
+    if period is not None:
+        period_ns(period, "period")
+    exports = _names(exports, "exports")
     default_robot = as_description(robot)
     descriptions = {}
     local, payloads = [], {}
@@ -345,15 +400,44 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
             if not isinstance(task.options, dict):
                 raise ValueError(f"the options of task {name!r} must be a dict, got "
                                  f"{type(task.options).__name__}")
+            stream = _task_stream(task, name, period, exports)
             desc = default_robot if task.robot is None else as_description(task.robot)
             desc = descriptions.setdefault(desc.key, desc)
             path, data = encode_path(task.path)
         except ValueError as e:
             local.append(outcome_of_error(i, name, e))
             continue
-        payloads[i] = (name, path, {"description": desc, "path": data, "csv_dt": csv_dt,
+        payloads[i] = (name, path, {"description": desc, "path": data, "stream": stream,
                                     "options": {**plan_options, **task.options}})
     return _OutcomeStream(len(tasks), _stream(local, payloads, client, workers, distributed))
+
+
+def _names(exports, what) -> tuple:
+    """Export file names, checked (strings with a known suffix)."""
+    from drake_topt.stream import export_format
+
+    if isinstance(exports, str) or not hasattr(exports, "__iter__"):
+        raise ValueError(f"{what} must be a sequence of file names, got {exports!r}")
+    exports = tuple(exports)
+    for name in exports:
+        if not isinstance(name, str):
+            raise ValueError(f"{what} must be file names (str), got {name!r}")
+        export_format(name)
+    return exports
+
+
+def _task_stream(task, name, period, exports):
+    """The stream a worker makes for ``task`` ({period, files}) or None (none asked for)."""
+    from drake_topt.stream import DEFAULT_PERIOD
+
+    files = exports + _names(task.exports, f"the exports of task {name!r}")
+    if task.period is not None:
+        period_ns(task.period, f"the period of task {name!r}")
+        period = task.period
+    if period is None and not files:
+        return None
+    return {"period": DEFAULT_PERIOD if period is None else float(period),
+            "files": tuple(dict.fromkeys(files))}
 
 
 def _stream(local, payloads, client, workers, distributed):

@@ -26,6 +26,14 @@ field by field. Example ``tasks.yaml``::
         path_file: paths/b.csv
         robot: {model: m16ib_payload20.urdf}   # a task's own robot (e.g. a payload sweep)
         options: {num_points: 1200}            # overrides defaults.options.num_points only
+        period: 0.004                          # its setpoint stream every 4 ms (default 0.001)
+        export: [traj.yaml, traj.npz]          # also written in its folder (or one name)
+
+Besides the problem fields, a task (or ``defaults``) may set ``period``, the period of the task's
+setpoint stream in s (:mod:`drake_topt.stream`; default 0.001: the ``trajectory.csv`` of its
+folder holds the plan at exactly t_k = k * period, checked against its limits), and ``export``,
+one file name or a list of them (plain relative names, the format by suffix: ``.csv``, ``.npz``,
+``.json``, ``.yaml``) to which the stream is written as well, in the task's folder.
 
 Units: rad, s, N m (link side) unless a field says otherwise.
 """
@@ -43,10 +51,46 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 @dataclasses.dataclass
 class BatchTask:
-    """One task of a tasks file: its name and its complete problem (defaults merged in)."""
+    """One task of a tasks file: its name, its complete problem (defaults merged in), the period
+    of its setpoint stream (s) and the files it is exported to (names in the task's folder)."""
 
     name: str
     problem: object  # a drake_topt.config.PlanProblem
+    period: float = 1e-3
+    export: tuple = ()
+
+
+#: The fields of a task (or of ``defaults``) that are not problem fields.
+STREAM_FIELDS = ("period", "export")
+
+
+def _stream_fields(path, what, data, base=(1e-3, ())):
+    """``(period, export)`` of a task or of ``defaults`` (popped from the mapping ``data``), over
+    ``base``, checked: a period in s, and one file name or a list of plain relative names."""
+    from drake_topt.stream import export_format, period_ns
+
+    period, export = base
+    try:
+        if "period" in data:
+            period = data.pop("period")
+            period_ns(period, "period")
+            period = float(period)
+        if "export" in data:
+            export = data.pop("export")
+            export = [export] if isinstance(export, str) else export
+            if not isinstance(export, list) or not all(isinstance(e, str) for e in export):
+                raise ValueError(f"export must be a file name or a list of file names, got "
+                                 f"{export!r}")
+            for name in export:
+                export_format(name)
+                parts = Path(name).parts
+                if Path(name).is_absolute() or ".." in parts or not parts:
+                    raise ValueError(f"export {name!r} must be a plain relative file name (it is "
+                                     "written in the task's folder)")
+            export = tuple(export)
+    except ValueError as e:
+        raise ValueError(f"tasks file {path}: {what}: {e}") from None
+    return period, export
 
 
 def _typed(schema, data, path, what, defaults=None):
@@ -88,9 +132,13 @@ def load_tasks_file(path) -> list:
     entries = raw.get("tasks") or []
     if not isinstance(entries, list) or not entries:
         raise ValueError(f"tasks file {path} lists no tasks")
-    defaults = dict(raw.get("defaults") or {})
+    defaults = raw.get("defaults") or {}
+    if not isinstance(defaults, dict):
+        raise ValueError(f"tasks file {path}: defaults must be a mapping, got {defaults!r}")
+    defaults = dict(defaults)
     if "robot" in raw:
         defaults["robot"] = raw["robot"]
+    base_stream = _stream_fields(path, "defaults", defaults)
     base = _typed(PlanProblem, defaults, path, "defaults")
     tasks, seen = [], set()
     for i, entry in enumerate(entries):
@@ -104,11 +152,12 @@ def load_tasks_file(path) -> list:
         if name in seen:
             raise ValueError(f"tasks file {path}: task name {name!r} is used twice")
         seen.add(name)
+        stream = _stream_fields(path, f"task {name!r}", entry, base_stream)
         problem = _typed(PlanProblem, entry, path, f"task {name!r}", defaults=base)
         try:
             problem.validate()
             resolve_relative_paths(problem, path.parent, check_robot=True)
         except ValueError as e:
             raise ValueError(f"tasks file {path}: task {name!r}: {e}") from None
-        tasks.append(BatchTask(name, problem))
+        tasks.append(BatchTask(name, problem, *stream))
     return tasks

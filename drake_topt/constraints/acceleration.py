@@ -75,6 +75,7 @@ class AccelerationLimits(ConstraintFamily):
     """
 
     name = "acceleration"
+    pointwise_ratios = True
     accepts_margins = True
 
     def __init__(self, robot, qdd_max, ramp=None, *, name: str = "acceleration"):

@@ -257,6 +257,11 @@ class ConstraintFamily:
         worst sample only)."""
         return None
 
+    #: Whether :meth:`ratios` of a sample depends on that sample alone (not on its neighbours,
+    #: as a rate does): then the dense verification searches between the samples around its
+    #: largest ratios (:func:`~drake_topt.verification.sample_motion`), on samples in any order.
+    pointwise_ratios: bool = False
+
     #: Whether the family narrows its band by ``data.margins`` (:func:`margin_factors`), so that
     #: the repair can tighten it locally where the dense check fails between grid points.
     accepts_margins: bool = False
@@ -264,6 +269,13 @@ class ConstraintFamily:
     #: Whether the family's rows contain the relaxed s' = c (a viscous term a3 c), so that the
     #: relaxation c^2 <= b can let its returned motion (which moves at sqrt(b)) break it.
     uses_relaxed_speed: bool = False
+
+    def relaxation_error(self, data: PathData, b, c):
+        """For a family that :attr:`uses_relaxed_speed`: by how much (in ratio of its limit) the
+        returned motion, which moves at s' = sqrt(b), can differ at each grid point from the rows
+        the solver held with s' = c, shape (N,); ``None`` when the family does not say (the repair
+        then assumes the gap explains any excess near it)."""
+        return None
 
     def figures(self, motion) -> dict:
         """Further numbers of the dense samples for the verification record (name -> value)."""

@@ -51,6 +51,8 @@ class CartesianSpeedLimit(ConstraintFamily):
     """
 
     name = "cartesian_speed"
+    # Its ratio is pointwise, but costs a Drake Jacobian per sample: not searched between samples.
+    pointwise_ratios = False
 
     def __init__(self, robot, limit, *, frame: str | None = None, name: str = "cartesian_speed"):
         self.robot = robot

@@ -7,10 +7,11 @@ within the limits between grid points (with ``PlanOptions.midpoint_rows``, the d
   2 Fc; the limit is enforced on both sides of the jump, at the crossing itself;
 * at segment midpoints, with the collocation's own interpolants (the torque of a bang-bang
   switch bends between grid points);
-* in a first or last segment that starts or ends at rest, at theta = 1/64, 1/16, 1/4, 1/2 from the
-  resting end with s' = c_other sqrt(theta) (exact for constant s''): there s' grows like the
-  square root of the distance, which the linear c of the other rows misses, and viscous friction
-  would exceed the limit between the grid points (by O(sqrt(ds))).
+* in a first or last segment that starts or ends at rest, at theta = 2^-k (k = 1 .. 10) from the
+  resting end (:data:`REST_ROW_DISTANCES`) with s' = c_other sqrt(theta) (exact for constant
+  s''): there s' grows like the square root of the distance, which the linear c of the other
+  rows misses, and viscous friction would exceed the limit between the grid points (by
+  O(sqrt(ds))).
 * at every break of the path inside a segment (a knot of a joint spline, where h''' jumps), with
   the path's exact coefficients there: the torque has a kink at a knot and can peak on it
   (:class:`~drake_topt.constraints.base.KnotDynamics`).
@@ -84,6 +85,13 @@ def coulomb_reversal_rows(dh):
     return out[0].astype(int), out[1].astype(int), out[2].astype(float), out[3].astype(float)
 
 
+#: Where the rows of a first or last segment that starts or ends at rest hold, as fractions of
+#: the segment from the resting end: 2^-k, k = 1 .. 10 (the torque can peak strictly inside such
+#: a segment, where s' grows like the square root of the distance while s'' is still near its
+#: end value: 1.005 of a PUMA 560 limit at theta ~ 1/170 with rows at 1/64 .. 1/2 only).
+REST_ROW_DISTANCES = tuple(2.0 ** -np.arange(1, 11))
+
+
 def _rest_end_c(j, theta):
     """In a segment j that starts (j = 0) or ends (j = N - 2) at rest, s' at s_j + theta ds_j
     grows like the square root of the distance from the resting end: sqrt(distance) times the
@@ -108,6 +116,7 @@ class TorqueLimits(ConstraintFamily):
     name = "torque"
     unit = "N m"  # of the measured values (link side)
     uses_relaxed_speed = True
+    pointwise_ratios = True
     accepts_margins = True
 
     def __init__(self, robot, lower=None, upper=None, *, name: str = "torque"):
@@ -149,15 +158,15 @@ class TorqueLimits(ConstraintFamily):
             for j, resting_end in ((0, tp.rest_start), (N - 2, tp.rest_end)):
                 if not resting_end:
                     continue
-                for dist in (1.0 / 64, 1.0 / 16, 0.25, 0.5):
+                for dist in REST_ROW_DISTANCES:
                     theta = dist if j == 0 else 1.0 - dist
                     coef = lambda x: lerp(x, j, theta)  # noqa: E731
                     r = rows + np.arange(n)
                     entries += segment_entries(tp, r, j, theta, coef(ca), coef(cb), None)
                     other, w = _rest_end_c(j, theta)
                     entries.append((r, np.full(n, tp.col(tp.C, int(other))), w * coef(cc)))
-                    lo.append(-1.0 - coef(offset))
-                    hi.append(1.0 - coef(offset))
+                    lo.append(-gm[j] - coef(offset))
+                    hi.append(gm[j] - coef(offset))
                     rows += n
         knots = knot_rows = None
         if data.midpoint_rows and data.knots is not None:
@@ -250,6 +259,14 @@ class TorqueLimits(ConstraintFamily):
         if np.any(keep):
             tp.add_linear(A[keep], lo[keep], hi[keep])
         self.num_tangent_rows = int(keep.sum())
+
+    def relaxation_error(self, data, b, c):
+        """|a3_i| (sqrt(b) - c) over the band half-width, largest over the joints, at each grid
+        point (N,): the change of the viscous term between the solver's s' = c and the returned
+        motion's sqrt(b)."""
+        _, _, cc, _ = self._coefficients(data.dyn)
+        gap = np.maximum(np.sqrt(np.maximum(b, 0.0)) - c, 0.0)
+        return np.max(np.abs(cc), axis=1) * gap
 
     # ------------------------------------------------------------------ checks
     def ratios(self, motion):

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, LimitCheck, joint_vector
+from drake_topt.constraints.base import ConstraintFamily, LimitCheck, joint_vector, margin_factors
 from drake_topt.transcription.rows import segment_entries
 
 __all__ = ["TorqueRateLimits"]
@@ -51,6 +51,7 @@ class TorqueRateLimits(ConstraintFamily):
     """
 
     name = "torque_rate"
+    accepts_margins = True
 
     def __init__(self, robot, rate, *, name: str = "torque_rate"):
         self.joint_names = robot.joint_names
@@ -177,6 +178,7 @@ class TorqueRateLimits(ConstraintFamily):
 
     def add_to(self, tp, data) -> None:
         n = data.dyn.a1.shape[1]
+        _, gm = margin_factors(data, self.name)
         ds = np.diff(data.dyn.s)
         entries, ub, keep, row0 = [], [], [], 0
         for seg, theta, point, weights in self._row_groups(data):
@@ -185,6 +187,10 @@ class TorqueRateLimits(ConstraintFamily):
                 for sign in (1.0, -1.0):
                     rows = row0 + cells
                     slope, const = self._slope_entries(tp, data, rows, sign * w, seg, theta, point)
+                    # the repair's local tightening: |d tau / dt| <= g r in these segments
+                    widen = 1.0 / gm[seg]
+                    slope = [(r, c, np.broadcast_to(v, r.shape) * widen) for r, c, v in slope]
+                    const = np.broadcast_to(const, rows.shape) * widen
                     bound, g_const = self._speed_bound(tp, rows, seg, k)
                     # sign * slope / r - g <= g_const - sign * const
                     entries += slope + [(r, c, -v) for r, c, v in bound]
@@ -202,7 +208,24 @@ class TorqueRateLimits(ConstraintFamily):
         keep = np.concatenate(keep)
         ub = np.concatenate(ub)[keep]
         tp.add_linear(A[keep], np.full(ub.size, -np.inf), ub)
-        self.num_rows = int(ub.size)
+        self.num_rows = int(ub.size) + self._add_rest_rows(tp, data)
+
+    def _add_rest_rows(self, tp, data) -> int:
+        """At an end at rest the rate is that of the viscous term alone, d tau / dt = a3 s''
+        (s' = 0 there, and so is the collocation's third derivative kappa s'): |a3_i a_k| <= r_i.
+        Without these rows the motion left rest 12-15 % over the limit (m16ib, N = 100)."""
+        g, _ = margin_factors(data, self.name)
+        ends = [k for k, rest in ((0, tp.rest_start), (data.grid.num_points - 1, tp.rest_end))
+                if rest]
+        if not ends:
+            return 0
+        n = self.rate.size
+        rows = np.arange(len(ends) * n)
+        cols = np.repeat(tp.col(tp.A, np.array(ends)), n)
+        vals = np.concatenate([data.dyn.a3[k] / (self.rate * g[k]) for k in ends])
+        tp.add_linear(tp.sparse_rows(rows.size, [(rows, cols, vals)]), -np.ones(rows.size),
+                      np.ones(rows.size))
+        return int(rows.size)
 
     # ------------------------------------------------------------------ rounds
     def grid_rates(self, data, a, b) -> np.ndarray:
@@ -250,6 +273,16 @@ class TorqueRateLimits(ConstraintFamily):
         return previous_time - solution.traversal_time > 1e-4 * previous_time
 
     # ------------------------------------------------------------------ checks
+    def ratios(self, motion):
+        """Per sample, the larger |d tau / dt| / r of the finite differences to its two
+        neighbours (largest over the joints), shape (K,)."""
+        tau = motion.tau - self.coulomb * motion.coulomb_sign
+        dt = np.diff(motion.t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate = np.where(dt[:, None] > 0, np.diff(tau, axis=0) / dt[:, None], 0.0)
+        r = np.max(np.abs(rate) / self.rate, axis=1)
+        return np.maximum(np.append(r, 0.0), np.insert(r, 0, 0.0))
+
     def measure(self, motion):
         """max |d tau_smooth / dt| / r over the dense samples (finite differences)."""
         tau = motion.tau - self.coulomb * motion.coulomb_sign

@@ -75,6 +75,7 @@ class VelocityLimits(ConstraintFamily):
 
     name = "velocity"
     accepts_margins = True
+    pointwise_ratios = True
 
     def __init__(self, robot, limits="model", *, name: str = "velocity"):
         self.joint_names = robot.joint_names

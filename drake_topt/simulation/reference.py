@@ -83,15 +83,20 @@ def deflection_torque(robot, trajectory, torque, mode: DeflectionCompensation, r
     """The torque whose deflection theta_d anticipates (N m, link side), on a grid of ``dt`` s.
 
     ``GRAVITY``: g(q_d(t)) as a C2 cubic spline; ``FULL``: tau_d - J_m r^2 q_d'' as a first-order
-    hold (its breaks include the torque's, so jumps stay jumps). ``NONE`` has none (ValueError).
+    hold (its breaks include the torque's and the instants 1e-9 of the duration before them, so
+    the torque's jumps, at Coulomb reversals and at a C1 path's breaks, stay jumps). ``NONE`` has
+    none (ValueError).
     """
     from pydrake.trajectories import PiecewisePolynomial
 
     t0, t1 = trajectory.start_time(), trajectory.end_time()
     num = max(int(np.ceil((t1 - t0) / dt)), 2) + 1
     times = np.linspace(t0, t1, num)
-    if hasattr(torque, "get_segment_times") and mode is DeflectionCompensation.FULL:
-        times = np.union1d(times, [t for t in torque.get_segment_times() if t0 <= t <= t1])
+    if mode is DeflectionCompensation.FULL:
+        breaks = _breaks_of(torque)
+        inner = breaks[(breaks > t0) & (breaks < t1)]
+        # the torque just before each break too: its left-hand value where it jumps
+        times = np.union1d(times, np.concatenate([inner, inner - 1e-9 * (t1 - t0)]))
     q = trajectory.vector_values(times).T
     if mode is DeflectionCompensation.GRAVITY:
         values = static_torque(robot, q)
@@ -101,3 +106,16 @@ def deflection_torque(robot, trajectory, torque, mode: DeflectionCompensation, r
         values = torque.vector_values(times).T - rotor_inertia * robot.gear_ratio ** 2 * qdd
         return PiecewisePolynomial.FirstOrderHold(times, values.T)
     raise ValueError(f"no deflection torque for {mode}")
+
+
+def _breaks_of(trajectory) -> np.ndarray:
+    """The break times of a piecewise trajectory, s: its segment times and, for a
+    ``CompositeTrajectory`` (the plan with its hold segment), those of its segments too; empty
+    for a trajectory without segments."""
+    if not hasattr(trajectory, "get_segment_times"):
+        return np.zeros(0)
+    times = [np.asarray(trajectory.get_segment_times(), float)]
+    if hasattr(trajectory, "segment"):
+        times += [_breaks_of(trajectory.segment(i))
+                  for i in range(trajectory.get_number_of_segments())]
+    return np.unique(np.concatenate(times))

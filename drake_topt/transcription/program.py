@@ -210,6 +210,15 @@ class TranscriptionProgram:
                 lo_b[k], hi_b[k], lo_c[k], hi_c[k] = 0.0, inf, 0.0, inf
         self._b_bounds = self.prog.AddBoundingBoxConstraint(lo_b, hi_b, self.b)
         self.prog.AddBoundingBoxConstraint(lo_c, hi_c, self.c)
+        # Leaving rest takes s''(0) >= 0 and reaching it s''(1) <= 0: with the other sign the
+        # collocation's b(s) = s'^2 of the end segment would vanish inside it (b is a quadratic
+        # through 0 at the rest end with slope 2 s''), a motion that never gets there. At a rest
+        # end the torque rows do not bound s'' from that side alone, and the objective does not
+        # see it (seen: long taught PUMA 560 paths, N = 2000 and 4000).
+        if self.rest_start:
+            self.prog.AddBoundingBoxConstraint(0.0, inf, self.a[0])
+        if self.rest_end:
+            self.prog.AddBoundingBoxConstraint(-inf, 0.0, self.a[N - 1])
         self.b_lower, self.c_lower, self.c_upper = lo_b, lo_c, hi_c
         self.b_upper = np.minimum(self.b_upper, hi_b)
 
