@@ -12,9 +12,10 @@ limit. The b-rows bound the trajectory itself, and c^2 <= b bounds c with it.
 
 Rows at one point all bound the same b, so the family adds one row per point (the largest weight
 over the joints): at the grid points and, with ``PlanOptions.midpoint_rows``, at the segment
-midpoints and, within 5 % of either end of the path, at the quarter and three-quarter points too
-(b from the collocation's quadratic interpolant, h' exact there); it checks densely on the
-returned trajectory. Without the quarter points the first solve of 4 of 12 benchmark paths
+midpoints and, within 5 % of either end of the path, at the quarter and three-quarter points too,
+and in the segments next to the ends at the odd eighths (:data:`END_POINTS`) as well (b from the
+collocation's quadratic interpolant, h' exact there); it checks densely on the returned
+trajectory. Without the quarter points the first solve of 4 of 12 benchmark paths
 (``analysis/bench_planner.py``, N = 1200) exceeded a velocity limit between the rows by
 0.05-0.28 %, each time within 3 % of an end, where the path speed falls to rest and h'^2 b bends
 most, and needed a repair solve; on every segment they cost 20 % more solve time at N = 4800.
@@ -60,8 +61,13 @@ def add_b_rows(tp, w_grid, w_mid, extra=()):
 
 #: Fractions of a segment, besides its midpoint, where the velocity rows also hold ...
 QUARTER_POINTS = (0.25, 0.75)
-#: ... in the segments this close to either end of the path (in s).
+#: ... in the segments this close to either end of the path (in s); and in the three segments at
+#: each end, and those within END_ROWS_NEAR_ENDS of an end, also at END_POINTS (the speed changes
+#: fastest there: with the quarter points alone, 7 of 40 random first solves exceeded a velocity
+#: limit by 0.1-0.4 % in the second to fourth segment from a rest end).
 QUARTER_ROWS_NEAR_ENDS = 0.05
+END_ROWS_NEAR_ENDS = 0.005
+END_POINTS = (0.125, 0.375, 0.625, 0.875)
 
 
 class VelocityLimits(ConstraintFamily):
@@ -120,6 +126,12 @@ class VelocityLimits(ConstraintFamily):
             for theta in QUARTER_POINTS:
                 dh = data.path.evaluate(s[seg] + theta * (s[seg + 1] - s[seg])).dh
                 extra.append((theta, seg, self._weights(dh) / gm[seg] ** 2))
+            ends = np.union1d(np.clip([0, 1, 2, s.size - 4, s.size - 3, s.size - 2], 0, s.size - 2),
+                              np.flatnonzero((s[:-1] < END_ROWS_NEAR_ENDS)
+                                             | (s[1:] > 1.0 - END_ROWS_NEAR_ENDS)))
+            for theta in END_POINTS:
+                dh = data.path.evaluate(s[ends] + theta * (s[ends + 1] - s[ends])).dh
+                extra.append((theta, ends, self._weights(dh) / gm[ends] ** 2))
         add_b_rows(tp, self._weights(data.dyn.dh) / g**2,
                    self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None, extra)
 

@@ -1,0 +1,101 @@
+"""The dense verification samples where the motion changes fastest, and what the robot is sent is
+the collocation's motion (issue 23): sample times, the search around the largest ratios, the time
+law inside segments, rest ends, and long taught paths that used to fail next to a rest end."""
+
+import numpy as np
+import pytest
+
+from drake_topt import JointPath, Robot, plan
+from drake_topt.time_law import collocation_motion, segment_durations
+from drake_topt.verification import motion_at, sample_times
+
+
+def test_sample_times_hold_the_controller_rate_and_grade_toward_both_ends():
+    t_grid = np.array([0.0, 0.1, 0.2, 0.2004, 0.2008, 0.3, 0.4])  # two short inner segments
+    t = sample_times(t_grid, per_segment=4, control_period=1e-3)
+    assert np.all(np.diff(t) >= 0) and np.all(np.isin(t_grid, t))
+    assert np.max(np.diff(t)) <= 1e-3 + 1e-15  # no two samples further apart than the period
+    for k in range(1, 13):  # T_seg 2^-k from each end
+        assert np.min(np.abs(t - 0.1 * 2.0**-k)) < 1e-15
+        assert np.min(np.abs(t - (0.4 - 0.1 * 2.0**-k))) < 1e-15
+    # where the segments' own samples are denser than the period, no period samples are added
+    inner = t[(t > 0.2) & (t < 0.2008)]
+    assert inner.size == 2 * 4 - 1
+
+
+def test_collocation_motion_is_the_solution_of_its_equation():
+    from scipy.integrate import solve_ivp
+
+    for a0, c0, kappa in [(0.7, 0.0, 5.0), (0.3, 0.2, -40.0), (-0.5, 0.3, 12.0), (1.0, 0.1, 1e-9)]:
+        tau = np.linspace(0.0, 0.2, 7)
+        ref = solve_ivp(lambda t, y: [y[1], a0 + kappa * y[0]], (0, 0.2), [0.0, c0],
+                        t_eval=tau, rtol=1e-12, atol=1e-14).y
+        sigma, sd, sdd = collocation_motion(a0, c0, kappa, tau)
+        np.testing.assert_allclose(sigma, ref[0], atol=1e-12)
+        np.testing.assert_allclose(sd, ref[1], atol=1e-11)
+        np.testing.assert_allclose(sdd, a0 + kappa * ref[0], atol=1e-11)
+
+
+def test_the_collocation_motion_ends_its_segment_on_the_next_grid_point():
+    ds = 0.01
+    for a0, c0, a1 in [(0.7, 0.0, 0.75), (0.3, 0.2, -0.1), (2.0, 0.1, 5.0)]:
+        s, a = np.array([0.0, ds]), np.array([a0, a1])
+        b = np.array([c0**2, c0**2 + ds * (a0 + a1)])
+        T = segment_durations(s, a, b)[0]
+        sigma, sd, sdd = collocation_motion(a0, c0, (a1 - a0) / ds, T)
+        assert sigma == pytest.approx(ds, rel=1e-12)
+        assert sd == pytest.approx(np.sqrt(b[1]), rel=1e-10)
+        assert sdd == pytest.approx(a1, rel=1e-10)
+
+
+def _s_ddot_error(result):
+    """max |s''(t) - a(s(t))| over the motion, a(s) the collocation's linear s'' (1/s^2)."""
+    u = result.time_scaling
+    t = np.linspace(0.0, result.traversal_time, 20001)
+    s = np.asarray(u.vector_values(t))[0]
+    sdd = np.asarray(u.MakeDerivative(2).vector_values(t))[0]
+    return float(np.max(np.abs(sdd - np.interp(s, result.s, result.a)))) / np.max(np.abs(result.a))
+
+
+def test_the_returned_motion_follows_the_collocation_between_grid_points(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=150)  # rest to rest, coarse: large kappa dt^2
+    assert _s_ddot_error(result) < 1e-4
+
+
+def test_the_reported_ratio_is_the_supremum_near_the_peak(m16ib, m16ib_path):
+    result = plan(m16ib, m16ib_path, num_points=120)
+    worst = result.verification.checks["torque"]
+    k = int(np.clip(np.searchsorted(result.t, worst.t), 1, result.t.size - 1))
+    t = np.linspace(result.t[max(k - 2, 0)], result.t[min(k + 1, result.t.size - 1)], 4001)
+    m = motion_at(m16ib, result.trajectory, result.time_scaling, m16ib_path, t)
+    fam = next(f for f in result.constraints if f.name == "torque")
+    brute = float(np.max(fam.ratios(m)))
+    assert brute <= worst.max_ratio + 1e-5
+
+
+def _taught_path(robot, seed):
+    lo, hi = robot.position_lower, robot.position_upper
+    rng = np.random.default_rng(1000 + seed)
+    K = int(rng.integers(40, 61))
+    W = 0.5 * (lo + hi) + rng.uniform(-0.25, 0.25, (K, robot.num_joints)) * (hi - lo)
+    return JointPath.from_waypoints(W)
+
+
+@pytest.mark.slow
+def test_long_taught_paths_plan_next_to_a_rest_end():
+    # 46 waypoints, t_f 21.7 s: "the planned path speed vanishes inside segment [0.9995, 1]"
+    # (the solver's residual of (8) put the root of b inside the rest end segment).
+    robot = Robot.bundled("puma560")
+    result = plan(robot, _taught_path(robot, 3), num_points=2000)
+    assert result.verification.passed
+    assert result.traversal_time == pytest.approx(21.66, rel=2e-3)
+
+
+@pytest.mark.slow
+def test_no_relaxation_round_where_the_gap_does_not_explain_the_excess():
+    # The first solve is 3.5 % over a torque limit between grid points with a relaxation gap of
+    # 1e-5: relaxation rounds moved t_f by 1e-6 and the excess not at all.
+    robot = Robot.bundled("puma560")
+    result = plan(robot, _taught_path(robot, 9), num_points=1000)
+    assert not result.repair.first_passed and result.verification.passed
+    assert result.repair.relaxation_rounds == 0 and result.repair.tightening_rounds >= 1
