@@ -151,7 +151,8 @@ SEARCH_GAIN = 1e-5
 SEARCH_ALWAYS = 4
 
 
-def sample_times(t_grid, *, per_segment: int = 4, control_period: float | None = None):
+def sample_times(t_grid, *, per_segment: int = 4, control_period: float | None = None,
+                 law_breaks=None):
     """The regular sample times of the dense verification (increasing; grid times included,
     repeated where a grid segment has zero length): ``per_segment`` uniform in time per grid
     segment; every ``control_period`` s from the start (the controller's rate; None: none) in
@@ -159,7 +160,11 @@ def sample_times(t_grid, *, per_segment: int = 4, control_period: float | None =
     :data:`END_SEGMENT_SAMPLES` per segment in the two segments at each end; and in the two end
     segments T_seg 2^-k from the end (k = 1 .. :data:`GRADED_LEVELS`), where a motion that leaves
     or reaches rest (or a slow boundary speed) changes fastest: s' grows like the square root of
-    the distance from a rest end, and the end segments are the longest of the motion in time."""
+    the distance from a rest end, and the end segments are the longest of the motion in time;
+    and, given the time law's ``law_breaks`` (``time_scaling.get_segment_times()``), the breaks
+    and midpoints of its sub-pieces, which it adds where s'' changes fast inside a segment
+    (:mod:`drake_topt.time_law`: there the torque can rise and fall between the per-segment
+    samples, seen 1.0017 of a PUMA 560 limit between two samples at 0.998 and 0.992)."""
     t_grid = np.asarray(t_grid, float)
     frac = np.arange(per_segment) / per_segment
     dt = np.diff(t_grid)
@@ -176,6 +181,11 @@ def sample_times(t_grid, *, per_segment: int = 4, control_period: float | None =
     extra.append((t_grid[ends, None] + dt[ends, None] * fine[None, :]).ravel())
     graded = 2.0 ** -np.arange(1, GRADED_LEVELS + 1)
     extra += [t0 + dt[0] * graded, tf - dt[-1] * graded]
+    if law_breaks is not None and len(law_breaks) > t_grid.size:
+        # the time law's sub-pieces (where s'' changes fast inside a segment): their breaks and
+        # midpoints
+        tb = np.asarray(law_breaks, float)
+        extra += [tb, 0.5 * (tb[:-1] + tb[1:])]
     extra = _new_times(t, np.concatenate(extra))
     return np.sort(np.concatenate([t, extra]), kind="stable")
 
@@ -224,7 +234,9 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
     are increasing; ``grid_index`` locates the grid points among them.
     """
     ev = _Evaluator(trajectory, time_scaling, path)
-    t = sample_times(t_grid, per_segment=per_segment, control_period=control_period)
+    t = sample_times(t_grid, per_segment=per_segment, control_period=control_period,
+                     law_breaks=(time_scaling.get_segment_times()
+                                 if hasattr(time_scaling, "get_segment_times") else None))
     values = ev(t)
     extra, forced = _path_event_times(path, time_scaling, t, values[4], values[5], ev.derivatives)
     if extra.size:
