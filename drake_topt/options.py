@@ -13,6 +13,8 @@ import math
 import numbers
 import typing
 
+from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
+
 __all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
@@ -116,10 +118,14 @@ class PlanOptions:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     def replace(self, **changes) -> "PlanOptions":
-        """A copy with ``changes`` (``None`` values are ignored: "not given")."""
+        """A copy with ``changes`` (``None`` values are ignored: "not given").
+
+        ``torque_midpoints`` is the deprecated name of ``midpoint_rows`` (it warns; giving both
+        is a ``ValueError``)."""
         changes = {k: v for k, v in changes.items() if v is not None}
-        if "torque_midpoints" in changes:  # the keyword's historical name
-            changes["midpoint_rows"] = changes.pop("torque_midpoints")
+        if "torque_midpoints" in changes:
+            changes["midpoint_rows"] = torque_midpoints_as_midpoint_rows(
+                changes.pop("torque_midpoints"), changes.get("midpoint_rows"))
         unknown = sorted(set(changes) - set(self.field_names()))
         if unknown:
             raise ValueError(f"unknown plan options {unknown}; PlanOptions has "

@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.constraints import (AccelerationLimits, ConstraintFamily, PathData,
                                     families_from_keywords)
 from drake_topt.constraints.base import KnotDynamics, positive_number
@@ -36,10 +37,7 @@ from drake_topt.time_law import time_scaling
 from drake_topt.transcription import Grid, PaperObjective, SegmentObjective, TranscriptionProgram
 from drake_topt.verification import sample_motion, verify
 
-__all__ = ["plan", "OBJECTIVES", "PAPER_SMOOTH"]
-
-#: Objective discretizations by name.
-OBJECTIVES = {"segment": SegmentObjective, "paper": PaperObjective}
+__all__ = ["plan", "PAPER_SMOOTH"]
 
 #: Bisection steps on a boundary speed when the relaxation hid an infeasible problem.
 BISECTION_STEPS = 7
@@ -54,10 +52,23 @@ def _paper_smooth() -> dict:
     return bundled_robot_data("m16ib").smooth.plan_keywords()
 
 
-#: Section V of the paper for the bundled FANUC M-16iB (from ``models/m16ib/planning.yaml``):
-#: acceleration limits (rad/s^2) with the linear ramp (s_lo, s_hi) = (0.02, 0.98) and the
-#: total-jerk weight lambda = 0.02: ``plan(robot, path, **PAPER_SMOOTH)`` (six joints).
-PAPER_SMOOTH = _paper_smooth()
+def __getattr__(name):
+    """``PAPER_SMOOTH``: Section V of the paper for the bundled FANUC M-16iB (from
+    ``models/m16ib/planning.yaml``): acceleration limits (rad/s^2) with the linear ramp
+    (s_lo, s_hi) = (0.02, 0.98) and the total-jerk weight lambda = 0.02:
+    ``plan(robot, path, **PAPER_SMOOTH)`` (six joints).
+
+    Read on first access and kept (PEP 562), so that importing the package reads no files.
+    """
+    if name == "PAPER_SMOOTH":
+        value = globals()["PAPER_SMOOTH"] = _paper_smooth()
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted({*globals(), "PAPER_SMOOTH"})
+
 
 #: Which limit keywords build which family (a family in ``constraints=`` of the same name replaces
 #: the keyword's family when these keywords are left at their defaults).
@@ -104,10 +115,11 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          cartesian_frame=None, motor_torque_limits=None, torque_rate_limits=None,
          num_points: int | None = None, solver: str | None = None, objective: str | None = None,
          alpha: float | None = None, friction: bool | None = None,
-         torque_midpoints: bool | None = None, s_ddot_regularization: float | None = None,
+         midpoint_rows: bool | None = None, s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
          verify_tolerance: float | None = None, max_rounds: int | None = None,
-         repair: bool | None = None, row_screening: bool | str | None = None) -> PlanResult:
+         repair: bool | None = None, row_screening: bool | str | None = None,
+         torque_midpoints: bool | None = None) -> PlanResult:
     """Plan the time-optimal motion of ``robot`` along ``path`` under the complete model (1).
 
     Args:
@@ -138,9 +150,10 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         torque_rate_limits: |d tau_i / dt| <= r_i, (n,) or one number, N m/s, link side; None: off.
 
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
-    ``solver``, ``objective``, ``alpha``, ``friction``, ``torque_midpoints`` (the field
-    ``midpoint_rows``), ``s_ddot_regularization``, ``fallback``, ``verify_samples``,
-    ``verify_tolerance``, ``max_rounds``, ``repair``, ``row_screening``.
+    ``solver``, ``objective``, ``alpha``, ``friction``, ``midpoint_rows``,
+    ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
+    ``max_rounds``, ``repair``, ``row_screening``. ``torque_midpoints`` is the deprecated name
+    of ``midpoint_rows`` (it warns; giving both is a ``ValueError``).
 
     The guarantee (``repair=True``, the default): the result is returned only when its dense
     verification against the complete model (1) passes for every family at ``verify_tolerance``.
@@ -166,9 +179,11 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     if options is not None and not isinstance(options, PlanOptions):
         raise ValueError(f"options must be a PlanOptions (e.g. PlanOptions(**{{...}})), got "
                          f"{type(options).__name__}")
+    if torque_midpoints is not None:
+        midpoint_rows = torque_midpoints_as_midpoint_rows(torque_midpoints, midpoint_rows)
     opts = (options or PlanOptions()).replace(
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
-        torque_midpoints=torque_midpoints, s_ddot_regularization=s_ddot_regularization,
+        midpoint_rows=midpoint_rows, s_ddot_regularization=s_ddot_regularization,
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
         max_rounds=max_rounds, repair=repair, row_screening=row_screening)
     limits = dict(torque_lower=torque_lower, torque_upper=torque_upper,

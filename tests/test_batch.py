@@ -427,6 +427,10 @@ tasks:
     ("tasks: [{name: a, path_file: x.csv, export: ../a.csv}]", "plain relative file name"),
     ("defaults: {period: 0}\ntasks: [{name: a}]", "defaults: period must be a finite number"),
     ("tasks: [{name: a, period: fast}]", "task 'a': period must be a finite number"),
+    ("robot: m16ib\ntasks: [{name: a}]\nrobot: puma560\n",
+     "key 'robot' is given twice (lines 1 and 3)"),
+    ("tasks:\n  - name: a\n    jerk_weight: 0.0\n    jerk_weight: 0.02\n",
+     "key 'jerk_weight' is given twice (lines 3 and 4)"),
 ])
 def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):
     from drake_topt.cli import main
@@ -435,6 +439,41 @@ def test_cli_batch_bad_tasks_file(tmp_path, capsys, text, message):
     assert main(["batch", str(tmp_path / "tasks.yaml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("drake-topt: error: ") and message in err[-1]
+
+
+@pytest.mark.parametrize("text, key, lines", [
+    ("defaults:\n  period: 0.002\n  period: 0.004\ntasks: [{name: a}]\n", "period", (2, 3)),
+    ("defaults:\n  options: {num_points: 80, num_points: 90}\ntasks: [{name: a}]\n",
+     "num_points", (2, 2)),
+    ("tasks:\n  - name: a\n  - name: b\n    options:\n      repair: false\n"
+     "      repair: true\n", "repair", (5, 6)),
+    ("tasks:\n  - name: a\n    acceleration_ramp: !PowerRamp\n      exponent: 0.5\n"
+     "      exponent: 0.3\n", "exponent", (4, 5)),
+    ("tasks:\n  - name: a\n    name: b\n", "name", (2, 3)),
+])
+def test_a_tasks_file_with_a_key_given_twice_is_refused(tmp_path, text, key, lines):
+    """At any level (top, defaults, a task, its options, a tagged ramp), naming the key and its
+    two lines; the last value used to win silently."""
+    from drake_topt.batch.tasks_file import load_tasks_file
+
+    f = tmp_path / "tasks.yaml"
+    f.write_text(text)
+    where = f"lines {lines[0]} and {lines[1]}" if lines[0] != lines[1] else f"line {lines[0]}"
+    with pytest.raises(ValueError) as info:
+        load_tasks_file(f)
+    assert str(info.value).startswith(f"tasks file {f}: key '{key}' is given twice (")
+    assert where in str(info.value)
+
+
+def test_a_tasks_file_may_merge_and_override(tmp_path):
+    from drake_topt.batch.tasks_file import load_tasks_file
+
+    f = tmp_path / "tasks.yaml"
+    f.write_text("defaults:\n  options: &coarse {num_points: 50, friction: false}\n"
+                 "tasks:\n  - name: a\n    waypoints: [[0, 0, 0, 0, 0, 0], [0.1, 0, 0, 0, 0, 0]]\n"
+                 "    options: {<<: *coarse, num_points: 70}\n")
+    (task,) = load_tasks_file(f)
+    assert (task.problem.options.num_points, task.problem.options.friction) == (70, False)
 
 
 @needs_dask

@@ -295,3 +295,58 @@ def test_problem_files_of_the_wrong_form_give_one_line_errors(tmp_path):
     with pytest.raises(ValueError, match="num_points") as info:
         load_problem(f)
     assert "go under" not in str(info.value)  # it is under options: already
+
+
+# ---------------------------------------------------------------------------- duplicated keys
+@pytest.mark.parametrize("text, key, lines", [
+    ("robot: m16ib\njerk_weight: 0.0\ns_dot_end: 0.0\njerk_weight: 0.02\n", "jerk_weight", (2, 4)),
+    ("options:\n  num_points: 100\n  friction: false\n  num_points: 300\n", "num_points", (2, 4)),
+    ("robot:\n  model: arm.urdf\n  package_map: {pkg: a, pkg: b}\n", "pkg", (3, 3)),
+    ("acceleration_ramp: !LinearRamp\n  s_lo: 0.02\n  s_lo: 0.98\n", "s_lo", (2, 3)),
+    ("waypoints: [[0, 1], [1, 2]]\noptions: {solver: scs}\nwaypoints: [[0, 1], [2, 3]]\n",
+     "waypoints", (1, 3)),
+])
+def test_a_problem_file_with_a_key_given_twice_is_refused(tmp_path, text, key, lines):
+    """At any level (top, options, a robot mapping's package_map, a tagged ramp), naming the key
+    and its two lines: the last value used to win silently."""
+    from drake_topt.config import load_problem
+
+    f = tmp_path / "problem.yaml"
+    f.write_text(text)
+    where = f"lines {lines[0]} and {lines[1]}" if lines[0] != lines[1] else f"line {lines[0]}"
+    with pytest.raises(ValueError) as info:
+        load_problem(f)
+    assert str(info.value).startswith(f"problem file {f}: key '{key}' is given twice (")
+    assert where in str(info.value) and "\n" not in str(info.value)
+
+
+def test_the_cli_refuses_a_key_given_twice_in_one_line(tmp_path, capsys):
+    assert main(["plan", "--print-example"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    first = next(i for i, ln in enumerate(lines) if ln.startswith("  num_points:")) + 1
+    last = next(i for i, ln in enumerate(lines) if ln.startswith("  local_repair:")) + 1
+    lines.insert(last, "  num_points: 300")  # after the last field of options:, line last + 1
+    problem = tmp_path / "dup.yaml"
+    problem.write_text("\n".join(lines) + "\n")
+    assert main(["plan", str(problem), "--out", str(tmp_path / "o"), "--no-toppra"]) == 2
+    line = _one_error_line(capsys)
+    assert line == (f"drake-topt: error: problem file {problem}: key 'num_points' is given twice "
+                    f"(lines {first} and {last + 1})")
+    assert not (tmp_path / "o").exists()
+
+
+def test_merged_mappings_may_override_keys(tmp_path):
+    """YAML merge keys (``<<: *anchor``) are not duplicates: a mapping overrides what it merges;
+    only each mapping's own keys must be unique."""
+    from drake_topt.config import DuplicateKeyError, check_unique_keys, load_problem
+
+    f = tmp_path / "p.yaml"
+    f.write_text("_coarse: &coarse {num_points: 50, friction: false}\n"
+                 "options:\n  <<: *coarse\n  num_points: 80\n")
+    assert load_problem(f).options.num_points == 80
+    check_unique_keys("_a: &a {x: 1}\n_b: &b {<<: *a, x: 2}\nc: {<<: *b, x: 3}\n")
+    with pytest.raises(DuplicateKeyError, match=r"key 'q' is given twice \(both on line 1\)"):
+        check_unique_keys("<<: {q: 1, q: 2}\n")  # the merged mapping's own keys
+    with pytest.raises(DuplicateKeyError) as info:
+        check_unique_keys("x:\n  - {p: 1}\n  - p: 1\n    r: 0\n    p: 2\n")  # in a sequence
+    assert (info.value.key, info.value.lines) == ("p", (3, 5))

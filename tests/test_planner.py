@@ -573,3 +573,102 @@ def test_the_knot_reduction_does_not_depend_on_the_order_of_the_families(m16ib):
     assert acceleration_first.solver.num_constraint_rows == torque_first.solver.num_constraint_rows
     assert acceleration_first.traversal_time == pytest.approx(torque_first.traversal_time,
                                                               rel=1e-9)
+
+
+# ---------------------------------------------------------------------------- public names
+def test_torque_midpoints_is_the_deprecated_name_of_midpoint_rows(one_joint):
+    from drake_topt._deprecation import DrakeToptDeprecationWarning
+    from drake_topt.options import PlanOptions
+
+    robot, path, _ = one_joint
+    kw = dict(num_points=40)
+    match = (r"torque_midpoints is deprecated; use midpoint_rows .* removed from drake_topt on "
+             r"or after 2027-06-01\.")
+    with pytest.warns(DeprecationWarning, match=match) as record:
+        old = plan(robot, path, torque_midpoints=False, **kw)
+    ours = [w for w in record if issubclass(w.category, DrakeToptDeprecationWarning)]
+    assert len(ours) == 1 and ours[0].filename == __file__  # it points at the caller's line
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DrakeToptDeprecationWarning)  # the new name is quiet
+        new = plan(robot, path, midpoint_rows=False, **kw)
+        assert PlanOptions().replace(midpoint_rows=False) == PlanOptions(midpoint_rows=False)
+    assert old.options["midpoint_rows"] is False and old.options == new.options
+    assert old.traversal_time == new.traversal_time
+    with pytest.raises(ValueError, match="not both"):
+        plan(robot, path, torque_midpoints=True, midpoint_rows=True, **kw)
+
+    with pytest.warns(DeprecationWarning, match=match) as record:
+        options = PlanOptions().replace(torque_midpoints=False, num_points=50)
+    assert options == PlanOptions(midpoint_rows=False, num_points=50)
+    assert [w.filename for w in record if w.category is DrakeToptDeprecationWarning] == [__file__]
+    with pytest.raises(ValueError, match="not both"):
+        PlanOptions().replace(torque_midpoints=False, midpoint_rows=False)
+
+
+def test_dead_names_are_gone():
+    from drake_topt import planner
+    from drake_topt.systems.coulomb_friction import CoulombFriction
+
+    assert not hasattr(planner, "OBJECTIVES") and "OBJECTIVES" not in planner.__all__
+    assert not hasattr(Robot, "can_make_plant")
+    assert not hasattr(CoulombFriction, "friction_torque")
+
+
+_IMPORT_PROBE = r"""
+import builtins, io, json, pathlib
+
+opened = []
+_open = builtins.open
+
+
+def spy(file, *args, **kwargs):
+    opened.append(str(file))
+    return _open(file, *args, **kwargs)
+
+
+builtins.open = io.open = spy
+for name in ("open", "read_text", "read_bytes"):
+    def wrap(original):
+        def method(self, *args, **kwargs):
+            opened.append(str(self))
+            return original(self, *args, **kwargs)
+        return method
+    setattr(pathlib.Path, name, wrap(getattr(pathlib.Path, name)))
+
+import drake_topt
+import drake_topt.planner
+package = str(pathlib.Path(drake_topt.__file__).parent)
+at_import = list(opened)
+cached_before = "PAPER_SMOOTH" in vars(drake_topt.planner)
+from drake_topt.planner import PAPER_SMOOTH
+first = opened[len(at_import):]
+again = drake_topt.planner.PAPER_SMOOTH
+print(json.dumps({"package": package, "at_import": at_import, "first": first,
+                  "later": opened[len(at_import) + len(first):], "cached_before": cached_before,
+                  "same": again is PAPER_SMOOTH, "cached": "PAPER_SMOOTH" in vars(drake_topt.planner),
+                  "jerk_weight": PAPER_SMOOTH["jerk_weight"]}))
+"""
+
+
+def test_importing_the_package_reads_no_files_and_paper_smooth_is_read_once():
+    """``import drake_topt`` opens no model or data file (no .yaml, .urdf, nothing of the
+    package or its bundled models); ``PAPER_SMOOTH`` reads ``planning.yaml`` on first access
+    (PEP 562) and is kept."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from drake_topt.robot import bundled_model_path
+
+    out = subprocess.run([sys.executable, "-c", _IMPORT_PROBE], capture_output=True, text=True,
+                         check=True, timeout=300)
+    probe = json.loads(out.stdout.strip().splitlines()[-1])
+    models = str(Path(bundled_model_path("m16ib")).resolve().parent.parent)
+    data_files = (".yaml", ".yml", ".urdf", ".sdf", ".xacro", ".xml", ".csv", ".npz")
+    read = [f for f in probe["at_import"] if f.endswith(data_files)
+            or str(Path(f).resolve()).startswith((probe["package"], models))]
+    assert read == []
+    assert not probe["cached_before"] and probe["cached"] and probe["same"]
+    assert [Path(f).name for f in probe["first"]] == ["planning.yaml"] and probe["later"] == []
+    assert probe["jerk_weight"] == 0.02

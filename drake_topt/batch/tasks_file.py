@@ -107,20 +107,26 @@ def load_tasks_file(path) -> list:
     in, unique and usable as folder names; relative paths taken relative to the file).
 
     Raises:
-        ValueError: the file is missing or malformed (with its line), has no tasks, a field is
-            unknown or of the wrong type (naming the task and the field), a task name is repeated
-            or not a plain folder name, or a robot model file does not exist.
+        ValueError: the file is missing or malformed (with its line), gives a key twice in one
+            mapping (naming it and its two lines), has no tasks, a field is unknown or of the
+            wrong type (naming the task and the field), a task name is repeated or not a plain
+            folder name, or a robot model file does not exist.
     """
     import yaml
     from pydrake.common.yaml import yaml_load_data
 
-    from drake_topt.config import PlanProblem, _yaml_error_text, resolve_relative_paths
+    from drake_topt.config import (DuplicateKeyError, PlanProblem, _yaml_error_text,
+                                   check_unique_keys, resolve_relative_paths)
 
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"tasks file not found: {path}")
     try:
-        raw = yaml_load_data(path.read_text())
+        text = path.read_text()
+        check_unique_keys(text)
+        raw = yaml_load_data(text)
+    except DuplicateKeyError as e:
+        raise ValueError(f"tasks file {path}: {e}") from None
     except yaml.YAMLError as e:
         raise ValueError(f"tasks file {path}: {_yaml_error_text(e)}") from None
     if not isinstance(raw, dict):

@@ -507,12 +507,6 @@ class Robot:
         """Motor-side torque limits ``R^-1 tau_max``, N m, motor side."""
         return self.torque_upper / np.abs(self.gear_ratio)
 
-    @property
-    def can_make_plant(self) -> bool:
-        """True when :meth:`make_plant` can rebuild this robot (False for a plant given to
-        :meth:`from_plant` without ``add_model``)."""
-        return self._model is not None
-
     def __repr__(self) -> str:
         return (f"Robot({self.name!r}, {self.num_joints} joints, tool frame {self.tool_frame!r}, "
                 f"from {self.source})")

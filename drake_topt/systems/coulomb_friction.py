@@ -82,7 +82,3 @@ class CoulombFriction(Diagram):
         self.set_name("coulomb_friction")
         self.state_input = self.GetInputPort("state")
         self.generalized_force_output = self.GetOutputPort("generalized_force")
-
-    def friction_torque(self, q_dot) -> np.ndarray:
-        """-Fc tanh(q_dot / v_eps), shape (n,) (or (K, n) for q_dot of shape (K, n)), N m."""
-        return -self.coulomb * np.tanh(np.asarray(q_dot, dtype=float) / self.velocity_smoothing)
