@@ -117,7 +117,8 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          alpha: float | None = None, friction: bool | None = None,
          midpoint_rows: bool | None = None, s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
-         verify_tolerance: float | None = None, max_rounds: int | None = None,
+         verify_tolerance: float | None = None, control_period: float | None = None,
+         max_rounds: int | None = None,
          repair: bool | None = None, row_screening: bool | str | None = None,
          torque_midpoints: bool | None = None) -> PlanResult:
     """Plan the time-optimal motion of ``robot`` along ``path`` under the complete model (1).
@@ -152,7 +153,9 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
     ``solver``, ``objective``, ``alpha``, ``friction``, ``midpoint_rows``,
     ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
-    ``max_rounds``, ``repair``, ``row_screening``. ``torque_midpoints`` is the deprecated name
+    ``control_period`` (s: the dense verification samples at least this densely, the rate at
+    which a controller receives the motion; default 1e-3), ``max_rounds``, ``repair``,
+    ``row_screening``. ``torque_midpoints`` is the deprecated name
     of ``midpoint_rows`` (it warns; giving both is a ``ValueError``).
 
     The guarantee (``repair=True``, the default): the result is returned only when its dense
@@ -185,7 +188,8 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
         midpoint_rows=midpoint_rows, s_ddot_regularization=s_ddot_regularization,
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
-        max_rounds=max_rounds, repair=repair, row_screening=row_screening)
+        control_period=control_period, max_rounds=max_rounds, repair=repair,
+        row_screening=row_screening)
     limits = dict(torque_lower=torque_lower, torque_upper=torque_upper,
                   velocity_limits=velocity_limits, acceleration_limits=acceleration_limits,
                   acceleration_ramp=acceleration_ramp, jerk_weight=jerk_weight,
@@ -744,6 +748,10 @@ def _locate_infeasibility(problem, data, stats) -> InfeasiblePathError:
 REST_B_FRACTION = 1e-2
 
 
+#: Below this fraction of s'' at the next grid point, s'' at a rest point counts as zero.
+REST_A_FRACTION = 1e-2
+
+
 def _collocate_near_rest(tp, a, b) -> None:
     """Make b consistent with a and (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), next to an end at
     rest, in place: from the rest end up to where b reaches :data:`REST_B_FRACTION` of its largest
@@ -819,9 +827,12 @@ def _time_law(problem: _Problem, tp, result, stats) -> _GridSolution:
     _collocate_near_rest(tp, a, b)
     u0, u1 = problem.path.parameter_interval
     # A ramp pins q'' = 0 at the ends; at a rest end that is a = 0 (a zero-acceleration start).
+    # Without a ramp, an s'' at the rest point that (nearly) vanishes leaves rest the same way:
+    # the collocation's time to leave it is then infinite (or badly resolved), and the end
+    # segment is timed as under the ramp (time_law.REST_END_KAPPA).
     ramped = any(getattr(f, "ramp", None) is not None for f in problem.families)
-    rest_start = ramped and tp.rest_start
-    rest_end = ramped and tp.rest_end
+    rest_start = tp.rest_start and (ramped or a[0] <= REST_A_FRACTION * abs(a[1]))
+    rest_end = tp.rest_end and (ramped or -a[-1] <= REST_A_FRACTION * abs(a[-2]))
     if rest_start:
         a[0] = 0.0
     if rest_end:

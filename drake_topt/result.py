@@ -28,9 +28,10 @@ class PlanResult:
         torque: tau(t), N m, link side, an n x 1 ``PiecewisePolynomial`` (built on first use, about
             40 ms at N = 1200, from ``robot``, ``path`` and ``time_scaling``): the torque of the
             complete model (1) of ``trajectory`` itself, not an interpolation of ``tau`` (it
-            equals ``tau`` at the grid points, up to rounding), within 1e-6 of the robot's
-            max(|torque_lower|, |torque_upper|) of each joint at every time
-            (:func:`~drake_topt.torque_trajectory.torque_trajectory`).
+            equals ``tau`` at the grid points, up to rounding), built to 1e-6 of the robot's
+            max(|torque_lower|, |torque_upper|) of each joint, checked where each piece's
+            interpolation error peaks (:func:`~drake_topt.torque_trajectory.torque_trajectory`,
+            whose record keeps the largest error it found).
             It breaks at every grid time, path break and Coulomb reversal (where a joint's h'
             changes sign and tau jumps by 2 Fc); each piece is exact up to its ends, so at a jump
             the value is the right-hand one and the left-hand one is the limit from the left. At

@@ -14,7 +14,7 @@ sigma = s - s_j obeys the linear equation sigma'' = a_j + kappa_j sigma, kappa_j
 a_j) / ds_j, with sigma(0) = 0 and sigma'(0) = sqrt(b_j) (:func:`collocation_motion`). s(t) is
 the quintic Hermite interpolant of (s, s', s'') of that motion at the grid times t_k and, in
 every segment where one quintic would not follow it to about 1e-6 of s'' (z_j = kappa_j dt_j^2
-above :data:`SUBDIVIDE_Z`, which always holds next to a rest end, where b is small), at
+above :data:`SUBDIVIDE_Z`, as next to a rest end, where b is small, unless s'' is constant), at
 sub-break times inside the segment as well: C2, matching the plan at every grid point, and the
 motion that the rows of the program describe (next to a rest end a single quintic had a third
 derivative of its own at the rest point, and its torque left the collocation's by several per
@@ -45,6 +45,7 @@ REST_END_KAPPA = 3.5
 #: term a quintic misses is a_j kappa^2 t^6 / 720, so one sub-piece follows s'' to ~z^2 / 30.
 SUBDIVIDE_Z = 1e-3
 MAX_SUBPIECES = 64
+Z_MAX = 400.0
 
 
 def _stumpff(z):
@@ -57,7 +58,7 @@ def _stumpff(z):
     C[small] = 0.5 + x / 24.0 + x**2 / 720.0 + x**3 / 40320.0
     S[small] = 1.0 + x / 6.0 + x**2 / 120.0 + x**3 / 5040.0
     pos, neg = ~small & (z > 0), ~small & (z < 0)
-    r = np.sqrt(np.minimum(z[pos], 1e4))
+    r = np.sqrt(z[pos])
     C[pos], S[pos] = (np.cosh(r) - 1.0) / r**2, np.sinh(r) / r
     r = np.sqrt(-z[neg])
     C[neg], S[neg] = (1.0 - np.cos(r)) / r**2, np.sin(r) / r
@@ -171,7 +172,9 @@ def _with_sub_breaks(t, s, a, b, lo, hi):
     z = np.abs(kappa) * dt**2
     pieces = np.ones(dt.size, dtype=int)
     inner = np.arange(dt.size)
-    kept = (inner >= lo) & (inner < hi) & (ds > 0) & (z > SUBDIVIDE_Z)
+    # above Z_MAX the closed form's cosh (e^sqrt(z) / 2) costs its digits in cancellation: such
+    # a segment keeps its single quintic
+    kept = (inner >= lo) & (inner < hi) & (ds > 0) & (z > SUBDIVIDE_Z) & (z < Z_MAX)
     pieces[kept] = np.minimum(np.ceil(np.sqrt(z[kept] / SUBDIVIDE_Z)), MAX_SUBPIECES)
     if not np.any(pieces > 1):
         return t, s, c, a

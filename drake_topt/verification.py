@@ -142,7 +142,7 @@ GRADED_LEVELS = 12
 SEARCH_ABOVE = 0.99
 #: That search evaluates SEARCH_POINTS times across the bracket (two sample intervals), then
 #: across the two spacings around the best one, SEARCH_STAGES times in all: the last spacing is
-#: (SEARCH_POINTS + 1)^-SEARCH_STAGES (1e-3) of the bracket.
+#: 2^(SEARCH_STAGES - 1) (SEARCH_POINTS + 1)^-SEARCH_STAGES (4e-3) of the bracket.
 SEARCH_POINTS = 9
 SEARCH_STAGES = 3
 #: A local maximum is searched when the parabola through it and its neighbours rises above it
@@ -181,7 +181,7 @@ def sample_times(t_grid, *, per_segment: int = 4, control_period: float | None =
     extra.append((t_grid[ends, None] + dt[ends, None] * fine[None, :]).ravel())
     graded = 2.0 ** -np.arange(1, GRADED_LEVELS + 1)
     extra += [t0 + dt[0] * graded, tf - dt[-1] * graded]
-    if law_breaks is not None and len(law_breaks) > t_grid.size:
+    if law_breaks is not None:
         # the time law's sub-pieces (where s'' changes fast inside a segment): their breaks and
         # midpoints
         tb = np.asarray(law_breaks, float)
@@ -541,7 +541,7 @@ def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
     controller receives at that rate) where those are sparser than that; 16 per segment in the
     two segments at each end and T_seg 2^-k (k = 1..12) from each end; every break of the path;
     both sides of every Coulomb reversal; and for each family whose ratio is pointwise and cheap (torque, motor torque,
-    velocity, acceleration), the largest ratio found by a search in time (a zoom to 1e-3 of the
+    velocity, acceleration), the largest ratio found by a search in time (a zoom to 4e-3 of the
     bracket) between the neighbours of every sampled local maximum above 0.99 whose parabola
     through its neighbours rises more than 1e-5 above it (and of its 4 largest local maxima).
     Between the samples nothing is proven: where the ratio is smooth (the torque is C0 and

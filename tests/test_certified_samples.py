@@ -99,3 +99,26 @@ def test_no_relaxation_round_where_the_gap_does_not_explain_the_excess():
     result = plan(robot, _taught_path(robot, 9), num_points=1000)
     assert not result.repair.first_passed and result.verification.passed
     assert result.repair.relaxation_rounds == 0 and result.repair.tightening_rounds >= 1
+
+
+def test_a_rest_end_with_zero_path_acceleration_is_timed_as_leaving_rest_smoothly():
+    # s'' = 0 at a rest point without a ramp: the collocation's time to leave rest is infinite
+    # (b ~ theta^2), and the quadrature returned a finite, made-up duration. It is timed as under
+    # the ramp (time_law.REST_END_KAPPA): the end segment takes KAPPA ds / s'(s_1).
+    from drake_topt.time_law import REST_END_KAPPA, time_scaling
+
+    N = 41
+    s = np.linspace(0.0, 1.0, N)
+    a = np.full(N, 2.0)
+    a[0] = 0.0
+    b = np.concatenate([[0.0], np.cumsum(np.diff(s) * (a[:-1] + a[1:]))])
+    t, u = time_scaling(s, a, b, rest_start=True)
+    assert t[1] == pytest.approx(REST_END_KAPPA * s[1] / np.sqrt(b[1]))
+    assert u.value(t[1])[0, 0] == pytest.approx(s[1])
+
+
+def test_plan_takes_control_period_as_a_keyword(m16ib, m16ib_path):
+    coarse = plan(m16ib, m16ib_path, num_points=60, control_period=0.5)
+    fine = plan(m16ib, m16ib_path, num_points=60)
+    assert coarse.options["control_period"] == 0.5 and fine.options["control_period"] == 1e-3
+    assert fine.verification.num_samples > coarse.verification.num_samples
