@@ -237,13 +237,21 @@ def _needs(result, what):
 
 
 def _stream(result, period) -> _Stream:
-    """The stream's samples at ``period`` (checked), the hold sample of a rest end included."""
+    """The stream's samples at ``period`` (checked), the hold sample of a rest end included;
+    made once per result and period (the check and every export share it)."""
+    _needs(result, "a stream")
+    ns = check_period(period, float(result.traversal_time))
+    cache = result.__dict__.setdefault("_streams", {})
+    if ns not in cache:
+        cache[ns] = _make_stream(result, ns)
+    return cache[ns]
+
+
+def _make_stream(result, ns) -> _Stream:
     from drake_topt.path_dynamics import static_torque
     from drake_topt.verification import DenseMotion, motion_at
 
-    _needs(result, "a stream")
     t_f = float(result.traversal_time)
-    ns = check_period(period, t_f)
     t_f_ns = t_f * _NS
     # Samples inside the motion: k * period < t_f, with 1e-6 of a period of slack, so that a t_f
     # on a multiple of the period (up to rounding) is not sampled twice.
@@ -270,8 +278,9 @@ def _stream(result, period) -> _Stream:
 
 
 def _as_dict(result, st: _Stream) -> dict:
-    m = st.motion
-    data = {"t": m.t, "t_ns": st.t_ns, "q": m.q, "qd": m.v, "qdd": m.vdot, "tau": m.tau}
+    m = st.motion  # copies: the stream is shared by later calls
+    data = {"t": m.t.copy(), "t_ns": st.t_ns.copy(), "q": m.q.copy(), "qd": m.v.copy(),
+            "qdd": m.vdot.copy(), "tau": m.tau.copy()}
     if result.robot.has_gears:
         data["motor_tau"] = m.tau / np.asarray(result.robot.gear_ratio, float)
     return data
@@ -281,12 +290,8 @@ def _uniform(result, num) -> dict:
     """``num`` uniform samples over [0, t_f] (both ends), not a stream: no padding, no check."""
     if isinstance(num, bool) or not isinstance(num, numbers.Integral) or num < 2:
         raise ValueError(f"num must be an integer >= 2, got {num!r}")
+    _needs(result, "samples")
     t = np.linspace(0.0, result.traversal_time, int(num))
-    if result.robot is None or result.path is None:  # a record without them: the planned torque
-        values = lambda traj: np.asarray(traj.vector_values(t)).T  # noqa: E731
-        return {"t": t, "q": values(result.trajectory),
-                "qd": values(result.trajectory.MakeDerivative(1)),
-                "qdd": values(result.trajectory.MakeDerivative(2)), "tau": values(result.torque)}
     from drake_topt.verification import motion_at
 
     m = motion_at(result.robot, result.trajectory, result.time_scaling, result.path, t)
