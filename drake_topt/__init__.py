@@ -22,7 +22,23 @@ from drake_topt.robot import Robot
 from drake_topt.simulation import (DeflectionCompensation, FlexibleRobotSystems, SimulationResult,
                                    add_flexible_robot, simulate)
 from drake_topt.plotting import plot_simulation
-from drake_topt.verification import PlanVerificationWarning
+from drake_topt.verification import PlanVerificationWarning, Verification
+from drake_topt.constraints.base import LimitCheck
+from drake_topt.repair import RepairRecord
+from drake_topt.stream import StreamCheck
+from drake_topt.toppra_check import compare_with_toppra
+from drake_topt.robot_spec import RobotSpec
+from drake_topt.config import PlanProblem
+
+
+def __getattr__(name):
+    """``PAPER_SMOOTH`` (the paper's Section V settings for the bundled m16ib) is read from its
+    model folder on first use, so that importing the package reads no file."""
+    if name == "PAPER_SMOOTH":
+        from drake_topt import planner
+
+        return planner.PAPER_SMOOTH
+    raise AttributeError(f"module 'drake_topt' has no attribute {name!r}")
 
 __all__ = [
     "Robot",
@@ -57,6 +73,14 @@ __all__ = [
     "SimulationError",
     "PlanVerificationError",
     "PlanVerificationWarning",
+    "Verification",
+    "LimitCheck",
+    "RepairRecord",
+    "StreamCheck",
+    "compare_with_toppra",
+    "RobotSpec",
+    "PlanProblem",
+    "PAPER_SMOOTH",
     "SimulationDivergedError",
     "SimulationTimeoutError",
 ]
