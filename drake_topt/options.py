@@ -9,11 +9,10 @@ No ``from __future__ import annotations``: ``pydrake.common.yaml`` reads the fie
 """
 
 import dataclasses
-import math
-import numbers
 import typing
 
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
+from drake_topt.validation import integer, nonnegative, positive
 
 __all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES"]
 
@@ -23,23 +22,9 @@ SOLVER_NAMES = ("clarabel", "scs")
 OBJECTIVE_NAMES = ("segment", "paper")
 
 
-def _check_int(value, what, low, high=None):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise ValueError(f"{what} must be an integer >= {low}, got {value!r}")
-    if high is not None and value > high:
-        raise ValueError(f"{what} must be at most {high:,}, got {value:,}")
-
-
 #: The largest grid ``plan()`` accepts (its coefficients alone take N x n x 7 floats, and Clarabel
 #: needs about 50 ms per iteration at N = 4800 on a 2-core machine).
 MAX_NUM_POINTS = 1_000_000
-
-
-def _check_real(value, what, *, positive=False):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
-            or value < 0 or (positive and value == 0):
-        raise ValueError(f"{what} must be a finite number {'>' if positive else '>='} 0, got "
-                         f"{value!r}")
 
 
 @dataclasses.dataclass
@@ -86,12 +71,12 @@ class PlanOptions:
         self.validate()
 
     def validate(self) -> None:
-        _check_int(self.num_points, "num_points", 4, MAX_NUM_POINTS)
-        _check_int(self.verify_samples, "verify_samples", 1)
-        _check_int(self.max_rounds, "max_rounds", 1)
-        _check_int(self.max_repair_rounds, "max_repair_rounds", 0)
-        _check_real(self.relaxation_gap_tolerance, "relaxation_gap_tolerance", positive=True)
-        _check_real(self.repair_improvement, "repair_improvement", positive=True)
+        integer(self.num_points, "num_points", minimum=4, maximum=MAX_NUM_POINTS)
+        integer(self.verify_samples, "verify_samples", minimum=1)
+        integer(self.max_rounds, "max_rounds", minimum=1)
+        integer(self.max_repair_rounds, "max_repair_rounds", minimum=0)
+        positive(self.relaxation_gap_tolerance, "relaxation_gap_tolerance")
+        positive(self.repair_improvement, "repair_improvement")
         for name in ("midpoint_rows", "friction", "fallback", "repair"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
@@ -106,12 +91,12 @@ class PlanOptions:
         if self.objective not in OBJECTIVE_NAMES:
             raise ValueError(f"unknown objective {self.objective!r}; choose one of "
                              f"{list(OBJECTIVE_NAMES)}")
-        _check_real(self.alpha, "alpha")
+        nonnegative(self.alpha, "alpha")
         if not (0.0 < self.alpha < 1.0):
             raise ValueError(f"alpha must be in (0, 1), got {self.alpha!r}")
-        _check_real(self.s_ddot_regularization, "s_ddot_regularization")
-        _check_real(self.verify_tolerance, "verify_tolerance")
-        _check_real(self.control_period, "control_period (s)", positive=True)
+        nonnegative(self.s_ddot_regularization, "s_ddot_regularization")
+        nonnegative(self.verify_tolerance, "verify_tolerance")
+        positive(self.control_period, "control_period (s)")
 
     @classmethod
     def field_names(cls) -> tuple:

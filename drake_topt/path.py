@@ -98,7 +98,7 @@ class JointPath:
         """
         from pydrake.trajectories import PiecewisePolynomial
 
-        from drake_topt.arrays import real_array
+        from drake_topt.validation import real_array
 
         Q = real_array(waypoints, "waypoints")
         if Q.ndim != 2 or Q.shape[0] < 2 or Q.shape[1] < 1:

@@ -21,7 +21,7 @@ import numpy as np
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.constraints import (AccelerationLimits, ConstraintFamily, PathData,
                                     families_from_keywords)
-from drake_topt.constraints.base import KnotDynamics, positive_number
+from drake_topt.constraints.base import KnotDynamics
 from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
 from drake_topt.constraints.keywords import LIMIT_KEYWORDS
 from drake_topt.errors import InfeasiblePathError, PlanVerificationError, SolverFailedError
@@ -35,6 +35,7 @@ from drake_topt.robot import Robot
 from drake_topt.solve import SolveStatus, attempts_for, solve_transcription
 from drake_topt.time_law import time_scaling
 from drake_topt.transcription import Grid, PaperObjective, SegmentObjective, TranscriptionProgram
+from drake_topt.validation import nonnegative
 from drake_topt.verification import sample_motion, verify
 
 __all__ = ["plan", "PAPER_SMOOTH"]
@@ -503,9 +504,8 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
     if path.num_joints != robot.num_joints:
         raise ValueError(f"the path has dimension {path.num_joints} but robot {robot.name!r} has "
                          f"{robot.num_joints} joints")
-    s_dot_start = positive_number(s_dot_start, "s_dot_start (path speed ds/dt, 1/s)",
-                                  allow_zero=True)
-    s_dot_end = positive_number(s_dot_end, "s_dot_end (path speed ds/dt, 1/s)", allow_zero=True)
+    s_dot_start = nonnegative(s_dot_start, "s_dot_start (path speed ds/dt, 1/s)")
+    s_dot_end = nonnegative(s_dot_end, "s_dot_end (path speed ds/dt, 1/s)")
     families = families_from_keywords(robot, **limits)
     extra = list(constraints or ())
     for fam in extra:

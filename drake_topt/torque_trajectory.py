@@ -370,13 +370,16 @@ class _Fitter:
         self.solve = np.linalg.inv(self.nodes[:, None] ** np.arange(degree + 1))
         self.check_basis = self.checks[:, None] ** np.arange(degree + 1)
         self.evaluations = 0
+        self._evaluator = None  # the motion's evaluator, made once for all rounds
 
     def _evaluate(self, t):
         """(non-Coulomb part of (1), sgn h') at the times ``t`` (any shape), each t.shape + (n,)."""
-        from drake_topt.verification import motion_at
+        from drake_topt.verification import MotionEvaluator
 
+        if self._evaluator is None:
+            self._evaluator = MotionEvaluator(self.trajectory, self.time_scaling, self.path)
         flat, inverse = np.unique(t.ravel(), return_inverse=True)
-        m = motion_at(self.robot, self.trajectory, self.time_scaling, self.path, flat)
+        m = self._evaluator.motion(self.robot, flat)
         self.evaluations += flat.size
         smooth = m.tau - self.robot.coulomb * m.coulomb_sign
         shape = t.shape + (smooth.shape[1],)

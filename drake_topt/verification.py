@@ -17,8 +17,8 @@ import numpy as np
 
 from drake_topt.path_dynamics import inverse_dynamics
 
-__all__ = ["DenseMotion", "Verification", "sample_motion", "sample_times", "motion_at", "verify",
-           "PlanVerificationWarning", "FIGURE_FIELDS"]
+__all__ = ["DenseMotion", "Verification", "MotionEvaluator", "sample_motion", "sample_times",
+           "motion_at", "verify", "PlanVerificationWarning", "FIGURE_FIELDS"]
 
 
 class PlanVerificationWarning(UserWarning):
@@ -88,7 +88,7 @@ def _composed(path, time_scaling, t, derivatives):
     return h0, v, vdot, jerk, u, h1
 
 
-class _Evaluator:
+class MotionEvaluator:
     """The returned motion q(t) = h(u(t)) at any times: (q, v, vdot, jerk, s, sgn h'(s)), each
     (K, n) but s (K,); jerk is ``None`` where the path or the time scaling has no derivatives.
 
@@ -233,7 +233,7 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
     ``trajectory`` is h(u(t)) for the ``path`` h and the ``time_scaling`` u(t). The sample times
     are increasing; ``grid_index`` locates the grid points among them.
     """
-    ev = _Evaluator(trajectory, time_scaling, path)
+    ev = MotionEvaluator(trajectory, time_scaling, path)
     t = sample_times(t_grid, per_segment=per_segment, control_period=control_period,
                      law_breaks=(time_scaling.get_segment_times()
                                  if hasattr(time_scaling, "get_segment_times") else None))
@@ -323,7 +323,7 @@ def motion_at(robot, trajectory, time_scaling, path, t) -> DenseMotion:
     of that motion with the Coulomb sign sgn h'(s) (its one-sided limit at a rest end), and s.
     No samples are added; ``grid_index`` is empty. This is what a controller that receives the
     motion at those times is sent."""
-    return _Evaluator(trajectory, time_scaling, path).motion(robot, t)
+    return MotionEvaluator(trajectory, time_scaling, path).motion(robot, t)
 
 
 #: The samples beside a Coulomb reversal sit this fraction of their sample interval from it.

@@ -405,6 +405,20 @@ def test_from_plant_reads_the_plant_and_takes_overrides():
         Robot.from_plant(floating)
 
 
+def test_from_plant_refuses_bad_arguments_with_value_error():
+    """Each of these was a TypeError (from pydrake's bindings or from calling add_model)."""
+    plant = _user_plant()
+    for kw, match in ((dict(model_instance="abc"), "model_instance must be a ModelInstanceIndex"),
+                      (dict(model_instance=99), r"model_instance .* 0 to 2\), got 99"),
+                      (dict(model_instance=True), "model_instance must be"),
+                      (dict(add_model=5), "add_model must be a callable"),
+                      (dict(name=5), "name must be a string or None, got 5"),
+                      (dict(tool_frame=5), "tool_frame must be a frame name")):
+        with pytest.raises(ValueError, match=match):
+            Robot.from_plant(plant, **kw)
+    assert Robot.from_plant(plant, 2).num_joints == 3  # the int of a ModelInstanceIndex
+
+
 def test_from_plant_with_add_model_rebuilds_with_overrides():
     plant = _user_plant()
     robot = Robot.from_plant(plant, add_model=_add_bare_arm, coulomb=[2.0, 3.0, 1.0],

@@ -679,6 +679,23 @@ def test_bundled_robot_with_its_own_rotor_inertia_keeps_the_bundled_drive():
     assert default_drive(Robot.bundled("m16ib")).motor_inertia == bundled.motor_inertia
 
 
+@pytest.mark.parametrize("kw, match", [
+    (dict(log_period="5"), "log_period must be finite and > 0 s, got '5'"),  # was a TypeError
+    (dict(log_period=None), "log_period must be finite and > 0 s, got None"),
+    (dict(hold_time=True), "hold_time must be finite and > 0 s, got True"),
+    (dict(hold_time=-1.0), "hold_time must be finite and > 0 s, got -1.0"),
+    (dict(coulomb_smoothing=float("nan")), "coulomb_smoothing must be finite and > 0 s"),
+    (dict(plant_time_step="0"), "plant_time_step must be finite and >= 0 s, got '0'"),
+])
+def test_add_flexible_robot_refuses_bad_times_with_value_error(kw, match):
+    from pydrake.systems.framework import DiagramBuilder
+
+    robot = make_robot()
+    with pytest.raises(ValueError, match=match):
+        add_flexible_robot(builder=DiagramBuilder(), robot=robot, drive=flexible_drive(robot),
+                           plan=make_smooth_plan(robot), **kw)
+
+
 def test_simulate_refuses_bad_arguments_before_running():
     robot = make_robot()
     result = make_smooth_plan(robot)
@@ -689,6 +706,8 @@ def test_simulate_refuses_bad_arguments_before_running():
                       (dict(meshcat_html="/nonexistent_dir/x.html"), "does not exist")):
         with pytest.raises(ValueError, match=match):
             simulate(robot, result, **kw)
+    with pytest.raises(ValueError, match="log_period must be finite and > 0 s, got '5'"):
+        simulate(robot, result, log_period="5")  # was a TypeError from max(settle_time, "5")
     with pytest.raises(ValueError, match="result must be a plan"):
         simulate(robot, {})
     with pytest.raises(ValueError, match="robot must be a drake_topt Robot"):

@@ -32,10 +32,10 @@ stacked decision vector x = (a, b, c, ...) with a = s'', b = s'^2, c = s' at the
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 
 import numpy as np
+
+from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "LimitCheck", "band_check",
            "band_ratios", "margin_factors", "joint_vector", "positive_number", "joint_band"]
@@ -199,12 +199,10 @@ def joint_band(robot, lower, upper, what: str):
 
 
 def positive_number(value, what: str, *, allow_zero: bool = False) -> float:
-    """A finite real number > 0 (>= 0 with ``allow_zero``), else ``ValueError`` naming ``what``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
-            or value < 0 or (value == 0 and not allow_zero):
-        raise ValueError(f"{what} must be a finite number {'>=' if allow_zero else '>'} 0, "
-                         f"got {value!r}")
-    return float(value)
+    """Kept for user-written families (public in ``__all__``): use
+    :func:`drake_topt.validation.positive`, or :func:`~drake_topt.validation.nonnegative` for
+    ``allow_zero=True``, which it calls."""
+    return (nonnegative if allow_zero else positive)(value, what)
 
 
 # ---------------------------------------------------------------------------------------------

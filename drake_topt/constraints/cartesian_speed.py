@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, band_check, positive_number
+from drake_topt.constraints.base import ConstraintFamily, band_check
 from drake_topt.constraints.velocity import add_b_rows
 from drake_topt.errors import InfeasiblePathError
+from drake_topt.validation import positive
 
 __all__ = ["CartesianSpeedLimit", "frame_speed"]
 
@@ -56,7 +57,7 @@ class CartesianSpeedLimit(ConstraintFamily):
 
     def __init__(self, robot, limit, *, frame: str | None = None, name: str = "cartesian_speed"):
         self.robot = robot
-        self.limit = positive_number(limit, "cartesian_speed_limit (m/s)")
+        self.limit = positive(limit, "cartesian_speed_limit (m/s)")
         frame = robot.tool_frame if frame is None else frame
         if not isinstance(frame, str) or not robot.plant.HasFrameNamed(frame):
             raise ValueError(f"cartesian_frame {frame!r} is not a frame of robot {robot.name!r}")

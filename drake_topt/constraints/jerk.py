@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, joint_vector, positive_number
+from drake_topt.constraints.base import ConstraintFamily, joint_vector
+from drake_topt.validation import nonnegative
 
 __all__ = ["JerkPenalty", "jerk_figures"]
 
@@ -41,7 +42,7 @@ class JerkPenalty(ConstraintFamily):
     name = "jerk"
 
     def __init__(self, robot, weight: float, qdd_max, *, name: str = "jerk"):
-        self.weight = positive_number(weight, "jerk_weight (lambda)", allow_zero=True)
+        self.weight = nonnegative(weight, "jerk_weight (lambda)")
         self.qdd_max = joint_vector(robot, qdd_max, "acceleration_limits", positive=True)
         self.name = name
         self.block = None

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from drake_topt.constraints.acceleration import AccelerationLimits
-from drake_topt.constraints.base import positive_number
 from drake_topt.constraints.cartesian_speed import CartesianSpeedLimit
 from drake_topt.constraints.jerk import JerkPenalty
 from drake_topt.constraints.motor_torque import MotorTorqueLimits
 from drake_topt.constraints.torque import TorqueLimits
 from drake_topt.constraints.torque_rate import TorqueRateLimits
 from drake_topt.constraints.velocity import VelocityLimits
+from drake_topt.validation import nonnegative
 
 __all__ = ["families_from_keywords", "LIMIT_KEYWORDS"]
 
@@ -58,7 +58,7 @@ def families_from_keywords(robot, *, torque_lower=None, torque_upper=None, veloc
         families.append(CartesianSpeedLimit(robot, cartesian_speed_limit, frame=cartesian_frame))
     elif cartesian_frame is not None:
         raise ValueError("cartesian_frame is given but cartesian_speed_limit is None")
-    jerk_weight = positive_number(jerk_weight, "jerk_weight (lambda)", allow_zero=True)
+    jerk_weight = nonnegative(jerk_weight, "jerk_weight (lambda)")
     if acceleration_limits is None:
         if acceleration_ramp is not None:
             raise ValueError("acceleration_ramp shapes the acceleration limits: give "

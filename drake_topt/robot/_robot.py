@@ -59,7 +59,7 @@ def _per_joint(value, what: str, names: tuple) -> dict:
             raise ValueError(f"{what}: unknown joints {unknown}; the joints are {list(names)}")
         items = list(value.items())
     else:
-        from drake_topt.arrays import real_array
+        from drake_topt.validation import real_array
 
         arr = real_array(value, what)
         if arr.ndim == 0:
@@ -275,10 +275,19 @@ class Robot:
 
         Raises:
             ValueError: the plant is not finalized, has a floating base or degrees of freedom
-                outside ``model_instance``; a refused override; as :meth:`from_file`.
+                outside ``model_instance``; ``model_instance`` is not one of the plant's,
+                ``add_model`` not callable, ``name`` or ``tool_frame`` not a string; a refused
+                override; as :meth:`from_file`.
         """
         if not hasattr(plant, "is_finalized") or not plant.is_finalized():
             raise ValueError("plant must be a finalized MultibodyPlant (call plant.Finalize())")
+        if model_instance is not None:
+            model_instance = _plant_model_instance(plant, model_instance)
+        if add_model is not None and not callable(add_model):
+            raise ValueError(f"add_model must be a callable add_model(plant) or None, got "
+                             f"{add_model!r}")
+        if name is not None and not isinstance(name, str):
+            raise ValueError(f"name must be a string or None, got {name!r}")
         unknown = set(overrides) - set(OVERRIDES) - {"base"}
         if unknown:
             raise TypeError(f"from_plant() got unexpected keyword arguments {sorted(unknown)}")
@@ -417,6 +426,8 @@ class Robot:
         rotor = np.array([actuators[j.index()].default_rotor_inertia() if j.index() in actuators
                           else 0.0 for j in joints])
         frame = tool_frame
+        if frame is not None and not isinstance(frame, str):
+            raise ValueError(f"tool_frame must be a frame name (a string) or None, got {frame!r}")
         if frame is None:
             # tool0, or one prefixed tool0 (xacro prefix "left_"), else the last link.
             tools = sorted({plant.get_frame(i).name() for mi in info.instances
@@ -567,7 +578,7 @@ class Robot:
 
     def check_joint_vector(self, value, what: str, *, positive: bool = False) -> np.ndarray:
         """Validate a per-joint vector argument; returns it as a float array of shape (n,)."""
-        from drake_topt.arrays import real_array
+        from drake_topt.validation import real_array
 
         arr = real_array(value, what)
         if arr.ndim == 0:
@@ -580,6 +591,24 @@ class Robot:
             raise ValueError(f"{what}[{bad[0]}] (joint {self.joint_names[bad[0]]!r}) must be "
                              f"{'finite and > 0' if positive else 'finite'}, got {arr[bad[0]]}")
         return arr
+
+
+def _plant_model_instance(plant, value):
+    """``value`` (a ``ModelInstanceIndex`` or its int) as a model instance of ``plant``, else
+    ``ValueError`` naming ``model_instance``."""
+    from pydrake.multibody.tree import ModelInstanceIndex
+
+    count = plant.num_model_instances()
+    if isinstance(value, ModelInstanceIndex):
+        index = int(value)
+    elif isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        index = int(value)
+    else:
+        index = None
+    if index is None or not 0 <= index < count:
+        raise ValueError(f"model_instance must be a ModelInstanceIndex of the plant (or its int, "
+                         f"0 to {count - 1}), got {value!r}")
+    return ModelInstanceIndex(index)
 
 
 def _model_instance_index(i):

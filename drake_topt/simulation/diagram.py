@@ -49,6 +49,7 @@ import numpy as np
 from drake_topt.path_dynamics import static_torque as path_static_torque
 from drake_topt.simulation.reference import (DeflectionCompensation, deflection_torque,
                                              extend_with_hold, plan_parts)
+from drake_topt.validation import duration
 
 __all__ = ["FlexibleRobotSystems", "add_flexible_robot", "DEFAULT_PLANT_TIME_STEP",
            "DEFAULT_SUBSTEPS"]
@@ -182,13 +183,6 @@ class FlexibleRobotSystems:
             np.asarray(self.torque.value(t0)).reshape(-1) / self.gear_ratio)
 
 
-def _check_time(name, value, *, allow_zero=False):
-    if not (np.isfinite(value) and (value > 0 or (allow_zero and value == 0))):
-        raise ValueError(f"{name} must be finite and {'>=' if allow_zero else '>'} 0 s, "
-                         f"got {value}")
-    return float(value)
-
-
 def add_flexible_robot(*, builder, robot, drive, plan,
                        deflection_compensation=DeflectionCompensation.GRAVITY,
                        saturate_motor_torque: bool = True,
@@ -231,15 +225,15 @@ def add_flexible_robot(*, builder, robot, drive, plan,
     from drake_topt.systems import (CoulombFriction, FlexibleJointArm, FlexibleJointDrive,
                                     MotorServo)
 
-    log_period = _check_time("log_period", log_period)
-    hold_time = _check_time("hold_time", hold_time)
-    _check_time("coulomb_smoothing", coulomb_smoothing)
+    log_period = duration(log_period, "log_period")
+    hold_time = duration(hold_time, "hold_time")
+    duration(coulomb_smoothing, "coulomb_smoothing")
     mode = DeflectionCompensation.parse(deflection_compensation)
     params = drive.resolved(robot)
     servo_period = 1.0 / params.servo_rate
     if plant_time_step is None:
         plant_time_step = servo_period / DEFAULT_SUBSTEPS
-    plant_time_step = _check_time("plant_time_step", plant_time_step, allow_zero=True)
+    plant_time_step = duration(plant_time_step, "plant_time_step", allow_zero=True)
     if plant_time_step > 0:
         ratio = servo_period / plant_time_step
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from drake_topt.errors import SimulationDivergedError, SimulationTimeoutError
-from drake_topt.options import _check_real
 from drake_topt.simulation.diagram import DEFAULT_PLANT_TIME_STEP, add_flexible_robot
 from drake_topt.simulation.reference import DeflectionCompensation
+from drake_topt.validation import duration, nonnegative, positive
 from drake_topt.simulation.result import SimulationResult, collect_result, tool_kinematics
 
 __all__ = ["simulate", "default_simulator_config", "default_drive", "record_meshcat_html",
@@ -158,11 +158,12 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
 
     from drake_topt.systems import DivergenceMonitor
 
-    _check_real(settle_time, "settle_time")
-    _check_real(divergence_threshold, "divergence_threshold", positive=True)
+    nonnegative(settle_time, "settle_time")
+    duration(log_period, "log_period")  # before max(settle_time, log_period) below
+    positive(divergence_threshold, "divergence_threshold")
     if max_wall_time is not None:
         try:
-            _check_real(max_wall_time, "max_wall_time", positive=True)
+            positive(max_wall_time, "max_wall_time")
         except ValueError:
             raise ValueError(f"max_wall_time must be > 0 s or None, got "
                              f"{max_wall_time!r}") from None
