@@ -53,20 +53,11 @@ sys.path.insert(0, str(ROOT / "tests"))
 from drake_topt import (InfeasiblePathError, PlanVerificationError,  # noqa: E402
                         SolverFailedError, plan)
 from drake_topt.random_problems import random_problem  # noqa: E402
+from drake_topt.serialization import json_default  # noqa: E402
 from independent import (TOLERANCE, arm_catalog, check_plan, cross_check,  # noqa: E402
                          motor_problem, spline_problem, taught_problem)
 
 CROSS_CHECK_TOLERANCE = 1e-9
-
-
-def _json(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return str(x)
 
 
 def _short_check(check):
@@ -357,7 +348,7 @@ def main(argv=None):
                      if ind is not None else "")
                   + f"{rec['plan_time_s']:.2f} s{flag}", file=sys.stderr, flush=True)
         (out / "independent_suite.json").write_text(json.dumps(
-            {"arms": arms_info, "cases": records}, indent=1, default=_json) + "\n")
+            {"arms": arms_info, "cases": records}, indent=1, default=json_default) + "\n")
     wall = time.perf_counter() - t_start
     end_state = package_state()
     state["changed_during_run"] = end_state["package_sha256"] != state["package_sha256"]
@@ -373,7 +364,7 @@ def main(argv=None):
     (out / "independent_suite.json").write_text(json.dumps(
         {"arms": arms_info, "cases": records, "args": vars(args), "wall_s": wall,
          "package": state}, indent=1,
-        default=_json) + "\n")
+        default=json_default) + "\n")
     (out / "independent_suite.md").write_text(text + "\n")
     print(text)
     if fig:

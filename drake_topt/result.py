@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
+
+from drake_topt.serialization import json_text
 
 __all__ = ["PlanResult"]
 
@@ -146,7 +147,7 @@ class PlanResult:
         path = Path(path)
         data = self.summary()
         data.update(extra)
-        path.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+        path.write_text(json_text(data))
         return path
 
     def sample(self, period: float | None = None, *, num: int | None = None,
@@ -193,13 +194,3 @@ class PlanResult:
         from drake_topt import stream
 
         return stream.write_csv(self, path, period if dt is None else dt)
-
-
-def _json_default(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return str(x)

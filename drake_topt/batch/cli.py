@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -114,7 +113,7 @@ def write_outcome(outcome, folder: Path, **extra) -> None:
     of a plan (``outcome.files``, made on the worker; without any, the caller samples
     ``trajectory.csv`` at :data:`CSV_DT` unless the task failed or its stream was checked, i.e.
     refused); ``error.json`` for a task that raised."""
-    from drake_topt.result import _json_default
+    from drake_topt.serialization import json_text
 
     folder.mkdir(parents=True, exist_ok=True)
     info = {"task": outcome.name, "status": outcome.status, "batch_timings": outcome.timings,
@@ -137,13 +136,13 @@ def write_outcome(outcome, folder: Path, **extra) -> None:
         attributes = {k: v for k, v in vars(e).items() if k not in ("remote_traceback", "result")}
         data = {**info, "error": type(e).__name__, "message": str(e), "attributes": attributes,
                 "traceback": getattr(e, "remote_traceback", "")}
-        (folder / "error.json").write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+        (folder / "error.json").write_text(json_text(data))
 
 
 def write_summary(rows, out: Path) -> tuple[Path, Path]:
     """``summary.csv`` and ``summary.json`` of a batch from its rows (:meth:`PlanOutcome.summary`,
     one per task; the CSV's columns are the union of the rows' keys)."""
-    from drake_topt.result import _json_default
+    from drake_topt.serialization import json_text
 
     columns = []
     for row in rows:
@@ -153,5 +152,5 @@ def write_summary(rows, out: Path) -> tuple[Path, Path]:
         writer = csv.DictWriter(f, fieldnames=columns, restval="")
         writer.writeheader()
         writer.writerows(rows)
-    (out / "summary.json").write_text(json.dumps(rows, indent=2, default=_json_default) + "\n")
+    (out / "summary.json").write_text(json_text(rows))
     return out / "summary.csv", out / "summary.json"

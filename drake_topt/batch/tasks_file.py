@@ -115,8 +115,8 @@ def load_tasks_file(path) -> list:
     import yaml
     from pydrake.common.yaml import yaml_load_data
 
-    from drake_topt.config import (DuplicateKeyError, PlanProblem, _yaml_error_text,
-                                   check_unique_keys, resolve_relative_paths)
+    from drake_topt.config import PlanProblem, resolve_relative_paths
+    from drake_topt.serialization import DuplicateKeyError, check_unique_keys, yaml_error_text
 
     path = Path(path)
     if not path.is_file():
@@ -128,7 +128,7 @@ def load_tasks_file(path) -> list:
     except DuplicateKeyError as e:
         raise ValueError(f"tasks file {path}: {e}") from None
     except yaml.YAMLError as e:
-        raise ValueError(f"tasks file {path}: {_yaml_error_text(e)}") from None
+        raise ValueError(f"tasks file {path}: {yaml_error_text(e)}") from None
     if not isinstance(raw, dict):
         raise ValueError(f"tasks file {path}: expected a mapping with 'tasks', got {raw!r}")
     unknown = sorted(set(raw) - {"robot", "defaults", "tasks"})
