@@ -25,17 +25,31 @@ the planner can repair (with ``PlanOptions.repair``, the default):
   (``analysis/robustness.py``, 336 of them repaired) tightening needed 1.29 solves on average
   against 2.01 for refinement, for a traversal time 0.03 % longer (median; at most 0.68 %).
 
-What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``).
+What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``). The loop itself is
+:func:`repair_attempt`; its rounds are attempts of :mod:`drake_topt.stages` (below this module and
+the planner), and the one call back into the whole pipeline, the boundary-speed search, is handed
+in as a callable: the planner imports this module, never the reverse.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
+from drake_topt.constraints import PathData
+from drake_topt.errors import InfeasiblePathError, PlanVerificationError
+from drake_topt.path_data import path_data
+from drake_topt.result import PlanResult
+from drake_topt.stages import Attempt, Problem, attempt
+from drake_topt.transcription import Grid
+
 __all__ = ["RelaxationTangent", "RepairRecord", "gap_points", "failing_segments", "pieces",
-           "refine_grid"]
+           "refine_grid", "repair_attempt", "verification_error", "BISECTION_STEPS"]
+
+#: Bisection steps on a boundary speed when the relaxation hid an infeasible problem.
+BISECTION_STEPS = 7
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -230,3 +244,234 @@ class RepairRecord:
         out["relaxation_time_s"] = out.pop("relaxation_time")
         out["refinement_time_s"] = out.pop("refinement_time")
         return out
+
+
+# ------------------------------------------------------------------------------------ loop
+def repair_attempt(problem: Problem, first: Attempt, record: RepairRecord, timings: dict, *,
+                   replan) -> Attempt:
+    """Relaxation, tightening and refinement rounds (see the module docstring) after the attempt
+    ``first`` of ``problem`` failed its dense check, until the check passes (and the relaxation
+    rounds stop improving t_f); returns the best verified attempt, else the last one. Each round
+    is one more :func:`drake_topt.stages.attempt`, logged in ``record``; ``timings`` (s) gathers
+    their stages.
+
+    ``replan``: the whole pipeline, ``replan(problem) -> PlanResult`` (the planner's first
+    attempt and its repair, never raising for a failed verification), which the boundary-speed
+    search runs on probes of ``problem`` when a relaxation round turns out infeasible
+    (:func:`_hidden_infeasibility`). It is handed in so that this module needs no import of the
+    planner (which imports this one)."""
+    opts = problem.options
+    if not opts.friction:
+        # A rigid-body plan breaks the complete model's limits by its model error, which no
+        # repair of the scheme removes: it is returned with repair=False only.
+        return first
+    families = {f.name: f for f in problem.families}
+    current, data, best = first, first.data, None
+    tangent, last_kind, previous_time = None, "first", first.solution.traversal_time
+    stalled = 0  # refinement rounds in a row that did not shrink the excess by a quarter
+    relax_stalled = 0  # relaxation rounds in a row that did not shrink it
+    tight_stalled = 0  # tightening rounds in a row that did not shrink it
+    for _ in range(opts.max_repair_rounds):
+        v, sol = current.verification, current.solution
+        failing = [families[ch.name] for ch in v.failures() if ch.name in families]
+        fixed = np.zeros(sol.s.size, dtype=bool)
+        fixed[[0, -1]] = True  # fixed speeds, or free stationary ends (a3 = 0 there)
+        points = gap_points(sol.b, sol.c, opts.relaxation_gap_tolerance, fixed=fixed)
+        # A relaxation round pays only where the gap explains the excess (elsewhere it moved t_f
+        # by 1e-6 and the excess not at all: two wasted solves before the tightening on long
+        # taught paths).
+        relaxed = _gap_explains(current, failing, points, opts.verify_tolerance)
+        improving = (last_kind == "relaxation" and previous_time - sol.traversal_time
+                     > opts.repair_improvement * previous_time)
+        if (not v.passed and relaxed and points.any() and relax_stalled < 2) or (
+                v.passed and improving):
+            kind = "relaxation"
+            tangent = (RelaxationTangent(sol.s, sol.a, sol.b, points) if tangent is None
+                       else tangent.relinearized(sol.a, sol.b, points))
+            data = dataclasses.replace(data, tangent=tangent)
+        elif not v.passed and tight_stalled < 2 and any(f.accepts_margins for f in failing) and (
+                opts.local_repair == "tighten" or stalled >= 2):
+            kind, data = "tightening", _tightened(data, failing, current, opts)
+        elif not v.passed and stalled < 2 and (refined := _refined(problem, data, tangent,
+                                                                    current)) is not None:
+            kind = "refinement"
+            data, tangent, refined_spans = refined
+        elif not v.passed and tight_stalled < 2 and any(f.accepts_margins for f in failing):
+            kind, data = "tightening", _tightened(data, failing, current, opts)  # nothing to split
+        else:
+            break
+        previous_time = sol.traversal_time
+        t0 = time.perf_counter()
+        try:
+            current = attempt(problem, data, timings)
+        except InfeasiblePathError as e:
+            if kind == "tightening":
+                break  # narrowed too far: what is left is reported as unverified
+            if kind != "relaxation":
+                raise
+            raise _hidden_infeasibility(problem, current, e, replan) from None
+        record.count(kind, time.perf_counter() - t0)
+        record.log(kind, data.grid.num_points, current.solution.traversal_time,
+                   current.verification)
+        shrunk = (current.verification.passed or current.verification.worst.max_ratio - 1.0
+                  <= 0.75 * (v.worst.max_ratio - 1.0))
+        if kind == "relaxation" and not v.passed:
+            relax_stalled = 0 if shrunk else relax_stalled + 1
+        if kind == "tightening":
+            tight_stalled = 0 if shrunk else tight_stalled + 1
+        if kind == "refinement":
+            # Stalled: the worst sample stays inside the refined segments without shrinking (an
+            # excess that moves elsewhere is a new one, and refined in its turn).
+            new = current.verification.worst
+            inside = np.any((refined_spans[:, 0] <= new.s) & (new.s <= refined_spans[:, 1]))
+            stalled = stalled + 1 if inside and not shrunk else 0
+        last_kind = kind
+        if current.verification.passed and (
+                best is None or current.solution.traversal_time <= best.solution.traversal_time
+                or not best.verification.passed):
+            best = current
+    return best if best is not None else current
+
+
+def _gap_explains(current: Attempt, failing, points, tolerance: float) -> bool:
+    """Whether the relaxation gap can explain the excess of a failing family that uses the
+    relaxed speed: at a gap point (``points``) within two grid points of a segment where that
+    family fails, the family's :meth:`relaxation_error` is at least a quarter of the excess
+    there (a family that does not say counts as explained)."""
+    sol = current.solution
+    for fam in failing:
+        if not fam.uses_relaxed_speed:
+            continue
+        excess = failing_segments(current.motion, [fam], sol.t, tolerance)
+        near = np.zeros(sol.s.size)  # the largest excess of a segment within two points
+        for shift in range(-2, 4):  # segment j touches points j and j + 1
+            idx = np.arange(excess.size) + shift
+            ok = (idx >= 0) & (idx < near.size)
+            np.maximum.at(near, idx[ok], excess[ok])
+        error = fam.relaxation_error(current.data, sol.b, sol.c)
+        mask = points & (near > 0)
+        if error is None and np.any(mask):
+            return True
+        if error is not None and np.any(mask & (np.asarray(error) >= 0.25 * near)):
+            return True
+    return False
+
+
+def _tightened(data: PathData, failing, current: Attempt, opts) -> PathData:
+    """``data`` with the failing families' bands narrowed (``PathData.margins``) at the grid
+    points beside each failing segment by 1.5 times its measured excess (at most by half)."""
+    sol = current.solution
+    excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance)
+    at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
+    margins = dict(data.margins or {})
+    for fam in failing:
+        if fam.accepts_margins:
+            margins[fam.name] = margins.get(fam.name, 0.0) + np.minimum(1.5 * at_points, 0.5)
+    return dataclasses.replace(data, margins=margins)
+
+
+def _refined(problem: Problem, data: PathData, tangent, current: Attempt):
+    """The path data on the grid with the failing segments split (:func:`pieces`), the
+    relaxation tangent carried over, and the spans (M, 2) of s that were split; ``None`` when no
+    segment is to be split. Resets the families (their linearizations belong to the old grid)."""
+    opts, sol = problem.options, current.solution
+    excess = failing_segments(current.motion, problem.families, sol.t, opts.verify_tolerance)
+    if not excess.any():
+        return None
+    split = pieces(excess, opts.verify_tolerance)
+    # Inside the window where an acceleration ramp falls to zero at a rest end, s' decays
+    # towards the end (exponentially under the linear ramp) and the end segment is timed by the
+    # time law's quintic (time_law.REST_END_KAPPA): split segments there carry b near the
+    # solver's tolerance (b ~ 0 inside the path: "the path speed vanishes") and their excess
+    # grows instead of shrinking. There the repair tightens instead.
+    s_grid = data.grid.s
+    for fam in problem.families:
+        ramp = getattr(fam, "ramp", None)
+        if ramp is None:
+            continue
+        if problem.s_dot_start == 0.0:
+            split[s_grid[1:] <= ramp.s_lo] = 1
+        if problem.s_dot_end == 0.0:
+            split[s_grid[:-1] >= ramp.s_hi] = 1
+    if not np.any(split > 1):
+        return None
+    spans = np.column_stack([data.grid.s[:-1], data.grid.s[1:]])[split > 1]
+    s_new = refine_grid(data.grid.s, split)
+    data = path_data(problem, Grid(s_new))
+    if tangent is not None:
+        tangent = tangent.on_grid(s_new)
+        data = dataclasses.replace(data, tangent=tangent)
+    for fam in problem.families:
+        fam.reset()
+    return data, tangent, spans
+
+
+def _hidden_infeasibility(problem: Problem, attempt: Attempt, error, replan):
+    """A relaxation round was infeasible: the relaxed optimum broke the limits (its c below
+    sqrt(b)), and with sqrt(b) bounded by its tangent at that optimum no motion is left. The
+    tangent rows are conservative (far from the linearization point they exclude motions that
+    do meet the limits), so this alone proves nothing; it is the signature of the case where the
+    relaxation hides an infeasible boundary speed (seen: an end speed above what viscous friction
+    lets the torque band hold). Find which boundary speed it is and the largest one at which the
+    problem plans (bisection on that speed, each probe a repaired plan) and report both; without
+    a nonzero boundary speed near the failure, the infeasibility as the solver reported it.
+    ``replan(problem) -> PlanResult`` runs the whole pipeline on a probe (see
+    :func:`repair_attempt`)."""
+    worst = attempt.verification.worst
+    s_bad = worst.s if error is None or error.s is None else error.s
+    ends = [(name, v) for name, v, near in
+            (("s_dot_start", problem.s_dot_start, s_bad <= 0.5),
+             ("s_dot_end", problem.s_dot_end, s_bad > 0.5)) if v > 0.0 and near]
+    if not ends:
+        return error
+    if not problem.bisect:  # a probe of the search itself: infeasible at this speed
+        return error if error is not None else InfeasiblePathError(
+            "infeasible at this boundary speed", s=float(s_bad), joint=worst.joint,
+            constraint=worst.name)
+    which, speed = ends[0]
+    lo, hi = 0.0, speed
+    for _ in range(BISECTION_STEPS):
+        trial = 0.5 * (lo + hi)
+        probe = dataclasses.replace(problem, **{which: trial}, bisect=False,
+                                    options=problem.options.replace(repair=True))
+        try:
+            ok = replan(probe).verification.passed
+        except InfeasiblePathError:
+            ok = False
+        lo, hi = (trial, hi) if ok else (lo, trial)
+    cause = (f"the {worst.name} limit of joint {worst.joint!r} ({worst.value:.4g} against "
+             f"{worst.limit:.4g}) at s = {worst.s:.4g}" if error is None else str(error))
+    return InfeasiblePathError(
+        f"infeasible: with {which} = {speed:.6g} 1/s no motion meets the limits near that end "
+        f"under viscous friction (the relaxation c^2 <= b hid it; {cause}); the largest feasible "
+        f"{which} found is {lo:.4g} 1/s (bisection to {speed / 2**BISECTION_STEPS:.2g} 1/s)",
+        s=float(s_bad), joint=worst.joint, constraint=worst.name, boundary=which,
+        feasible_speed=float(lo))
+
+
+def verification_error(problem: Problem, result: PlanResult) -> PlanVerificationError:
+    """The ``PlanVerificationError`` that :func:`drake_topt.plan` raises for ``result``, whose
+    repaired plan still fails its dense check: the worst failure first, the others after it, the
+    repair rounds run, and a hint where a rigid-body plan (``friction=False``) fails a torque
+    limit; the plan rides along in ``.result``."""
+    failures = result.verification.failures()
+    worst = failures[0]
+    more = "; ".join(repr(ch) for ch in failures[1:])
+    return PlanVerificationError(
+        f"the planned motion breaks the {worst.name} limit of {worst.joint!r} at s = "
+        f"{worst.s:.6g} by {100 * (worst.max_ratio - 1):.3g} % ({worst.value:.6g} against "
+        f"{worst.limit:.6g}) beyond the tolerance {problem.options.verify_tolerance:g}, after "
+        f"{result.repair.relaxation_rounds} relaxation, {result.repair.refinement_rounds} "
+        f"refinement and {result.repair.tightening_rounds} tightening rounds"
+        + (f"; also {more}" if more else "") + " (the best plan found is in .result)"
+        + (_RIGID_HINT if not problem.options.friction and "torque" in worst.name else ""),
+        result=result, constraint=worst.name, joint=worst.joint, s=worst.s,
+        excess=worst.max_ratio - 1.0)
+
+
+#: Appended to a torque failure of a plan made with ``friction=False``: the verification uses the
+#: complete model (1), so the friction the plan left out shows up as a torque excess that no
+#: repair round removes.
+_RIGID_HINT = ("; this plan was made without friction (friction=False) and is verified against "
+               "the complete model (1), which has it: plan with friction=True, or pass "
+               "repair=False for the rigid-body plan with a warning")

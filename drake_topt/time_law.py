@@ -29,7 +29,8 @@ import math
 import numpy as np
 
 __all__ = ["segment_durations", "time_scaling", "quintic_hermite", "collocation_motion",
-           "REST_END_KAPPA", "SUBDIVIDE_Z"]
+           "REST_END_KAPPA", "SUBDIVIDE_Z", "collocate_near_rest", "REST_B_FRACTION",
+           "REST_A_FRACTION"]
 
 #: Duration of an end segment that starts (or ends) at rest with zero acceleration, in units of
 #: ds / s'(inner grid point). There the collocation's interpolant (a linear, a = 0 at the end)
@@ -219,3 +220,69 @@ def _drop_zero_segments(t, y, yd, ydd):
     j = np.flatnonzero(keep)
     breaks = np.append(t[j], t[j[-1] + 1])
     return breaks, (y[j], y[j + 1], yd[j], yd[j + 1], ydd[j], ydd[j + 1])
+
+
+#: Next to an end at rest, b below this fraction of its largest value is taken from the
+#: collocation (8) integrated from the rest end (see :func:`collocate_near_rest`).
+REST_B_FRACTION = 1e-2
+
+
+#: Below this fraction of s'' at the next grid point, s'' at a rest point counts as zero.
+REST_A_FRACTION = 1e-2
+
+
+def collocate_near_rest(tp, a, b) -> None:
+    """Make b consistent with a and (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), next to an end at
+    rest, in place: from the rest end up to where b reaches :data:`REST_B_FRACTION` of its largest
+    value. ``tp``: the :class:`~drake_topt.transcription.TranscriptionProgram` solved (its
+    ``grid.s``, ``rest_start`` and ``rest_end``); ``a``, ``b``: shape (N,), its s'' and s'^2.
+
+    There b is O(ds |a|) or smaller (O(s^2) under the linear ramp), so the solver's absolute
+    feasibility tolerance (about 1e-7 of the program's scale) is a large part of it: on the bundled
+    m16ib's smooth plan at N = 4800 (8) is off by 1.5e-7, 0.14 % of b_3, and b can even come back
+    negative (-1e-6), which would stop the motion in the end segment. The time law then follows a
+    motion that the collocation does not describe: its trajectory exceeded the acceleration ramp by
+    0.3 % there (the dense check sent the plan to a repair solve), and its traversal time moved by
+    2e-4 (3e-3 on a random path) between solver tolerances 1e-7 and 1e-10 (the solver's b carries
+    a near-constant offset, 7e-8 there, from the first segment on). a is O(1) there and accurate;
+    with b from (8), joined to the solver's b where it is kept, the excess is gone, solves to 1e-7
+    and 1e-10 give traversal times within about 1e-5 of each other, and on the 24 benchmark plans
+    at N = 1200 the traversal time changed by at most 1.1e-6. An end where the integral would not stay positive keeps the
+    solver's b (never below the one-segment integral at its first point)."""
+    ds = np.diff(tp.grid.s)
+    N = b.size
+    if N < 3:
+        return
+    small = REST_B_FRACTION * b.max()
+    for rest, k0, step in ((tp.rest_start, 0, 1), (tp.rest_end, N - 1, -1)):
+        if not rest:
+            continue
+        ks = np.arange(k0 + step, k0 + step * (N - 1), step)  # inner points, from the rest end
+        stop = np.flatnonzero(b[ks] >= small)
+        if stop.size == 0:
+            continue
+        if stop[0] == 0:
+            # b is large at the first inner point already (a slow motion, b small everywhere):
+            # the end segment still takes (8) exactly, else the solver's residual (2e-8 of a
+            # b_{N-2} of 1.7e-4 on a long taught PUMA 560 path) puts the root of b inside it.
+            seg0 = min(ks[0], ks[0] - step)
+            one = b[k0] + step * ds[seg0] * (a[seg0] + a[seg0 + 1])
+            if one > 0.0:
+                b[ks[0]] = one
+            continue
+        ks = ks[:stop[0] + 1]  # ... up to the first point at or above ``small`` (kept)
+        seg = np.minimum(ks, ks - step)  # segment between ks - step and ks
+        integral = b[k0] + step * np.cumsum(ds[seg] * (a[seg] + a[seg + 1]))
+        if np.all(integral > 0.0):
+            # The offset to the solver's b at the first point kept is spread over the points from
+            # the second inner one on in proportion to the growth of b: b stays continuous there,
+            # the end segment keeps (8) exactly (b reaches 0 at the rest end), and the other
+            # segments keep it to a relative error below the offset's relative size at the kept
+            # point (2e-5 on a random m16ib path at N = 4800; a share linear in k instead left
+            # the tiny b next to the end with most of it, and the ramp was exceeded by 0.16 %).
+            rise = integral - integral[0]
+            w = (rise / rise[-1] if rise[-1] > 0.0
+                 else np.arange(ks.size) / (ks.size - 1))
+            b[ks[:-1]] = integral[:-1] + (b[ks[-1]] - integral[-1]) * w[:-1]
+        else:
+            b[ks[0]] = max(b[ks[0]], integral[0])

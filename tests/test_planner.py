@@ -89,10 +89,11 @@ def test_friction_slows_the_one_joint_motion(one_joint):
     # gets no such hint.
     from drake_topt import planner
     from drake_topt.options import PlanOptions
+    from drake_topt.repair import verification_error
 
     with_friction = planner._validate(robot, path, 0.0, 0.0, PlanOptions(num_points=200),
                                       dict(planner.LIMIT_KEYWORDS), ())
-    assert "friction=False" not in str(planner._verification_error(with_friction, rigid))
+    assert "friction=False" not in str(verification_error(with_friction, rigid))
 
 
 def test_paper_objective_time_estimate_is_off_but_trajectory_is_true(one_joint):

@@ -325,7 +325,7 @@ def test_no_refinement_inside_a_ramp_window_at_a_rest_end(m16ib):
     carried b at the solver's tolerance, and the plan failed with "the planned path speed
     vanishes inside segment [0.9987, 0.9991]" (a SolverFailedError on a feasible problem). The
     repair leaves the ramp windows' grid alone and tightens there instead. Since b next to a rest
-    end follows the collocation (planner._collocate_near_rest) the first solve of this problem
+    end follows the collocation (time_law.collocate_near_rest) the first solve of this problem
     passes the dense check (it exceeded the ramp next to the end before)."""
     problem = random_problem(m16ib, 1124)  # 3 waypoints, N = 796, LinearRamp, jerk 0.01
     assert problem.keywords["num_points"] == 796

@@ -102,17 +102,17 @@ def test_jerk_penalty_in_the_objective_is_lambda_times_the_total_variation(robot
     """The program's optimal cost is its time estimate plus the s'' regularization plus exactly
     lambda times the normalized total variation of the returned grid accelerations (computed here
     from q''): the slacks, scaled by 1 / ds_j in their rows, carry the paper's penalty (15)."""
-    import drake_topt.planner as planner
+    import drake_topt.stages as stages
 
     seen = {}
-    solve = planner._solve
+    solve = stages.solve
 
     def spy(problem, data, tp):
         out = solve(problem, data, tp)
         seen["tp"], seen["result"] = tp, out[0]
         return out
 
-    monkeypatch.setattr(planner, "_solve", spy)
+    monkeypatch.setattr(stages, "solve", spy)
     lam = 0.02
     r = plan(robot, path, num_points=N, **{**PAPER_SMOOTH, "jerk_weight": lam})
     tp, result = seen["tp"], seen["result"]
@@ -211,13 +211,13 @@ def test_bad_arguments_raise_value_error(robot, path, kwargs, match):
 
 
 def test_b_next_to_a_rest_end_follows_the_collocation():
-    """_collocate_near_rest replaces b, where it is below REST_B_FRACTION of its maximum next to a
+    """collocate_near_rest replaces b, where it is below REST_B_FRACTION of its maximum next to a
     rest end, by the integral of (8) from that end (closed form: b = K s^2 from a = K s, the
     linear ramp's exit from rest), scaled to meet the solver's b at the first point it keeps; it
     leaves b alone from there on and at ends not at rest."""
     import types
 
-    from drake_topt.planner import REST_B_FRACTION, _collocate_near_rest
+    from drake_topt.time_law import REST_B_FRACTION, collocate_near_rest
 
     s = np.linspace(0.0, 1.0, 201)
     K = 3.0
@@ -235,7 +235,7 @@ def test_b_next_to_a_rest_end_follows_the_collocation():
         tp = types.SimpleNamespace(grid=types.SimpleNamespace(s=s), rest_start=rest_start,
                                    rest_end=rest_end)
         b = noisy.copy()
-        _collocate_near_rest(tp, a, b)
+        collocate_near_rest(tp, a, b)
         # from the start: the integral, plus the offset at the first kept point spread from the
         # second point on (the first segment keeps (8) exactly)
         # (in proportion to the growth of b from the first inner point)

@@ -152,12 +152,15 @@ def test_samples_fall_back_to_the_trajectory_when_it_is_not_the_composition(m16i
 
 def test_screen_leaves_the_complete_program_and_counts_its_rows(m16ib, default_path):
     from drake_topt import planner
+    from drake_topt.path_data import initial_grid, path_data
     from drake_topt.solve import attempts_for, solve_transcription
+    from drake_topt.stages import transcribe
+    from drake_topt.transcription import Grid
 
     problem = planner._validate(m16ib, default_path, 0.0, 0.0, PlanOptions(num_points=600),
                                 dict(planner.LIMIT_KEYWORDS), ())
-    data = planner._path_data(problem, planner.Grid(planner.initial_grid(600, default_path)))
-    tp = planner._transcribe(problem, data)
+    data = path_data(problem, Grid(initial_grid(600, default_path)))
+    tp = transcribe(problem, data)
     rows = [b.evaluator().num_constraints() for b in tp.prog.linear_constraints()]
     result, stats, tried = solve_transcription(tp, attempts_for("clarabel", fallback=False),
                                                screening=True)
@@ -173,12 +176,15 @@ def test_stacked_solution_is_the_solution_of_every_block(m16ib, default_path):
     # TranscriptionProgram.solution reads the result's own vector instead of converting every
     # variable: it must give what GetSolution gives, block by block, with the jerk slacks too.
     from drake_topt import planner
+    from drake_topt.path_data import initial_grid, path_data
     from drake_topt.solve import attempts_for, solve_transcription
+    from drake_topt.stages import transcribe
+    from drake_topt.transcription import Grid
 
     problem = planner._validate(m16ib, default_path, 0.0, 0.0, PlanOptions(num_points=300),
                                 {**planner.LIMIT_KEYWORDS, **planner.PAPER_SMOOTH}, ())
-    data = planner._path_data(problem, planner.Grid(planner.initial_grid(300, default_path)))
-    tp = planner._transcribe(problem, data)
+    data = path_data(problem, Grid(initial_grid(300, default_path)))
+    tp = transcribe(problem, data)
     result, _, _ = solve_transcription(tp, attempts_for("clarabel", fallback=False))
     x = tp.solution(result)
     np.testing.assert_array_equal(x, result.GetSolution(tp.x))

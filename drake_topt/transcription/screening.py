@@ -44,7 +44,7 @@ with a total-jerk penalty and no others (True and False force it). Measured with
   (torque 0.3-0.6 % over between grid points, where the complete program's passes): there the
   screened solution's b is 0.5 % off the collocation of its own a, which the solver's absolute
   feasibility tolerance allows where b is small, and the junction of
-  ``planner._collocate_near_rest`` carries that offset. The repair then tightened the bands, which
+  ``time_law.collocate_near_rest`` carries that offset. The repair then tightened the bands, which
   moved t_f by 1.2e-4 and 6.0e-4 (the plans are verified, as always).
 
 Rows of the program are scaled so that a bound is O(1) (torque rows by the band's

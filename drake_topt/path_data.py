@@ -1,0 +1,157 @@
+"""The path data of a plan: the path and the coefficients of (2) on a grid and its midpoints.
+
+:func:`initial_grid` places the first grid, :func:`path_data` evaluates the path and its
+dynamics there (the :class:`~drake_topt.constraints.PathData` every family reads), and
+:func:`free_ends` finds the stationary points and the free ends of the transcription. Beside
+:mod:`drake_topt.path_dynamics` (which computes the coefficients), not in it: the constraint
+families import that module, and this one needs them (``PathData``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drake_topt.constraints import PathData
+from drake_topt.constraints.base import KnotDynamics
+from drake_topt.path import JointPath, PathSamples
+from drake_topt.path_dynamics import compute_path_dynamics
+from drake_topt.transcription import Grid
+
+__all__ = ["initial_grid", "path_data", "free_ends", "STATIONARY_TOLERANCE"]
+
+#: Relative size of ||h'|| below which a grid point counts as stationary (h' = 0).
+STATIONARY_TOLERANCE = 1e-8
+
+
+def initial_grid(num_points: int, path: JointPath) -> np.ndarray:
+    """``num_points`` uniform in s, plus two points at every break where h'' jumps (a C1 path):
+    the left one carries the path's left-side h'', the right one its right side, with a
+    segment of length zero between them (see :func:`path_data`)."""
+    s = np.linspace(0.0, 1.0, num_points)
+    breaks = path.curvature_breaks()
+    if breaks.size == 0:
+        return s
+    near = np.min(np.abs(s[:, None] - breaks[None, :]), axis=1) < 1e-12
+    return np.sort(np.concatenate([s[~near], breaks, breaks]))
+
+
+def path_data(problem, grid: Grid) -> PathData:
+    """The path and the coefficients of (2) at the points of ``grid`` (any non-decreasing s from
+    0 to 1) and the segment midpoints, for ``problem`` (a :class:`drake_topt.stages.Problem`:
+    its robot, path, options and boundary speeds).
+
+    Two equal grid points s_k = s_{k+1} stand at a break of a C1 path where h'' jumps: point k
+    gets the left side's h'', point k + 1 the right side's. The collocation (8) over the
+    zero-length segment makes b_k = b_{k+1} (s' is continuous) and leaves a_k, a_{k+1} free
+    (s'' may jump); every family's rows hold at both points, and the segment takes no time.
+    """
+    robot, opts = problem.robot, problem.options
+    samples = problem.path.evaluate(grid.s)
+    left = np.flatnonzero(np.diff(grid.s) == 0.0)
+    if left.size:
+        samples.ddh[left] = problem.path.left_limits(grid.s[left]).ddh
+    _check_position_limits(robot, problem.path, grid)
+    if np.max(np.abs(samples.dh)) <= 1e-12 * max(1.0, float(np.max(np.abs(samples.h)))):
+        raise ValueError("the path does not move: h'(s) = 0 at every grid point (the joints stay "
+                         f"at {np.round(samples.h[0], 6).tolist()}); there is nothing to plan")
+    dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
+    mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
+    knots = _knot_dynamics(robot, problem.path, grid, opts.friction) if opts.midpoint_rows else None
+    return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
+                    s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
+                    midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots)
+
+
+def _check_position_limits(robot, path, grid) -> None:
+    """The path must stay within the joint position limits (rad), between grid points too: it is
+    checked at 8 points per grid segment (at least 4001 in all) and at every break of the path
+    (a spline can overshoot its waypoints between them)."""
+    N = grid.s.size
+    breaks = path.breaks()
+    s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(8 * (N - 1), 4000) + 1),
+                                  [] if breaks is None else breaks]))
+    h = np.asarray(path.trajectory.vector_values(path.to_parameter(s))).T
+    # a path that ends exactly on a limit evaluates a few ulps beyond it
+    slack = 1e-12 * np.maximum(1.0, np.maximum(np.abs(robot.position_lower),
+                                               np.abs(robot.position_upper)))
+    low = h < robot.position_lower - slack
+    high = h > robot.position_upper + slack
+    if np.any(low | high):
+        excess = np.maximum(robot.position_lower - h, h - robot.position_upper)
+        k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
+        bound = robot.position_lower[i] if low[k, i] else robot.position_upper[i]
+        raise ValueError(f"the path leaves the position limits of joint {robot.joint_names[i]!r} "
+                         f"at s = {s[k]:.6g}: q = {h[k, i]:.6g} rad, limit {bound:.6g} rad")
+
+
+def _midpoint_dynamics(robot, path, grid, dyn, friction):
+    """The coefficients of (2) at the segment midpoints.
+
+    Where the path is smooth inside a segment, the linear interpolation of the grid values is
+    accurate to O(ds^2); in a segment that contains a break of a piecewise-polynomial path (where
+    the third derivative jumps, e.g. a knot of a joint spline) it is off by O(ds), and the torque
+    between grid points would exceed the limits by as much. There the dynamics are evaluated
+    exactly (for a path of unknown structure, everywhere). h, h', h'' are always exact.
+    """
+    mid = path.evaluate(grid.midpoints)
+    breaks = path.breaks()
+    if breaks is None:
+        return compute_path_dynamics(robot, mid, friction=friction)
+    seg = np.unique(np.clip(np.searchsorted(grid.s, breaks, side="right") - 1, 0, grid.s.size - 2))
+    values = {name: 0.5 * (getattr(dyn, name)[:-1] + getattr(dyn, name)[1:])
+              for name in ("a1", "a2", "a3", "a4", "gravity")}
+    if seg.size:
+        exact = compute_path_dynamics(robot, PathSamples(mid.s[seg], mid.h[seg], mid.dh[seg],
+                                                         mid.ddh[seg]), friction=friction)
+        for name in values:
+            values[name][seg] = getattr(exact, name)
+    if friction:  # the Coulomb sign at the midpoint itself, not the mean of its neighbours'
+        values["a4"] = values["gravity"] + robot.coulomb * np.sign(mid.dh)
+    # A zero-length segment at a break of h'' (a C1 path): its "midpoint" rows see the mean of
+    # the two sides, whose rows are convex combinations of the two grid points' rows (a1 and the
+    # Coulomb sign agree there): implied, harmless.
+    zero = np.flatnonzero(grid.ds == 0.0)
+    ddh = mid.ddh
+    if zero.size:
+        ddh = ddh.copy()
+        ddh[zero] = 0.5 * (dyn.ddh[zero] + dyn.ddh[zero + 1])
+        for name in values:
+            values[name][zero] = 0.5 * (getattr(dyn, name)[zero] + getattr(dyn, name)[zero + 1])
+    return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=ddh, **values)
+
+
+def _knot_dynamics(robot, path, grid, friction):
+    """The path's breaks (:meth:`~drake_topt.path.JointPath.breaks`) inside grid segments of
+    positive length, more than 1e-9 of the segment from both of its ends, with the exact
+    coefficients of (2) there (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when
+    there is none, or for a path whose breaks are unknown."""
+    breaks = path.breaks()
+    if breaks is None or breaks.size == 0:
+        return None
+    s_grid = grid.s
+    seg = np.clip(np.searchsorted(s_grid, breaks, side="right") - 1, 0, s_grid.size - 2)
+    ds = grid.ds[seg]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        theta = (breaks - s_grid[seg]) / ds
+    inside = (ds > 0) & (theta > 1e-9) & (theta < 1.0 - 1e-9)
+    if not np.any(inside):
+        return None
+    dyn = compute_path_dynamics(robot, path.evaluate(breaks[inside]), friction=friction)
+    return KnotDynamics(seg=seg[inside], theta=theta[inside], dyn=dyn)
+
+
+def free_ends(problem, data):
+    """Stationary grid points (h' = 0) and whether s' is free at each end: ``(stationary,
+    free_start, free_end)``, for ``problem`` (a :class:`drake_topt.stages.Problem`) and its
+    path ``data``.
+
+    At a stationary end with a requested rest, the joints rest whatever s' is (q' = h' s'):
+    b(0) = 0 would force the singular optimum "s' jumps at s = 0+" onto the grid, and the solver
+    then returns huge alternating s'' there; freeing s' gives the same joint motion, well posed.
+    """
+    speed = np.max(np.abs(data.dyn.dh), axis=1)
+    stationary = speed <= STATIONARY_TOLERANCE * max(speed.max(), 1e-300)
+    return (stationary, bool(stationary[0]) and problem.s_dot_start == 0.0,
+            bool(stationary[-1]) and problem.s_dot_end == 0.0)
