@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_topt.constraints.keywords import LIMIT_KEYWORDS, array_keywords
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 from drake_topt.options import PlanOptions
 from drake_topt.robot_spec import RobotSpec
@@ -77,8 +78,7 @@ class PlanProblem:
     def plan_keywords(self) -> dict:
         """Keyword arguments for :func:`drake_topt.plan` (limits, boundary speeds, options)."""
         kw = {name: getattr(self, name) for name in _LIMIT_FIELDS}
-        for name in ("torque_lower", "torque_upper", "acceleration_limits", "motor_torque_limits",
-                     "torque_rate_limits", "velocity_limits"):
+        for name in array_keywords():
             if isinstance(kw[name], list):
                 kw[name] = np.asarray(kw[name], float)
         return {**kw, "s_dot_start": self.s_dot_start, "s_dot_end": self.s_dot_end,
@@ -88,9 +88,10 @@ class PlanProblem:
         return dataclasses.asdict(self)
 
 
-_LIMIT_FIELDS = ("torque_lower", "torque_upper", "velocity_limits", "acceleration_limits",
-                 "acceleration_ramp", "jerk_weight", "cartesian_speed_limit", "cartesian_frame",
-                 "motor_torque_limits", "torque_rate_limits")
+#: The limit fields: ``plan()``'s limit keywords (from the registry,
+#: :data:`drake_topt.constraints.keywords.KEYWORD_FAMILIES`; tests/test_registry.py checks that
+#: :class:`PlanProblem` has each, with its default, and that :data:`EXAMPLE` sets each).
+_LIMIT_FIELDS = tuple(LIMIT_KEYWORDS)
 
 #: A problem file that sets every field (``drake-topt plan --print-example``); it loads as is.
 EXAMPLE = """\

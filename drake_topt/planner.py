@@ -22,7 +22,7 @@ import time
 from drake_topt import stages
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.constraints import ConstraintFamily, families_from_keywords
-from drake_topt.constraints.keywords import LIMIT_KEYWORDS
+from drake_topt.constraints.keywords import LIMIT_KEYWORDS, family_keywords
 from drake_topt.options import PlanOptions
 from drake_topt.path import JointPath
 from drake_topt.path_data import free_ends, initial_grid, path_data
@@ -62,12 +62,8 @@ def __dir__():
 
 #: Which limit keywords build which family (a family in ``constraints=`` of the same name replaces
 #: the keyword's family when these keywords are left at their defaults).
-_FAMILY_KEYWORDS = {
-    "torque": ("torque_lower", "torque_upper"), "velocity": ("velocity_limits",),
-    "motor_torque": ("motor_torque_limits",), "acceleration": ("acceleration_limits",),
-    "jerk": ("jerk_weight",), "cartesian_speed": ("cartesian_speed_limit",),
-    "torque_rate": ("torque_rate_limits",),
-}
+#: (Derived from the registry, :data:`drake_topt.constraints.keywords.KEYWORD_FAMILIES`.)
+_FAMILY_KEYWORDS = family_keywords()
 
 
 def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0,
@@ -141,6 +137,10 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         SolverFailedError: the solver(s) failed, with their status.
     """
     t_start = time.perf_counter()
+    # The limit keywords, as the registry lists them (tests/test_registry.py checks that this
+    # signature has every one, with the registry's default).
+    arguments = locals()
+    limits = {name: arguments[name] for name in LIMIT_KEYWORDS}
     if options is not None and not isinstance(options, PlanOptions):
         raise ValueError(f"options must be a PlanOptions (e.g. PlanOptions(**{{...}})), got "
                          f"{type(options).__name__}")
@@ -152,11 +152,6 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
         control_period=control_period, max_rounds=max_rounds, repair=repair,
         row_screening=row_screening)
-    limits = dict(torque_lower=torque_lower, torque_upper=torque_upper,
-                  velocity_limits=velocity_limits, acceleration_limits=acceleration_limits,
-                  acceleration_ramp=acceleration_ramp, jerk_weight=jerk_weight,
-                  cartesian_speed_limit=cartesian_speed_limit, cartesian_frame=cartesian_frame,
-                  motor_torque_limits=motor_torque_limits, torque_rate_limits=torque_rate_limits)
     problem = _validate(robot, path, s_dot_start, s_dot_end, opts, limits, constraints)
     result = _plan(problem, t_start)
     if opts.repair and not result.verification.passed:
@@ -248,17 +243,15 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
     if dup:
         raise ValueError(f"constraint family names must be unique within a plan; repeated: {dup}")
     breaks = path.curvature_breaks()
-    rate = [f.name for f in families if hasattr(f, "grid_rates")]
+    rate = [f.name for f in families if f.needs_c2_path]
     if breaks.size and rate:
         raise ValueError(f"torque_rate_limits need a C2 path: the torque jumps where h'' jumps, "
                          f"at s = {breaks[0]:.6g} (of {breaks.size} such breaks), whatever the "
                          "time law")
-    from drake_topt import constraints as builtin
-
     for fam in families:
         names = getattr(fam, "joint_names", None)
         # The library's families carry one value per joint; a user's family may name a subset.
-        ours = type(fam).__module__.startswith(builtin.__name__)
+        ours = fam.builtin_per_joint
         if names is not None and (tuple(names) != tuple(robot.joint_names) if ours
                                   else not set(names) <= set(robot.joint_names)):
             raise ValueError(f"constraint family {fam.name!r} was built for the joints "

@@ -386,7 +386,7 @@ def _refined(problem: Problem, data: PathData, tangent, current: Attempt):
     # grows instead of shrinking. There the repair tightens instead.
     s_grid = data.grid.s
     for fam in problem.families:
-        ramp = getattr(fam, "ramp", None)
+        ramp = fam.ramp
         if ramp is None:
             continue
         if problem.s_dot_start == 0.0:

@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from drake_topt.constraints import AccelerationLimits, PathData
-from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
+from drake_topt.constraints import PathData
+from drake_topt.constraints.jerk import jerk_figures
 from drake_topt.errors import InfeasiblePathError, SolverFailedError
 from drake_topt.options import PlanOptions
 from drake_topt.path import JointPath
@@ -132,7 +132,7 @@ def solve(problem: Problem, data: PathData, tp):
     stats, tried)``; raises ``InfeasiblePathError`` (located by the families) or
     ``SolverFailedError`` where no usable solution comes out."""
     opts = problem.options
-    jerk = any(isinstance(f, JerkPenalty) and f.weight > 0.0 for f in problem.families)
+    jerk = any(f.adds_jerk_cost for f in problem.families)
     result, stats, tried = solve_transcription(
         tp, attempts_for(opts.solver, fallback=opts.fallback),
         screening=opts.screens(jerk_penalty=jerk))
@@ -187,7 +187,7 @@ def grid_time_law(problem: Problem, tp, result, stats) -> GridSolution:
     # Without a ramp, an s'' at the rest point that (nearly) vanishes leaves rest the same way:
     # the collocation's time to leave it is then infinite (or badly resolved), and the end
     # segment is timed as under the ramp (time_law.REST_END_KAPPA).
-    ramped = any(getattr(f, "ramp", None) is not None for f in problem.families)
+    ramped = any(f.ramp is not None for f in problem.families)
     rest_start = tp.rest_start and (ramped or a[0] <= REST_A_FRACTION * abs(a[1]))
     rest_end = tp.rest_end and (ramped or -a[-1] <= REST_A_FRACTION * abs(a[-2]))
     if rest_start:
@@ -236,8 +236,8 @@ def verify_attempt(problem: Problem, data: PathData, solution: GridSolution, par
     figures = jerk_figures(parts["trajectory"], motion)
     # The normalized total acceleration change of (15), for any plan with acceleration limits
     # (whether or not it is penalized), so jerk sweeps can compare lambda = 0 too.
-    qdd_max = [f.qdd_max for f in problem.families if isinstance(f, (JerkPenalty,
-                                                                      AccelerationLimits))]
+    qdd_max = [f.jerk_normalization for f in problem.families
+               if f.jerk_normalization is not None]
     if qdd_max:
         figures["jerk_penalty"] = float(np.sum(np.abs(np.diff(parts["qdd"], axis=0)) / qdd_max[0]))
     verification = verify(problem.robot, motion, families=problem.families, b=solution.b,

@@ -102,7 +102,7 @@ def solve_with_drake_toppra(robot, path, *, num_points: int, s_dot_start: float 
     if constraints is not None:
         for fam in constraints:
             fam.add_to_toppra(toppra, disc[discretization])
-            if fam.name == "torque":
+            if fam.toppra_torque:
                 lower, upper = fam.lower, fam.upper
     else:
         toppra.AddJointTorqueLimit(lower, upper, disc[discretization])

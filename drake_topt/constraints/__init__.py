@@ -15,7 +15,10 @@ family                     limit                                         ``plan(
 
 Each is built from user-level data and validated in its constructor; ``plan(robot, path,
 constraints=[...])`` takes families built by hand (including user-written ones) beside those the
-keywords build (:func:`families_from_keywords`).
+keywords build (:func:`families_from_keywords`). The keyword families, their keywords, defaults
+and builders are one registry, :data:`drake_topt.constraints.keywords.KEYWORD_FAMILIES`; what
+the planner asks of a family (a C2 path, a ramp, a jerk cost, one value per joint, the Toppra
+torque band) it reads from the family's attributes (:class:`ConstraintFamily`), never its type.
 """
 
 from drake_topt.constraints.base import ConstraintFamily, LimitCheck, PathData, band_check

@@ -75,6 +75,12 @@ class AccelerationLimits(ConstraintFamily):
     """
 
     name = "acceleration"
+    builtin_per_joint = True
+
+    @property
+    def jerk_normalization(self):
+        """qdd_max: the normalization of the ``jerk_penalty`` figure (15)."""
+        return self.qdd_max
     pointwise_ratios = True
     accepts_margins = True
 

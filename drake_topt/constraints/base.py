@@ -268,6 +268,33 @@ class ConstraintFamily:
     #: relaxation c^2 <= b can let its returned motion (which moves at sqrt(b)) break it.
     uses_relaxed_speed: bool = False
 
+    #: Whether the family needs a C2 path (a torque rate: the torque jumps where h'' jumps), so
+    #: that ``plan()`` refuses a path with curvature breaks.
+    needs_c2_path: bool = False
+
+    #: The ramp shape (:mod:`drake_topt.constraints.ramps`) that pins q'' = 0 at the path ends, or
+    #: ``None``: the time law then lets a rest end start at a = 0, and the repair tightens
+    #: (instead of refining) inside the ramp's end windows.
+    ramp = None
+
+    #: Whether the family adds a jerk cost to the objective (the row screening's ``auto`` then
+    #: screens: ``PlanOptions.screens(jerk_penalty=...)``).
+    adds_jerk_cost: bool = False
+
+    #: The per-joint acceleration (rad/s^2, shape (n,)) that normalizes the total acceleration
+    #: change of (15) in the ``jerk_penalty`` figure, or ``None`` (the first family that gives one
+    #: sets the figure).
+    jerk_normalization = None
+
+    #: Whether the family carries one value per joint of the robot, so that its ``joint_names``
+    #: must be the robot's (the library's families); otherwise ``joint_names`` (if any) may name a
+    #: subset of the robot's joints.
+    builtin_per_joint: bool = False
+
+    #: Whether the family is the link-side torque band (``lower``, ``upper``, N m) that the Toppra
+    #: cross-check (:mod:`drake_topt.toppra_check`) reports its comparison against.
+    toppra_torque: bool = False
+
     def relaxation_error(self, data: PathData, b, c):
         """For a family that :attr:`uses_relaxed_speed`: by how much (in ratio of its limit) the
         returned motion, which moves at s' = sqrt(b), can differ at each grid point from the rows

@@ -52,6 +52,7 @@ class CartesianSpeedLimit(ConstraintFamily):
     """
 
     name = "cartesian_speed"
+    builtin_per_joint = True
     # Its ratio is pointwise, but costs a Drake Jacobian per sample: not searched between samples.
     pointwise_ratios = False
 

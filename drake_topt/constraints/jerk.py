@@ -40,6 +40,17 @@ class JerkPenalty(ConstraintFamily):
     """
 
     name = "jerk"
+    builtin_per_joint = True
+
+    @property
+    def adds_jerk_cost(self) -> bool:
+        """Whether the penalty is on (lambda > 0)."""
+        return self.weight > 0.0
+
+    @property
+    def jerk_normalization(self):
+        """qdd_max: the normalization of the penalty (15) and of its figure."""
+        return self.qdd_max
 
     def __init__(self, robot, weight: float, qdd_max, *, name: str = "jerk"):
         self.weight = nonnegative(weight, "jerk_weight (lambda)")

@@ -27,6 +27,8 @@ class MotorTorqueLimits(TorqueLimits):
     """
 
     name = "motor_torque"
+    builtin_per_joint = True
+    toppra_torque = False  # the motor-side band is not the link-side one Toppra reports
     unit = "N m, motor side"
 
     def __init__(self, robot, u_max, *, name: str = "motor_torque"):

@@ -114,6 +114,8 @@ class TorqueLimits(ConstraintFamily):
     """
 
     name = "torque"
+    builtin_per_joint = True
+    toppra_torque = True
     unit = "N m"  # of the measured values (link side)
     uses_relaxed_speed = True
     pointwise_ratios = True

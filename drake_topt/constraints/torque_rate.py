@@ -51,6 +51,8 @@ class TorqueRateLimits(ConstraintFamily):
     """
 
     name = "torque_rate"
+    builtin_per_joint = True
+    needs_c2_path = True
     accepts_margins = True
 
     def __init__(self, robot, rate, *, name: str = "torque_rate"):

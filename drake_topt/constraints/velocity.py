@@ -80,6 +80,7 @@ class VelocityLimits(ConstraintFamily):
     """
 
     name = "velocity"
+    builtin_per_joint = True
     accepts_margins = True
     pointwise_ratios = True
 
