@@ -27,7 +27,7 @@ from drake_topt.constraints.base import LimitCheck
 from drake_topt.repair import RepairRecord
 from drake_topt.stream import StreamCheck
 from drake_topt.toppra_check import compare_with_toppra
-from drake_topt.robot_spec import RobotSpec
+from drake_topt.robot import RobotSpec
 from drake_topt.config import PlanProblem
 
 

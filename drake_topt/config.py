@@ -17,7 +17,7 @@ import numpy as np
 from drake_topt.constraints.keywords import LIMIT_KEYWORDS, array_keywords
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 from drake_topt.options import PlanOptions
-from drake_topt.robot_spec import RobotSpec
+from drake_topt.robot import RobotSpec
 from drake_topt.serialization import DuplicateKeyError, check_unique_keys, yaml_error_text
 
 __all__ = ["PlanProblem", "load_problem", "load_robot", "load_path", "load_robot_and_path",
@@ -211,7 +211,7 @@ def load_problem(path=None) -> PlanProblem:
 def resolve_relative_paths(problem: PlanProblem, folder, *, check_robot: bool = False) -> None:
     """Take a problem's relative path file and robot model file relative to ``folder`` (the
     problem file's); with ``check_robot``, a robot model file that does not exist is an error."""
-    from drake_topt.robot import BUNDLED_MODELS
+    from drake_topt.robot import BUNDLED_MODELS, resolve_model
 
     folder = Path(folder)
     if problem.path_file and not Path(problem.path_file).is_absolute():
@@ -219,15 +219,13 @@ def resolve_relative_paths(problem: PlanProblem, folder, *, check_robot: bool = 
     if isinstance(problem.robot, RobotSpec):
         if not problem.robot.base_dir:
             problem.robot.base_dir = str(folder.resolve())
-        model = problem.robot._path(problem.robot.model)
-        name = problem.robot.model
+        model, base_dir = problem.robot.model, problem.robot.base_dir
     else:
         if problem.robot not in BUNDLED_MODELS and not Path(problem.robot).is_absolute():
             problem.robot = str(folder / problem.robot)
-        model, name = Path(problem.robot), problem.robot
-    if check_robot and name not in BUNDLED_MODELS and not model.is_file():
-        raise ValueError(f"robot model {name!r} is neither a bundled model "
-                         f"({', '.join(sorted(BUNDLED_MODELS))}) nor a file (looked for {model})")
+        model, base_dir = problem.robot, None
+    if check_robot:
+        resolve_model(model, base_dir)  # raises for neither a bundled name nor a file
 
 
 def robot_label(robot) -> str:

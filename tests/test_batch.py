@@ -134,16 +134,99 @@ def test_robot_description_builds_with_overrides_once_per_process(m16ib):
         RobotDescription("m16ib", {"tool_frame": "nowhere"}).build()
 
 
-def test_a_loaded_robot_is_described_by_its_urdf(m16ib):
+def _bare_file():
+    from pathlib import Path
+
+    return Path(__file__).parent / "fixtures" / "bare" / "bare_arm.urdf"
+
+
+def _same_robot(a, b):
+    assert (a.name, a.joint_names, a.tool_frame) == (b.name, b.joint_names, b.tool_frame)
+    for field in ("viscous", "coulomb", "torque_lower", "torque_upper", "velocity_lower",
+                  "velocity_upper", "position_lower", "position_upper", "gear_ratio",
+                  "rotor_inertia"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    # the plant too (viscous, gear ratio and rotor inertia live in its dynamics)
+    ctx_a, ctx_b = a.plant.CreateDefaultContext(), b.plant.CreateDefaultContext()
+    q = np.linspace(0.1, 0.4, a.num_joints)
+    a.plant.SetPositions(ctx_a, q)
+    b.plant.SetPositions(ctx_b, q)
+    np.testing.assert_array_equal(a.plant.CalcMassMatrix(ctx_a), b.plant.CalcMassMatrix(ctx_b))
+
+
+def test_a_robot_pickles_to_itself_overrides_included():
+    """Every route, with overrides: a pickle round trip gives the same robot (the description's
+    overrides used to come back as the file's values: torque_upper 1 N m -> 1782.4 N m)."""
     import dataclasses
 
+    overrides = dict(torque_limits=[11.0, 12.0, 13.0], velocity_limits=[1.1, 1.2, 1.3],
+                     viscous=[0.1, 0.2, 0.3], coulomb=[0.4, 0.5, 0.6], gear_ratio=[50.0, 60.0, 70.0],
+                     rotor_inertia=[1e-4, 2e-4, 3e-4], tool_frame="link_2")
+    text = _bare_file().read_text()
+    robots = [
+        Robot.bundled("m16ib", torque_limits=np.full(6, 100.0), coulomb=0.5, gear_ratio=80.0,
+                      rotor_inertia=1e-4, tool_frame="link_6"),
+        Robot.from_file(_bare_file(), **overrides),
+        Robot.from_urdf(str(_bare_file()), **overrides),
+        Robot.from_urdf(text, **overrides),
+        RobotDescription("m16ib", {"torque_upper": np.ones(6), "torque_lower": -2 * np.ones(6),
+                                   "coulomb": np.full(6, 0.25), "velocity_upper": np.full(6, 0.5),
+                                   "velocity_lower": np.full(6, -0.4),
+                                   "tool_frame": "link_6"}).build(),
+        RobotDescription(text, {"torque_upper": [1.0, 2.0, 3.0]}).build(),
+        dataclasses.replace(Robot.from_file(_bare_file(), gear_ratio=9.0),
+                            coulomb=np.array([1.0, 2.0, 3.0])),
+    ]
+    for robot in robots:
+        again = pickle.loads(pickle.dumps(robot))
+        _same_robot(again, robot)
+        assert not again.torque_upper.flags.writeable
+    assert pickle.loads(pickle.dumps(robots[4])).torque_upper[0] == 1.0
+    assert pickle.loads(pickle.dumps(robots[1])).gear_ratio.tolist() == [50.0, 60.0, 70.0]
+
+
+def test_a_loaded_robot_travels_as_its_pickle(m16ib):
+    from drake_topt.batch.description import PickledRobot
+
     desc = as_description(m16ib)
-    assert desc.model == m16ib.urdf_text and cached_robot(desc).joint_names == m16ib.joint_names
-    changed = dataclasses.replace(m16ib, coulomb=np.zeros(6))
-    with pytest.raises(ValueError, match="differs from its own URDF in 'coulomb'"):
-        as_description(changed)
+    assert isinstance(desc, PickledRobot) and desc == as_description(m16ib)
+    assert desc.key == as_description(m16ib).key and cached_robot(desc).joint_names == \
+        m16ib.joint_names
+    weak = RobotDescription("m16ib", {"torque_upper": np.ones(6)}).build()
+    assert as_description(weak).key != desc.key
+    np.testing.assert_array_equal(as_description(weak).build().torque_upper, np.ones(6))
     with pytest.raises(ValueError, match="robot must be"):
         as_description(42)
+
+
+def test_a_plant_robot_without_add_model_cannot_travel(m16ib):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(time_step=0.0)
+    Parser(plant).AddModels(str(bundled_model_path("m16ib")))
+    plant.Finalize()
+    robot = Robot.from_plant(plant)
+    with pytest.raises(ValueError, match="cannot travel to the workers"):
+        as_description(robot)
+
+
+@needs_dask
+def test_plan_many_takes_a_robot_with_overrides_as_is():
+    """``Robot.from_file(path, torque_limits=...)`` goes to plan_many as it is (a one-worker
+    cluster of plan_many's own) and plans as serial plan() does."""
+    robot = Robot.from_file(_bare_file(), torque_limits=[30.0, 45.0, 20.0], velocity_limits=1.5,
+                            coulomb=0.5)
+    q = np.array([[-0.4, 0.2, 0.3], [0.0, 0.5, -0.2], [0.5, 0.3, 0.4]])
+    paths = [JointPath.from_waypoints(q + 0.05 * k) for k in range(2)]
+    outcomes = plan_many(robot, paths, workers=1, num_points=60)
+    for path, o in zip(paths, outcomes):
+        serial = plan(robot, path, num_points=60)
+        assert o.ok, o.error
+        assert o.result.traversal_time == pytest.approx(serial.traversal_time, rel=1e-9, abs=0)
+        np.testing.assert_array_equal(o.result.b, serial.b)
+    default = plan(Robot.from_file(_bare_file()), paths[0], num_points=60)
+    assert outcomes[0].result.traversal_time != pytest.approx(default.traversal_time, rel=1e-6)
 
 
 # ---------------------------------------------------------------------------- plan_many

@@ -611,3 +611,24 @@ options: {{num_points: 120}}
     assert main(["plan", str(bare), "--robot", str(BARE), "--out", str(tmp_path / "b"),
                  "--no-toppra"]) in (0, 3)
     assert json.loads((tmp_path / "b" / "result.json").read_text())["robot"]
+
+
+def test_one_resolver_for_bundled_name_or_model_file(tmp_path):
+    import ast
+
+    from drake_topt import robot_spec
+    from drake_topt.robot import RobotSpec, bundled_model_path, resolve_model
+
+    assert robot_spec.RobotSpec is RobotSpec  # the old import path is kept
+    assert resolve_model("m16ib") == bundled_model_path("m16ib")
+    assert resolve_model("bare_arm.urdf", FIXTURES / "bare") == BARE
+    (tmp_path / "m16ib").write_text("<robot/>")  # a file wins over a bundled name
+    assert resolve_model("m16ib", tmp_path) == tmp_path / "m16ib"
+    with pytest.raises(ValueError, match=r"neither a bundled model \['m16ib', 'puma560'\]"):
+        resolve_model("ur5")
+    # No import circle: nothing in drake_topt/robot imports drake_topt.robot_spec.
+    folder = Path(robot_spec.__file__).parent / "robot"
+    for file in folder.glob("*.py"):
+        for node in ast.walk(ast.parse(file.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                assert node.module != "drake_topt.robot_spec", file

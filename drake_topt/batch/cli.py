@@ -44,7 +44,7 @@ def cmd_batch(args) -> int:
         require_distributed
     from drake_topt.batch.tasks_file import load_tasks_file
     from drake_topt.config import load_path
-    from drake_topt.robot_spec import robot_spec
+    from drake_topt.robot import robot_spec
 
     if args.scheduler is not None and args.workers is not None:
         raise ValueError("--workers sizes the local cluster; with --scheduler the cluster is "

@@ -15,12 +15,13 @@ import collections
 import dataclasses
 import hashlib
 import json
+import pickle
 import threading
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RobotDescription", "OVERRIDES", "as_description", "cached_robot"]
+__all__ = ["RobotDescription", "PickledRobot", "OVERRIDES", "as_description", "cached_robot"]
 
 #: Overrides a description may carry: ``tool_frame`` (frame name) and per-joint link-side arrays
 #: (shape (n,)) that replace the model's: Coulomb friction N m, torque limits N m, speed limits
@@ -78,15 +79,13 @@ class RobotDescription:
 
     def build(self):
         """A fresh :class:`~drake_topt.robot.Robot` (parses the model)."""
-        from drake_topt.robot import BUNDLED_MODELS, Robot
+        from drake_topt.robot import Robot, resolve_model
 
         tool_frame = self.overrides.get("tool_frame")
-        if self.model in BUNDLED_MODELS:
-            from drake_topt.robot import bundled_model_path
-
-            robot = Robot.from_urdf(bundled_model_path(self.model), tool_frame=tool_frame)
-        else:
+        if self.model.lstrip().startswith("<"):  # URDF text
             robot = Robot.from_urdf(self.model, tool_frame=tool_frame)
+        else:
+            robot = Robot.from_urdf(resolve_model(self.model), tool_frame=tool_frame)
         arrays = {}
         for name in OVERRIDES[1:]:
             if name in self.overrides:
@@ -104,36 +103,75 @@ class RobotDescription:
         return f"RobotDescription({model!r}, overrides={sorted(self.overrides)})"
 
 
-def as_description(robot) -> RobotDescription:
-    """A :class:`RobotDescription` for ``robot``: a description, a model string (bundled name,
-    path or URDF text) or a loaded :class:`~drake_topt.robot.Robot`; a
-    :class:`~drake_topt.robot_spec.RobotSpec` (any model file and overrides) is used as it is.
+@dataclasses.dataclass(frozen=True, eq=False)
+class PickledRobot:
+    """A loaded :class:`~drake_topt.robot.Robot` travelling as its pickle (a robot pickles to
+    itself, overrides included: the model source, the overrides and its arrays).
 
-    A ``Robot`` is described by its URDF text and tool frame; it must be what that text builds
-    (not altered afterwards with ``dataclasses.replace``), which is checked.
+    Attributes:
+        data: ``pickle.dumps(robot)``.
+    """
+
+    data: bytes
+
+    @classmethod
+    def of(cls, robot) -> "PickledRobot":
+        return cls(pickle.dumps(robot))
+
+    @property
+    def key(self) -> str:
+        """A digest of the pickle (the cache key)."""
+        return hashlib.sha256(self.data).hexdigest()
+
+    @property
+    def size(self) -> int:
+        return len(self.data)
+
+    def __hash__(self):
+        return hash(self.key)
+
+    def __eq__(self, other):
+        return isinstance(other, PickledRobot) and other.data == self.data
+
+    def build(self):
+        """The robot (parses its model again)."""
+        return pickle.loads(self.data)
+
+    def __repr__(self):
+        return f"PickledRobot(<{len(self.data)} bytes>)"
+
+
+def as_description(robot):
+    """Something that rebuilds ``robot`` on a worker (``.build()``, a stable ``.key``): a
+    :class:`RobotDescription` or a :class:`~drake_topt.robot_spec.RobotSpec` as it is; a model
+    string (bundled name, path or URDF text) as a description; a loaded
+    :class:`~drake_topt.robot.Robot` (from a file, URDF text, a bundled model or a description,
+    overrides included) as its pickle (:class:`PickledRobot`).
 
     Raises:
-        ValueError: anything else, or a ``Robot`` whose arrays differ from its own URDF's.
+        ValueError: anything else, or a ``Robot`` that cannot be pickled (made with
+            ``Robot.from_plant`` without ``add_model=``).
     """
     from drake_topt.robot import Robot
-    from drake_topt.robot_spec import RobotSpec
+    from drake_topt.robot import RobotSpec
 
-    if isinstance(robot, (RobotDescription, RobotSpec)):
-        return robot  # both rebuild on a worker (.build()) and have a stable .key
+    if isinstance(robot, (RobotDescription, RobotSpec, PickledRobot)):
+        return robot  # each rebuilds on a worker (.build()) and has a stable .key
     if isinstance(robot, (str, Path)):
         return RobotDescription(str(robot))
     if isinstance(robot, Robot):
-        desc = RobotDescription(robot.urdf_text, {"tool_frame": robot.tool_frame})
-        rebuilt = cached_robot(desc)
-        for f in dataclasses.fields(Robot):
-            mine, theirs = getattr(robot, f.name), getattr(rebuilt, f.name)
-            if isinstance(mine, np.ndarray) and not np.array_equal(mine, theirs):
-                raise ValueError(f"robot {robot.name!r} differs from its own URDF in {f.name!r}; "
-                                 "describe it as RobotDescription(model, overrides={...}) so the "
-                                 "workers can rebuild it")
-        return desc
+        try:
+            return PickledRobot.of(robot)
+        except TypeError as e:
+            raise ValueError(f"robot {robot.name!r} cannot travel to the workers: {e}") from None
     raise ValueError(f"robot must be a RobotDescription, a model name, a URDF path or text, or a "
                      f"drake_topt Robot; got {type(robot).__name__}")
+
+
+def description_size(description) -> int:
+    """About how many bytes ``description`` weighs when it travels (to scatter the big ones)."""
+    size = getattr(description, "size", None)
+    return size if isinstance(size, int) else len(description.model)
 
 
 _CACHE: "collections.OrderedDict[str, object]" = collections.OrderedDict()
@@ -141,7 +179,7 @@ _LOCK = threading.Lock()
 _BUILDS = collections.Counter()
 
 
-def cached_robot(description: RobotDescription):
+def cached_robot(description):
     """The robot of ``description``, built at most once per process (LRU of :data:`CACHE_SIZE`).
 
     Returns:
@@ -162,6 +200,6 @@ def cached_robot(description: RobotDescription):
     return robot
 
 
-def build_count(description: RobotDescription) -> int:
+def build_count(description) -> int:
     """How often this process has built ``description`` (1 after the first use while cached)."""
     return _BUILDS[description.key]

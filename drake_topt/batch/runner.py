@@ -1,7 +1,8 @@
 """``plan_many``: many plans on a Dask cluster (a laptop's ``LocalCluster`` or a real one).
 
 Each task is one :func:`drake_topt.plan` call on a worker. What travels: the robot as a
-:class:`~drake_topt.batch.description.RobotDescription` (built once per worker process and cached),
+:class:`~drake_topt.batch.description.RobotDescription` or a loaded ``Robot``'s pickle (built once
+per worker process and cached),
 the path as its polynomial data, the options as a dict; back comes a compact plan (grid arrays,
 timings, verification, solver statistics, options, the time law), rebuilt into a full
 :class:`~drake_topt.result.PlanResult` on the caller's side, or the error the task raised. A failed
@@ -20,7 +21,8 @@ import time
 import uuid
 import warnings
 
-from drake_topt.batch.description import as_description, build_count, cached_robot
+from drake_topt.batch.description import (as_description, build_count, cached_robot,
+                                          description_size)
 from drake_topt.batch.transport import (decode_error, decode_path, decode_result, encode_error,
                                         encode_path, encode_result)
 from drake_topt.stream import period_ns
@@ -290,8 +292,9 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
 
     Args:
         robot: the robot: a :class:`~drake_topt.batch.description.RobotDescription`, a model
-            string (bundled name, URDF path or text), or a loaded ``Robot`` (described by its
-            URDF; checked). Workers build it once and cache it; the plant never travels.
+            string (bundled name, URDF path or text), or a loaded ``Robot`` as it is (from a
+            file, URDF text, a bundled model or a description, overrides included: it travels
+            as its pickle). Workers build it once and cache it; the plant never travels.
         paths: a sequence of :class:`~drake_topt.path.JointPath` (or ``PiecewisePolynomial``).
         tasks: instead of ``paths``, a sequence of :class:`PlanTask`, each with its own options
             (over ``plan_options``) and optionally its own robot.
@@ -482,7 +485,7 @@ def _run(client, distributed, payloads):
     shared = {}
     for _, _, payload in payloads.values():
         desc = payload["description"]
-        if len(desc.model) > SCATTER_BYTES and desc.key not in shared:
+        if description_size(desc) > SCATTER_BYTES and desc.key not in shared:
             shared[desc.key] = client.scatter(desc, hash=False)
     futures, meta = [], {}
     for i, (name, path, payload) in payloads.items():

@@ -2,14 +2,17 @@
 a plant you built), with the per-joint data the planner needs.
 
 Public names: :class:`Robot`, :func:`load_robot`, :data:`BUNDLED_MODELS`,
-:func:`bundled_model_path`, :data:`FLOATING`.
+:func:`bundled_model_path`, :func:`resolve_model`, :data:`FLOATING`, :class:`RobotSpec`.
 """
 
-from drake_topt.robot._bundled import BUNDLED_MODELS, bundled_model_path
-from drake_topt.robot._robot import FLOATING, OVERRIDES, Robot
+from pathlib import Path
 
-__all__ = ["Robot", "load_robot", "BUNDLED_MODELS", "bundled_model_path", "FLOATING",
-           "OVERRIDES"]
+from drake_topt.robot._bundled import BUNDLED_MODELS, bundled_model_path, resolve_model
+from drake_topt.robot._robot import FLOATING, OVERRIDES, Robot
+from drake_topt.robot._spec import RobotSpec, robot_spec
+
+__all__ = ["Robot", "load_robot", "BUNDLED_MODELS", "bundled_model_path", "resolve_model",
+           "FLOATING", "OVERRIDES", "RobotSpec", "robot_spec"]
 
 
 def load_robot(spec, **kwargs) -> Robot:
@@ -23,19 +26,9 @@ def load_robot(spec, **kwargs) -> Robot:
         ValueError: ``spec`` is neither a bundled name nor an existing file (the message lists
             the bundled names), or as :meth:`Robot.from_file`.
     """
-    from pathlib import Path
-
-    from drake_topt.robot_spec import RobotSpec
-
     if isinstance(spec, RobotSpec):
         return spec.build(**kwargs)
-    if isinstance(spec, str) and spec in BUNDLED_MODELS and not Path(spec).is_file():
-        return Robot.bundled(spec, **kwargs)
     if not isinstance(spec, (str, Path)):
         raise ValueError(f"robot spec must be a bundled name, a file path or a RobotSpec, got "
                          f"{type(spec).__name__}")
-    path = Path(spec).expanduser()
-    if not path.is_file():
-        raise ValueError(f"robot {str(spec)!r} is neither a bundled model {sorted(BUNDLED_MODELS)} "
-                         "nor an existing model file")
-    return Robot.from_file(path, **kwargs)
+    return Robot.from_file(resolve_model(spec), **kwargs)

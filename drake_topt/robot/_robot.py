@@ -496,11 +496,14 @@ class Robot:
         if self._model is None:
             raise TypeError(f"robot {self.name!r} was made from a finalized plant without "
                             "add_model= and cannot be pickled; ship a RobotSpec (drake_topt."
-                            "robot_spec) or use Robot.from_plant(..., add_model=...)")
+                            "robot.RobotSpec) or use Robot.from_plant(..., add_model=...)")
         overrides = {key: getattr(self._options, key) for key in OVERRIDES}
         overrides["torque_limits"] = {k: v[1] for k, v in overrides["torque_limits"].items()}
+        # The arrays travel too: a robot changed after loading (``dataclasses.replace``, as
+        # ``RobotDescription.build`` does) comes back as it is, not as its file says.
+        arrays = {key: np.array(getattr(self, key)) for key in _ARRAYS}
         return (_rebuild, (self._model, self._options.base, self.name, self.tool_frame,
-                           bool(self.massless_links), overrides))
+                           bool(self.massless_links), overrides, self.joint_names, arrays))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -617,7 +620,23 @@ def _model_instance_index(i):
     return ModelInstanceIndex(i)
 
 
-def _rebuild(source, base, name, tool_frame, allow_massless, overrides):
-    return Robot._load(source, name=name, base=base, tool_frame=tool_frame,
-                       allow_massless=allow_massless,
-                       **{k: (v or None) for k, v in overrides.items()})
+#: The per-joint arrays of a robot (what a pickle carries besides the recipe).
+_ARRAYS = ("viscous", "coulomb", "torque_lower", "torque_upper", "velocity_lower",
+           "velocity_upper", "position_lower", "position_upper", "gear_ratio", "rotor_inertia")
+
+
+def _rebuild(source, base, name, tool_frame, allow_massless, overrides, joint_names=None,
+             arrays=None):
+    robot = Robot._load(source, name=name, base=base, tool_frame=tool_frame,
+                        allow_massless=allow_massless,
+                        **{k: (v or None) for k, v in overrides.items()})
+    if joint_names is not None and robot.joint_names != tuple(joint_names):
+        raise ValueError(f"robot {name!r} ({robot.source}): the model now has the joints "
+                         f"{list(robot.joint_names)}, the pickled robot had {list(joint_names)}")
+    changed = {}
+    for key, value in (arrays or {}).items():
+        if not np.array_equal(getattr(robot, key), value):
+            value = np.array(value, dtype=float)
+            value.setflags(write=False)
+            changed[key] = value
+    return dataclasses.replace(robot, **changed) if changed else robot
