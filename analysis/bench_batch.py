@@ -80,7 +80,7 @@ def main(argv=None) -> int:
 
     warnings.simplefilter("ignore", PlanVerificationWarning)
     from drake_topt import Robot, plan
-    from drake_topt.batch import RobotDescription, plan_many
+    from drake_topt.batch import RobotSpec, plan_many
     from drake_topt.batch.runner import local_cluster
     from drake_topt.batch.transport import encode_path, encode_result
 
@@ -92,7 +92,7 @@ def main(argv=None) -> int:
           f"load average {load[0]:.2f}", flush=True)
 
     plan(robot, paths[0], num_points=N)  # warm-up (imports, first solve)
-    desc = RobotDescription("m16ib")
+    desc = RobotSpec(model="m16ib")
     payload = {"description": desc, "path": encode_path(paths[0])[1], "options": {"num_points": N}}
     serial = [plan(robot, p, num_points=N) for p in paths[:1]]
     sizes = {"task_payload_bytes": len(pickle.dumps(payload)),

@@ -109,7 +109,7 @@ SMOOTH_RAMPS = ("paper", "power", "none")
 def smooth_keywords(robot, ramp="paper") -> dict:
     """The robot's Section V settings, with the acceleration ramp replaced unless ``"paper"``."""
     from drake_topt import PowerRamp
-    from drake_topt.robot_data import bundled_robot_data
+    from drake_topt.robot._data import bundled_robot_data
 
     kw = bundled_robot_data(robot.name).smooth.plan_keywords()
     if ramp == "power":

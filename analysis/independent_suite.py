@@ -9,7 +9,7 @@ the plan measured as |value - centre| / half-width; held means at most 1 + 1e-3.
 
 Problems per arm (``--cases`` each):
 
-* ``random``: :func:`drake_topt.random_problems.random_problem` (3-8 waypoints, N = 150-2000,
+* ``random``: ``tests/random_problems.py`` (3-8 waypoints, N = 150-2000,
   torque bands x0.6-1.3, sometimes boundary speeds, velocity, acceleration (ramps, jerk) or
   Cartesian limits);
 * ``spline`` (published arms only): 4-waypoint joint splines in the middle half of each joint's
@@ -52,7 +52,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from drake_topt import (InfeasiblePathError, PlanVerificationError,  # noqa: E402
                         SolverFailedError, plan)
-from drake_topt.random_problems import random_problem  # noqa: E402
+from random_problems import random_problem  # noqa: E402
 from drake_topt.serialization import json_default  # noqa: E402
 from independent import (TOLERANCE, arm_catalog, check_plan, cross_check,  # noqa: E402
                          motor_problem, spline_problem, taught_problem)

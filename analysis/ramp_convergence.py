@@ -29,7 +29,7 @@ def main(argv=None) -> int:
 
     from drake_topt import CartesianPath, Robot, plan
     from drake_topt.constraints import LinearRamp, PowerRamp
-    from drake_topt.robot_data import bundled_robot_data
+    from drake_topt.robot._data import bundled_robot_data
 
     robot = Robot.bundled("m16ib")
     cartesian, q_seed = CartesianPath.default_for("m16ib")

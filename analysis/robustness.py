@@ -1,6 +1,6 @@
 """Robustness of the guaranteed plans (issue 9): random problems on both bundled arms.
 
-The generator of ``tests/test_robustness.py`` (:mod:`drake_topt.random_problems`) for many
+The generator of ``tests/analysis/test_robustness.py`` (``tests/random_problems.py``) for many
 seeds; every plan is classified as
 
 * ``first``: verified on the first solve (no repair),
@@ -25,10 +25,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # random_problems
 
 from drake_topt import (InfeasiblePathError, PlanOptions, PlanVerificationError,  # noqa: E402
                         PlanningError, Robot, plan)
-from drake_topt.random_problems import random_problem  # noqa: E402
+from random_problems import random_problem  # noqa: E402
 
 
 def run_case(robot, seed, max_points, local_repair=None, row_screening="auto"):

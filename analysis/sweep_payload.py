@@ -4,7 +4,7 @@ The bundled M-16iB and its default Cartesian path (Fig. 1-like sweep, IK once on
 the payload changes the dynamics, not the kinematics). Payloads 0-20 kg are
 ``models/m16ib/m16ib_payload20.urdf`` with the payload link's mass set to m (COM 0.1 m in front of
 the flange, inertia of a 0.16 m sphere, 2/5 m r^2); each payload travels as URDF text in a
-:class:`~drake_topt.batch.RobotDescription`, built once per worker. Each payload is planned with
+:class:`~drake_topt.robot.RobotSpec`, built once per worker. Each payload is planned with
 the full torque band and with the band derated (``--derating``, torque_lower/upper scaled), all in
 one ``plan_many`` call on a LocalCluster. Writes to ``--out``:
 
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     deratings = [float(x) for x in args.derating.split(",")]
 
     from drake_topt import Robot
-    from drake_topt.batch import PlanTask, RobotDescription, plan_many, progress_line
+    from drake_topt.batch import PlanTask, RobotSpec, plan_many, progress_line
     from drake_topt.cartesian_path import CartesianPath
 
     robot = Robot.bundled("m16ib")
@@ -65,7 +65,7 @@ def main(argv=None) -> int:
     path, ik = cartesian.to_joint_path(robot, q_seed=q_seed)
     tasks = []
     for mass in payloads:
-        desc = RobotDescription(payload_urdf(mass))
+        desc = RobotSpec(model=payload_urdf(mass))
         for k in deratings:
             tasks.append(PlanTask(path, {"torque_lower": k * robot.torque_lower,
                                          "torque_upper": k * robot.torque_upper},

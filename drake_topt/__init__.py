@@ -19,8 +19,7 @@ from drake_topt.constraints import (AccelerationLimits, CartesianSpeedLimit, Con
 from drake_topt.planner import plan
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
-from drake_topt.simulation import (DeflectionCompensation, FlexibleRobotSystems, SimulationResult,
-                                   add_flexible_robot, simulate)
+from drake_topt.simulation import SimulationResult, add_flexible_robot, simulate
 from drake_topt.plotting import plot_simulation
 from drake_topt.verification import PlanVerificationWarning, Verification
 from drake_topt.constraints.base import LimitCheck
@@ -28,7 +27,7 @@ from drake_topt.repair import RepairRecord
 from drake_topt.stream import StreamCheck
 from drake_topt.toppra_check import compare_with_toppra
 from drake_topt.robot import RobotSpec
-from drake_topt.config import PlanProblem
+from drake_topt.problem_file import PlanProblem
 
 
 def __getattr__(name):
@@ -51,8 +50,6 @@ __all__ = [
     "simulate",
     "add_flexible_robot",
     "SimulationResult",
-    "DeflectionCompensation",
-    "FlexibleRobotSystems",
     "plot_simulation",
     "plan",
     "PlanOptions",

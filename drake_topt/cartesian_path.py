@@ -521,7 +521,7 @@ class CartesianPath:
         Raises:
             ValueError: an unknown robot name.
         """
-        from drake_topt.robot_data import bundled_robot_data
+        from drake_topt.robot._data import bundled_robot_data
 
         try:
             data = bundled_robot_data(robot_name).cartesian_path

@@ -43,16 +43,24 @@ def _out_dir(args) -> Path:
 
 def _problem(args):
     """The problem file (or the bundled default) with the command-line overrides applied."""
-    from drake_topt.config import load_problem, robot_label
+    from drake_topt.problem_file import (DEFAULT_POSTURES, load_problem, robot_label,
+                                         uses_default_postures)
 
     problem = load_problem(args.problem)
     if getattr(args, "robot", None) is not None:
         problem.robot = args.robot
+    if getattr(args, "waypoints", None) is not None:
+        problem.path_file, problem.waypoints = str(Path(args.waypoints).resolve()), []
+    if uses_default_postures(problem):
+        print(f"path: none given for {robot_label(problem.robot)}; planning through "
+              f"{len(DEFAULT_POSTURES)} postures in the middle of the joint ranges (give yours: "
+              "--waypoints FILE.csv, one row of joint positions in rad per waypoint)",
+              file=sys.stderr)
     changes = {"num_points": getattr(args, "num_points", None),
                "solver": getattr(args, "solver", None)}
     problem.options = problem.options.replace(**changes)
     if getattr(args, "smooth", False):
-        from drake_topt.robot_data import bundled_robot_data
+        from drake_topt.robot._data import bundled_robot_data
 
         try:
             smooth = bundled_robot_data(robot_label(problem.robot)).smooth
@@ -69,7 +77,7 @@ def _problem(args):
 def _label(problem) -> str:
     """Which plan a figure shows."""
     smooth = problem.acceleration_ramp is not None or problem.jerk_weight > 0
-    from drake_topt.config import robot_label
+    from drake_topt.problem_file import robot_label
 
     return (f"{robot_label(problem.robot)}, {'smooth' if smooth else 'time-optimal'} plan, "
             f"N = {problem.options.num_points}")
@@ -94,7 +102,7 @@ def _plan_or_report(robot, path, problem, out, extra):
 
 def cmd_plan(args) -> int:
     from drake_topt import PlanningError
-    from drake_topt.config import EXAMPLE, load_robot_and_path, robot_label
+    from drake_topt.problem_file import EXAMPLE, load_robot_and_path, robot_label
     from drake_topt.plotting import plot_plan
     from drake_topt.toppra_check import compare_with_toppra
 
@@ -168,7 +176,7 @@ def _stream_targets(args) -> list:
 def cmd_simulate(args) -> int:
     import dataclasses
 
-    from drake_topt.config import load_robot_and_path, robot_label
+    from drake_topt.problem_file import load_robot_and_path, robot_label
     from drake_topt.plotting import plot_simulation
     from drake_topt.simulation import simulate
     from drake_topt.simulation.runner import default_drive
@@ -229,6 +237,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--robot", default=None,
                        help="bundled robot (m16ib, puma560) or a model file")
         p.add_argument("--num-points", type=int, default=None, help="grid size N")
+        if problem:
+            p.add_argument("--waypoints", default=None, metavar="CSV",
+                           help="joint waypoints, rad, one row per waypoint (replaces the "
+                                "problem's path; default for a model file: 4 postures in the "
+                                "middle of the joint ranges)")
 
     p = sub.add_parser("plan", help="plan a time-optimal trajectory and verify it")
     common(p)

@@ -86,7 +86,7 @@ class DriveParameters:
           The rigid closed loop is ``J_d s^3 + kd s^2 + kp s + ki``: for ``integral_ratio`` below
           2 (Routh: kd kp > J_d ki) it is stable, with poles near ``-w`` and ``-integral_ratio w``.
           The spring makes it a two-inertia loop with collocated PID, which stays stable (checked
-          over postures in ``tests/test_robot_loading.py``); the resonance is lightly damped, as
+          over postures in ``tests/robot/test_robot_loading.py``); the resonance is lightly damped, as
           on real arms.
 
         This is the rule the bundled ``m16ib/drive.yaml`` follows (its README, "Drive data"),

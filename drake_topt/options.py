@@ -1,7 +1,7 @@
 """``PlanOptions``: how a plan is computed (grid, solver, objective, regularization, verification).
 
 One dataclass used by :func:`drake_topt.plan` (``options=`` or the same names as keywords), by the
-problem files (``options:`` in :class:`~drake_topt.config.PlanProblem`) and by the command line.
+problem files (``options:`` in :class:`~drake_topt.problem_file.PlanProblem`) and by the command line.
 What the robot must respect (limits, boundary speeds) is not here: those are the constraint
 families and ``plan()``'s limit keywords.
 

@@ -16,6 +16,9 @@ __all__ = ["JointPath", "PathSamples", "chord_length_parameter"]
 S_MAGNITUDE = 1e12
 S_SPACING = 1e-12
 
+#: The choices of :meth:`JointPath.from_waypoints`'s ``interpolation``.
+INTERPOLATIONS = ("cubic", "pchip")
+
 
 def chord_length_parameter(points, *, what: str = "waypoints", hint: str = "give s explicitly"):
     """Cumulative chord length of ``points`` (K, m), normalized to [0, 1], shape (K,).
@@ -28,6 +31,42 @@ def chord_length_parameter(points, *, what: str = "waypoints", hint: str = "give
         raise ValueError(f"{what} {int(np.flatnonzero(chord <= 0)[0])} and the next coincide; "
                          f"{hint}")
     return np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+
+
+def _pchip_slopes(s, Q) -> np.ndarray:
+    """The Fritsch-Carlson slopes dQ/ds (K, n) of the shape-preserving piecewise-cubic Hermite
+    interpolant through ``Q`` (K, n) at increasing ``s`` (K,), as
+    ``scipy.interpolate.PchipInterpolator`` computes them: zero where the chord slopes on the
+    two sides differ in sign or one is zero, else their weighted harmonic mean; at the ends a
+    one-sided three-point estimate, limited to keep the shape (zero if its sign differs from
+    the end chord's, at most 3 times the end chord's slope where the data turn next to the end).
+    K = 2: the chord's slope at both ends (a straight line)."""
+    h = np.diff(s)[:, None]
+    m = np.diff(Q, axis=0) / h
+    d = np.empty_like(Q)
+    if Q.shape[0] == 2:
+        d[:] = m
+        return d
+    w1, w2 = 2.0 * h[1:] + h[:-1], h[1:] + 2.0 * h[:-1]
+    turn = (np.sign(m[1:]) != np.sign(m[:-1])) | (m[1:] == 0) | (m[:-1] == 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inner = (w1 + w2) / (w1 / m[:-1] + w2 / m[1:])
+    d[1:-1] = np.where(turn, 0.0, inner)
+
+    def end(h0, h1, m0, m1):
+        e = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+        e = np.where(np.sign(e) != np.sign(m0), 0.0, e)
+        return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(e) > 3.0 * np.abs(m0)), 3.0 * m0, e)
+
+    d[0] = end(h[0], h[1], m[0], m[1])
+    d[-1] = end(h[-1], h[-2], m[-1], m[-2])
+    return d
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
 
 
 class PathSamples:
@@ -58,6 +97,9 @@ class JointPath:
             arcs): :meth:`curvature_breaks` lists them, and the planner puts grid points on both
             sides of each (s' continuous, s'' may jump there).
 
+    A path made by :meth:`from_waypoints` remembers how: :attr:`waypoints`, :attr:`waypoint_s`,
+    :attr:`interpolation` and :attr:`end_slopes` (all ``None`` for a path made from a trajectory).
+
     Raises:
         ValueError: not a Trajectory, not a column, an empty or infinite interval, values that are
             not finite, or a ``PiecewisePolynomial`` that is not continuous or has a corner (h'
@@ -80,26 +122,56 @@ class JointPath:
         self._d1 = trajectory.MakeDerivative(1) if trajectory.has_derivative() else None
         self._d2 = trajectory.MakeDerivative(2) if trajectory.has_derivative() else None
         self._curvature_breaks = np.zeros(0)
+        # set by from_waypoints (None for a path made from a trajectory)
+        self._waypoints = self._waypoint_s = self._interpolation = self._end_slopes = None
+        self._pp_derivatives = None  # h, h', h'', ... of a PiecewisePolynomial (by _check_c1)
         if isinstance(trajectory, PiecewisePolynomial):
             self._curvature_breaks = self._check_c1(trajectory)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def from_waypoints(cls, waypoints, s=None, *, end_slopes=None) -> "JointPath":
-        """A C2 cubic spline through joint waypoints.
+    def from_waypoints(cls, waypoints, s=None, *, end_slopes=None,
+                       interpolation: str = "cubic") -> "JointPath":
+        """A piecewise-cubic path through joint waypoints, rad (m for prismatic joints).
 
         Args:
-            waypoints: shape (K, n), K >= 3 (K = 2 gives a straight line), rad.
-            s: shape (K,), increasing path parameters of the waypoints; default: cumulative
+            waypoints: shape (K, n), K >= 2, rad: the path passes through each row.
+            s: shape (K,), increasing path parameters of the waypoints (any scale; the path maps
+                them linearly onto s in [0, 1], see :attr:`waypoint_s`); default: cumulative
                 chord length, normalized to [0, 1].
-            end_slopes: None for the not-a-knot spline; ``"zero"`` for a spline clamped to zero
-                end slope (stationary ends, h'(0) = h'(1) = 0); or an array of shape (2, n) with
-                dh/ds at both ends.
+            end_slopes: None (the default end condition of ``interpolation``); ``"zero"`` for
+                stationary ends, h'(0) = h'(1) = 0; or an array of shape (2, n) with dh/ds (rad
+                per unit of ``s``) at both ends.
+            interpolation: how the path runs between the waypoints:
+
+                * ``"cubic"`` (default): the C2 cubic spline (h'' continuous: a C2 path, which
+                  torque-rate limits need); not-a-knot without ``end_slopes``, clamped to them
+                  with. K = 2 without ``end_slopes`` gives a straight line. The spline may
+                  *overshoot*: between two waypoints a joint can swing beyond both their values
+                  (and past a position limit although every waypoint is inside).
+                * ``"pchip"``: the shape-preserving piecewise-cubic Hermite interpolant of each
+                  joint (Fritsch-Carlson slopes, as ``scipy.interpolate.PchipInterpolator``): no
+                  overshoot, each joint stays between its values at the two waypoints around it
+                  (monotone there, flat at local extrema of the waypoints). It is C1, not C2: h''
+                  jumps at the interior waypoints (:meth:`curvature_breaks`); ``plan()`` puts grid
+                  points on both sides of each, and refuses torque-rate limits on it. With
+                  ``end_slopes`` the end derivatives are the ones given (instead of pchip's own
+                  one-sided estimate): ``"zero"`` keeps the no-overshoot property; an array keeps
+                  it where each end slope has the sign of its end chord (or is zero) and at most
+                  3 times its slope, otherwise the first or last piece may overshoot.
+
+        Raises:
+            ValueError: bad waypoints, ``s`` or ``end_slopes`` (naming them), or an unknown
+                ``interpolation`` (naming the choices).
         """
         from pydrake.trajectories import PiecewisePolynomial
 
         from drake_topt.validation import real_array
 
+        if not isinstance(interpolation, str) or interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation must be one of {list(INTERPOLATIONS)} (\"cubic\": "
+                             "C2 spline, may overshoot; \"pchip\": C1, no overshoot between "
+                             f"waypoints), got {interpolation!r}")
         Q = real_array(waypoints, "waypoints")
         if Q.ndim != 2 or Q.shape[0] < 2 or Q.shape[1] < 1:
             raise ValueError(f"waypoints must have shape (K, n) with K >= 2, got {Q.shape}")
@@ -122,33 +194,68 @@ class JointPath:
                              f"least {S_SPACING:g} of its span apart (and of 1), got s from "
                              f"{s[0]:.6g} to {s[-1]:.6g} with a smallest step {gap:.3g}; rescale "
                              "it (e.g. to [0, 1])")
-        if isinstance(end_slopes, str) and end_slopes != "zero":
-            raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
-        if Q.shape[0] == 2 and end_slopes is None:
-            return cls(PiecewisePolynomial.FirstOrderHold(s, Q.T))
-        if end_slopes is None:
+        slopes = None
+        if isinstance(end_slopes, str):
+            if end_slopes != "zero":
+                raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
+            slopes = np.zeros((2, Q.shape[1]))
+        elif end_slopes is not None:
+            slopes = real_array(end_slopes, "end_slopes")
+            if slopes.shape != (2, Q.shape[1]):
+                raise ValueError(f"end_slopes must have shape (2, {Q.shape[1]}), got "
+                                 f"{slopes.shape}")
+            if not np.all(np.isfinite(slopes)):
+                raise ValueError(f"end_slopes must be finite, got {slopes.tolist()}")
+        if interpolation == "pchip":
+            dQ = _pchip_slopes(s, Q)
+            if slopes is not None:
+                dQ[0], dQ[-1] = slopes
+            pp = PiecewisePolynomial.CubicHermite(s, Q.T, dQ.T)
+        elif slopes is None and Q.shape[0] == 2:
+            pp = PiecewisePolynomial.FirstOrderHold(s, Q.T)
+        elif slopes is None:
             pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(s, Q.T, False)
         else:
-            if isinstance(end_slopes, str):
-                if end_slopes != "zero":
-                    raise ValueError(f"end_slopes must be None, 'zero' or an array, got {end_slopes!r}")
-                slopes = np.zeros((2, Q.shape[1]))
-            else:
-                slopes = real_array(end_slopes, "end_slopes")
-                if slopes.shape != (2, Q.shape[1]):
-                    raise ValueError(f"end_slopes must have shape (2, {Q.shape[1]}), got "
-                                     f"{slopes.shape}")
-                if not np.all(np.isfinite(slopes)):
-                    raise ValueError(f"end_slopes must be finite, got {slopes.tolist()}")
             pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
                 s, Q.T, slopes[0].reshape(-1, 1), slopes[1].reshape(-1, 1))
-        return cls(pp)
+        path = cls(pp)
+        path._waypoints = _frozen(Q)
+        path._waypoint_s = _frozen((s - s[0]) / span)
+        path._interpolation = interpolation
+        path._end_slopes = None if slopes is None else _frozen(slopes * span)
+        return path
 
     # ------------------------------------------------------------------ access
     @property
     def trajectory(self):
         """The wrapped pydrake ``Trajectory`` (its own parameter u, not s)."""
         return self._traj
+
+    @property
+    def waypoints(self):
+        """The waypoints (K, n), rad, of a path made by :meth:`from_waypoints` (read-only);
+        ``None`` for a path made from a trajectory."""
+        return self._waypoints
+
+    @property
+    def waypoint_s(self):
+        """Path positions s in [0, 1] of :attr:`waypoints`, shape (K,) (the ``s`` given to
+        :meth:`from_waypoints` mapped linearly onto [0, 1]; read-only); ``None`` for a path made
+        from a trajectory."""
+        return self._waypoint_s
+
+    @property
+    def interpolation(self):
+        """``"cubic"`` or ``"pchip"`` for a path made by :meth:`from_waypoints` (its
+        ``interpolation``); ``None`` for a path made from a trajectory."""
+        return self._interpolation
+
+    @property
+    def end_slopes(self):
+        """The ``end_slopes`` given to :meth:`from_waypoints` as dh/ds (rad) at s = 0 and s = 1,
+        with respect to the path position s in [0, 1], shape (2, n) (zeros for ``"zero"``;
+        read-only); ``None`` when none were given, or for a path made from a trajectory."""
+        return self._end_slopes
 
     @property
     def num_joints(self) -> int:
@@ -174,6 +281,12 @@ class JointPath:
         at a :meth:`curvature_breaks` point, where :meth:`evaluate` gives the right side)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         out = self.evaluate(s)
+        if self._pp_derivatives is not None:  # exact: the Taylor expansion of the left piece
+            inside = s > 0.0
+            if np.any(inside):
+                left = self._left_polynomial_limits(self.to_parameter(s[inside]))[2]
+                out.ddh[inside] = left * (self._u1 - self._u0) ** 2
+            return out
         eps = 1e-9
         left = self.evaluate(np.clip(s - eps, 0.0, 1.0))
         out.ddh = np.where((s > eps)[:, None], left.ddh, out.ddh)
@@ -221,18 +334,21 @@ class JointPath:
     def _check_c1(self, pp) -> np.ndarray:
         """Raise unless a PiecewisePolynomial path and its first derivative are continuous;
         returns the s of the breaks where the second derivative jumps."""
+        degree = max(pp.getSegmentPolynomialDegree(i, r, 0)
+                     for i in range(pp.get_number_of_segments()) for r in range(pp.rows()))
+        # h and its derivatives up to the pieces' degree (orders 0 .. max(degree, 2))
+        self._pp_derivatives = [pp] + [pp.derivative(k) for k in range(1, max(degree, 2) + 1)]
         breaks = np.asarray(pp.get_segment_times())
         if breaks.size <= 2:
             return np.zeros(0)
         inner = breaks[1:-1]
-        eps = 1e-9 * (breaks[-1] - breaks[0])
+        left = self._left_polynomial_limits(inner)
         jumps = {}
         for order in (0, 1, 2):
-            d = pp if order == 0 else pp.derivative(order)
+            d = self._pp_derivatives[order]
             right = self._values(d, inner)
-            left = self._values(d, inner - eps)
             scale = 1.0 + np.max(np.abs(self._values(d, breaks)))
-            jump = np.max(np.abs(left - right), axis=1)
+            jump = np.max(np.abs(left[order] - right), axis=1)
             jumps[order] = jump > 1e-6 * scale
             if order < 2 and np.any(jumps[order]):
                 k = int(np.argmax(jump))
@@ -242,6 +358,25 @@ class JointPath:
                                  "continuously differentiable h(s) (blend the corner, or split "
                                  "the path there and plan to rest)")
         return (inner[jumps[2]] - self._u0) / (self._u1 - self._u0)
+
+    def _left_polynomial_limits(self, u) -> list:
+        """Limits from the left of h, dh/du, d^2h/du^2 of a PiecewisePolynomial path at
+        parameters ``u`` (M,) > u0, each of shape (M, n): the Taylor expansion of the piece on the
+        left, from a point a little before ``u`` (1e-9 of the interval, or half the piece where
+        that is shorter), to the piece's degree, which is exact up to rounding. (A plain left
+        difference is off by the next derivative times the step: much on a short, steep piece,
+        e.g. of a pchip path through unevenly spaced waypoints.)"""
+        from math import factorial
+
+        d = self._pp_derivatives
+        breaks = np.asarray(self._traj.get_segment_times())
+        # a u a few ulps past a break (rounding in to_parameter) counts as on it
+        tol = 8.0 * np.spacing(max(abs(self._u0), abs(self._u1)))
+        prev = breaks[np.clip(np.searchsorted(breaks, u - tol, side="left") - 1, 0, None)]
+        eps = np.minimum(1e-9 * (self._u1 - self._u0), 0.5 * (u - prev))[:, None]
+        at = [self._values(t, u - eps[:, 0]) for t in d]
+        return [sum(at[order + j] * eps**j / factorial(j) for j in range(len(d) - order))
+                for order in (0, 1, 2)]
 
     def __repr__(self):
         return (f"JointPath(n={self.num_joints}, u in [{self._u0:g}, {self._u1:g}], "

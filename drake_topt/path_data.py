@@ -67,7 +67,10 @@ def path_data(problem, grid: Grid) -> PathData:
 def _check_position_limits(robot, path, grid) -> None:
     """The path must stay within the joint position limits (rad), between grid points too: it is
     checked at 8 points per grid segment (at least 4001 in all) and at every break of the path
-    (a spline can overshoot its waypoints between them)."""
+    (a spline can overshoot its waypoints between them). For a path from
+    :meth:`~drake_topt.path.JointPath.from_waypoints` the message says whether a waypoint is
+    outside the limits or the interpolant swings past one between two waypoints inside them (and
+    the remedy)."""
     N = grid.s.size
     breaks = path.breaks()
     s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(8 * (N - 1), 4000) + 1),
@@ -82,8 +85,55 @@ def _check_position_limits(robot, path, grid) -> None:
         excess = np.maximum(robot.position_lower - h, h - robot.position_upper)
         k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
         bound = robot.position_lower[i] if low[k, i] else robot.position_upper[i]
-        raise ValueError(f"the path leaves the position limits of joint {robot.joint_names[i]!r} "
-                         f"at s = {s[k]:.6g}: q = {h[k, i]:.6g} rad, limit {bound:.6g} rad")
+        message = (f"the path leaves the position limits of joint {robot.joint_names[i]!r} "
+                   f"at s = {s[k]:.6g}: q = {h[k, i]:.6g} rad, limit {bound:.6g} rad")
+        if path.waypoints is not None:
+            message += _waypoint_diagnosis(robot, path, s[k], i, slack)
+        raise ValueError(message)
+
+
+def _waypoint_diagnosis(robot, path, s_out, i, slack) -> str:
+    """The tail of the position-limit message for a path through waypoints whose joint ``i``
+    leaves its limits at ``s_out``: the waypoint outside them (preferably of joint ``i``), or,
+    all waypoints inside, the two between which the interpolant swings past the limit, and the
+    remedy."""
+    Q, ws, lo, hi = path.waypoints, path.waypoint_s, robot.position_lower, robot.position_upper
+    out = np.maximum(lo - Q, Q - hi)
+    outside = out > slack
+    if np.any(outside):
+        j, jj = ((int(np.argmax(out[:, i])), i) if np.any(outside[:, i])
+                 else np.unravel_index(int(np.argmax(out)), out.shape))
+        bound = lo[jj] if Q[j, jj] < lo[jj] else hi[jj]
+        return (f"; waypoint {j} is outside them (joint {robot.joint_names[jj]!r}: "
+                f"q = {Q[j, jj]:.6g} rad, limit {bound:.6g} rad)")
+    K = ws.size
+    j = int(np.clip(np.searchsorted(ws, s_out, side="right") - 1, 0, K - 2))
+    where = (f"between waypoints {j} and {j + 1} (s in [{ws[j]:.4g}, {ws[j + 1]:.4g}]) although "
+             "the waypoints are inside")
+    # an end slope given for joint i that lets the end piece overshoot (outside the
+    # shape-preserving range: the sign of the end chord, at most 3 times its slope)
+    steep = None
+    if path.end_slopes is not None:
+        for end, seg in ((0, 0), (1, K - 2)):
+            if j != seg:
+                continue
+            chord = (Q[seg + 1, i] - Q[seg, i]) / (ws[seg + 1] - ws[seg])
+            d = path.end_slopes[end, i]
+            if not (d == 0.0 or (chord != 0.0 and 0.0 <= d / chord <= 3.0)):
+                steep = ("start", "end")[end]
+    if path.interpolation == "pchip":  # no overshoot but from an end slope (or rounding)
+        cause = ("add waypoints there" if steep is None else
+                 f"the end slope given (end_slopes) at the {steep} makes it overshoot; give "
+                 'end_slopes=None or "zero", or end slopes of the sign of the end chords and at '
+                 "most 3 times their slope")
+        return f": the pchip interpolant swings past the limit {where}: {cause}"
+    pchip = 'use JointPath.from_waypoints(..., interpolation="pchip")'
+    if steep is not None:
+        remedy = (f'{pchip} with end_slopes=None or "zero" (the end slope given at the {steep} '
+                  "lets the end piece overshoot too), or add waypoints there")
+    else:
+        remedy = f"{pchip} (no overshoot between waypoints) or add waypoints there"
+    return f": the cubic spline swings past the limit {where}: {remedy}"
 
 
 def _midpoint_dynamics(robot, path, grid, dyn, friction):

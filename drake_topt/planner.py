@@ -37,7 +37,7 @@ __all__ = ["plan", "PAPER_SMOOTH"]
 
 
 def _paper_smooth() -> dict:
-    from drake_topt.robot_data import bundled_robot_data
+    from drake_topt.robot._data import bundled_robot_data
 
     return bundled_robot_data("m16ib").smooth.plan_keywords()
 
@@ -137,7 +137,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         SolverFailedError: the solver(s) failed, with their status.
     """
     t_start = time.perf_counter()
-    # The limit keywords, as the registry lists them (tests/test_registry.py checks that this
+    # The limit keywords, as the registry lists them (tests/constraints/test_registry.py checks that this
     # signature has every one, with the registry's default).
     arguments = locals()
     limits = {name: arguments[name] for name in LIMIT_KEYWORDS}

@@ -77,7 +77,7 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     from drake_topt.options import PlanOptions
     from drake_topt.plotting import (plot_acceleration_profile, plot_joint_motion, plot_path,
                                      plot_speed, plot_torques)
-    from drake_topt.robot_data import bundled_robot_data
+    from drake_topt.robot._data import bundled_robot_data
     from drake_topt.toppra_check import compare_with_toppra
 
     PlanOptions(num_points=num_points)  # a bad grid is refused before the inverse kinematics

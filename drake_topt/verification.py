@@ -438,7 +438,8 @@ class Verification:
     """The verification record of one plan.
 
     Attributes:
-        max_torque_ratio: max over dense samples and joints of |tau_feas| / limit (1 = on it).
+        max_torque_ratio: max over dense samples and joints of |tau_feas| / limit (1 = on it);
+            ``None`` when no torque limit is planned (a kinematics-only robot).
         relaxation_gap: max |c - sqrt(b)| / sqrt(b) over grid points with b > 0.
         feasibility_residual: max |tau_d - tau_feas| at the grid points, N m (Section IV: 0).
         feasibility_residual_dense: the same between grid points against the linear interpolation
@@ -458,7 +459,7 @@ class Verification:
             user-written families report), name -> value.
     """
 
-    max_torque_ratio: float
+    max_torque_ratio: float | None
     relaxation_gap: float
     feasibility_residual: float
     feasibility_residual_dense: float
@@ -516,9 +517,10 @@ class Verification:
 
     def __repr__(self):
         worst = self.worst
-        return (f"Verification({'passed' if self.passed else 'FAILED'}: max torque ratio "
-                f"{self.max_torque_ratio:.5f}, worst {worst.name} {worst.max_ratio:.5f}, "
-                f"relaxation gap {self.relaxation_gap:.2e})")
+        torque = ("no torque limit" if self.max_torque_ratio is None
+                  else f"max torque ratio {self.max_torque_ratio:.5f}")
+        return (f"Verification({'passed' if self.passed else 'FAILED'}: {torque}, worst "
+                f"{worst.name} {worst.max_ratio:.5f}, relaxation gap {self.relaxation_gap:.2e})")
 
 
 def relaxation_gap(b, c) -> float:
@@ -567,7 +569,7 @@ def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
         if family in checks:
             named[field] = checks[family].max_ratio
     result = Verification(
-        max_torque_ratio=checks["torque"].max_ratio if "torque" in checks else float("nan"),
+        max_torque_ratio=checks["torque"].max_ratio if "torque" in checks else None,
         relaxation_gap=relaxation_gap(b, c),
         feasibility_residual=residual,
         feasibility_residual_dense=residual_dense,

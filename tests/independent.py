@@ -179,6 +179,7 @@ def _urdf_joint_data(path: Path):
             effort[name] = abs(float(lim.get("effort")))
     for tr in root.findall("transmission"):
         joints = [j.get("name") for j in tr.findall("joint")]
+        reductions = [e.text for e in tr.iter() if _local(e.tag) == "mechanicalReduction"]
         for actuator in tr.findall("actuator"):
             values = {_local(c.tag): c.get("value") for c in actuator}
             for j in joints:
@@ -186,6 +187,9 @@ def _urdf_joint_data(path: Path):
                     rotor[j] = float(values["rotor_inertia"])
                 if values.get("gear_ratio") is not None:
                     gear[j] = float(values["gear_ratio"])
+        for j in joints:  # ROS's gear ratio, where the file gives no drake:gear_ratio
+            if j not in gear and reductions and float(reductions[0]) > 0:
+                gear[j] = float(reductions[0])
     return damping, friction, effort, rotor, gear
 
 
@@ -204,7 +208,7 @@ class IndependentModel:
     (the file's, nan where it has none).
     """
 
-    def __init__(self, model_file, joint_names, *, overrides=None):
+    def __init__(self, model_file, joint_names, *, overrides=None, locked=None):
         import pinocchio as pin
 
         self.pin = pin
@@ -245,6 +249,25 @@ class IndependentModel:
         else:
             raise NotImplementedError(f"{path.name}: the independent model reads URDF and MJCF "
                                       "(Pinocchio's PyPI wheel has no SDFormat parser)")
+        if locked:  # joints the robot welds at a position: Pinocchio's reduced model
+            q_ref = pin.neutral(self.model)
+            ids = []
+            for name, value in locked.items():
+                names_now = list(self.model.names)
+                if name not in names_now:
+                    raise ValueError(f"{path.name}: Pinocchio's parse has no joint {name!r}")
+                jid = names_now.index(name)
+                q_ref[self.model.joints[jid].idx_q] = value
+                ids.append(jid)
+                # A link named like the joint (SO-100: 'gripper') makes Pinocchio's reduction
+                # ambiguous: rename the locked joint and its joint frame first.
+                self.model.names[jid] = f"{name} (locked)"
+                for i in range(len(self.model.frames)):
+                    frame = self.model.frames[i]
+                    if frame.name == name and frame.type == pin.FrameType.JOINT:
+                        frame.name = f"{name} (locked)"
+                        self.model.frames[i] = frame
+            self.model = pin.buildReducedModel(self.model, ids, q_ref)
         self.data = self.model.createData()
         pin_names = [self.model.names[i] for i in range(self.model.njoints)]
         missing = [n for n in names if n not in pin_names]
@@ -615,7 +638,8 @@ class Arm:
         return Robot.from_file(self.file, **self.overrides, **self.load)
 
     def model(self, robot):
-        return IndependentModel(self.file, robot.joint_names, overrides=self.overrides)
+        return IndependentModel(self.file, robot.joint_names, overrides=self.overrides,
+                                locked=robot.locked_joints)
 
 
 def arm_catalog() -> list:
@@ -660,17 +684,17 @@ def arm_catalog() -> list:
                        "coulomb": [8.0, 8.0, 6.0, 1.5, 1.5, 1.5],
                        "gear_ratio": 101.0, "rotor_inertia": [6e-5, 6e-5, 6e-5, 1e-5, 1e-5, 1e-5]},
             note="the file has no friction or drives: user overrides (estimates)"),
-        Arm("panda", "published", None,
-            skip="panda.urdf: panda_finger_joint2 is a <mimic> of panda_finger_joint1, which "
-                 "Robot.from_file refuses (coupled joints); planned as panda_fixed_fingers"),
+        Arm("panda", "published", erd / "panda_description" / "urdf" / "panda.urdf", load=pkg,
+            note="as shipped: the fingers (one a <mimic> of the other) locked at 0 by default"),
         Arm("panda_fixed_fingers", "published", panda_without_fingers(erd), load=pkg,
-            note="panda.urdf with the two finger joints made fixed (a copy written here)"),
+            note="panda.urdf with the two finger joints made fixed (a copy written here): the "
+                 "same arm as 'panda'"),
         Arm("kinova_j2s6s200", "published", erd / "kinova_description" / "robots" / "kinova.urdf",
             note="continuous joints"),
         Arm("xarm7", "published", erd / "xarm_description" / "urdf" / "xarm7.urdf",
-            note="<mechanicalReduction> 100 ignored by Drake (gear ratio 1, no rotor inertia)"),
+            note="<mechanicalReduction> 100 read as the gear ratio (Drake ignores it)"),
         Arm("z1", "published", erd / "z1_description" / "urdf" / "z1.urdf",
-            note="its gripper joint is a seventh joint"),
+            note="its gripper joint is locked by default (6 arm joints)"),
         Arm("so100", "published", erd / "so_arm_description" / "urdf" / "so100.urdf"),
         Arm("so101", "published", erd / "so_arm_description" / "urdf" / "so101.urdf"),
         Arm("two_dofs", "published", erd / "asr_twodof_description" / "urdf" / "TwoDofs.urdf"),
@@ -678,8 +702,10 @@ def arm_catalog() -> list:
             erd / "finger_edu_description" / "robots" / "finger_edu.urdf",
             overrides={"torque_limits": 3.0, "velocity_limits": 10.0},
             note="the file's effort and velocity 1000 are placeholders: overrides"),
-        Arm("baxter", "published", None,
-            skip="baxter.urdf: gripper fingers are <mimic> joints (refused), and two arms"),
+        Arm("baxter_left", "published", erd / "baxter_description" / "urdf" / "baxter.urdf",
+            load={**pkg, "tool_frame": "left_gripper"},
+            note="two arms, a head and <mimic> gripper fingers: the chain to left_gripper "
+                 "planned, the other 12 joints locked"),
         Arm("talos_left_arm", "published", None,
             skip="talos_left_arm.urdf: Drake cannot parse it (a 0-dof joint mimics a 1-dof one)"),
         Arm("kuka_iiwa", "published", None,

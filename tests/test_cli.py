@@ -52,7 +52,7 @@ def test_bad_problem_files_exit_with_a_message(tmp_path, capsys):
 def test_print_example_sets_every_field_and_loads(tmp_path, capsys):
     import dataclasses
 
-    from drake_topt.config import PlanProblem, load_problem
+    from drake_topt.problem_file import PlanProblem, load_problem
     from drake_topt.options import PlanOptions
 
     assert main(["plan", "--print-example"]) == 0
@@ -76,7 +76,7 @@ def test_problem_file_round_trip_of_every_option(tmp_path):
     from pydrake.common.yaml import yaml_dump_typed
 
     from drake_topt import Robot, plan
-    from drake_topt.config import PlanProblem, load_problem, load_robot_and_path
+    from drake_topt.problem_file import PlanProblem, load_problem, load_robot_and_path
     from drake_topt.constraints import PowerRamp
     from drake_topt.options import PlanOptions
 
@@ -277,7 +277,7 @@ def test_a_refused_stream_is_one_error_line(tmp_path, capsys):
 
 
 def test_problem_files_of_the_wrong_form_give_one_line_errors(tmp_path):
-    from drake_topt.config import load_problem
+    from drake_topt.problem_file import load_problem
 
     cases = {"acceleration_ramp: [0.1, 0.9]\n": "wrong type or form",
              "robot: 5\n": "robot must be a bundled model's name",
@@ -309,7 +309,7 @@ def test_problem_files_of_the_wrong_form_give_one_line_errors(tmp_path):
 def test_a_problem_file_with_a_key_given_twice_is_refused(tmp_path, text, key, lines):
     """At any level (top, options, a robot mapping's package_map, a tagged ramp), naming the key
     and its two lines: the last value used to win silently."""
-    from drake_topt.config import load_problem
+    from drake_topt.problem_file import load_problem
 
     f = tmp_path / "problem.yaml"
     f.write_text(text)
@@ -338,7 +338,7 @@ def test_the_cli_refuses_a_key_given_twice_in_one_line(tmp_path, capsys):
 def test_merged_mappings_may_override_keys(tmp_path):
     """YAML merge keys (``<<: *anchor``) are not duplicates: a mapping overrides what it merges;
     only each mapping's own keys must be unique."""
-    from drake_topt.config import DuplicateKeyError, check_unique_keys, load_problem
+    from drake_topt.problem_file import DuplicateKeyError, check_unique_keys, load_problem
 
     f = tmp_path / "p.yaml"
     f.write_text("_coarse: &coarse {num_points: 50, friction: false}\n"

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_topt import CartesianPath, JointPath, PowerRamp, Robot, plan
-from drake_topt.random_problems import random_problem
+from random_problems import random_problem
 from drake_topt.robot import bundled_model_path
 from drake_topt.simulation.reference import (DeflectionCompensation, deflection_torque,
                                              extend_with_hold)

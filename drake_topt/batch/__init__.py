@@ -7,6 +7,8 @@ Needs the ``batch`` extra (``pip install drake_topt[batch]``, which installs
 from drake_topt.batch.description import OVERRIDES, RobotDescription, cached_robot
 from drake_topt.batch.runner import (STATUSES, PlanOutcome, PlanTask, local_cluster, plan_iter,
                                      plan_many, progress_line, require_distributed)
+from drake_topt.robot import RobotSpec
 
-__all__ = ["plan_many", "plan_iter", "PlanTask", "PlanOutcome", "STATUSES", "RobotDescription",
-           "OVERRIDES", "cached_robot", "local_cluster", "progress_line", "require_distributed"]
+__all__ = ["plan_many", "plan_iter", "PlanTask", "PlanOutcome", "STATUSES", "RobotSpec",
+           "OVERRIDES", "cached_robot", "local_cluster", "progress_line", "require_distributed",
+           "RobotDescription"]

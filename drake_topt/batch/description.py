@@ -1,12 +1,13 @@
-"""Robots as descriptions that travel to workers and are built there once.
+"""Robots as recipes that travel to workers and are built there once.
 
-A :class:`RobotDescription` is what a worker needs to rebuild a :class:`~drake_topt.robot.Robot`:
-the model (bundled name, URDF file path or URDF text) and a few overrides. It pickles in a few
-bytes (or the URDF text); the ``MultibodyPlant`` never travels. :func:`cached_robot` builds each
-description once per process (each Dask worker process keeps its own small cache).
+A robot travels as a :class:`~drake_topt.robot.RobotSpec` (the one robot record: bundled name,
+model file path or URDF text, and the overrides of ``Robot.from_file`` under their own names),
+or, for a robot already loaded, as its pickle (:class:`PickledRobot`: a robot pickles to itself,
+overrides included). The ``MultibodyPlant`` never travels. :func:`cached_robot` builds each recipe
+once per process (each Dask worker process keeps its own small cache).
 
-This is the one place to point at the robot-loading module's ``RobotSpec`` when it lands (same
-shape: ``model``, ``overrides``, ``build()``).
+``RobotDescription(model, overrides)`` is the deprecated name of that record (with the old
+override names ``torque_upper``, ...): it returns the equivalent ``RobotSpec``.
 """
 
 from __future__ import annotations
@@ -14,93 +15,81 @@ from __future__ import annotations
 import collections
 import dataclasses
 import hashlib
-import json
 import pickle
 import threading
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RobotDescription", "PickledRobot", "OVERRIDES", "as_description", "cached_robot"]
+from drake_topt._deprecation import warn_deprecated
+from drake_topt.robot import OVERRIDES, RobotSpec
 
-#: Overrides a description may carry: ``tool_frame`` (frame name) and per-joint link-side arrays
-#: (shape (n,)) that replace the model's: Coulomb friction N m, torque limits N m, speed limits
-#: rad/s. (Viscous friction is not among them: the plant carries it as joint damping.)
-OVERRIDES = ("tool_frame", "coulomb", "torque_lower", "torque_upper", "velocity_lower",
-             "velocity_upper")
+__all__ = ["RobotDescription", "PickledRobot", "OVERRIDES", "as_description", "cached_robot"]
 
 #: Robots kept per process (the least recently used is dropped beyond this).
 CACHE_SIZE = 16
 
+#: Removal date of ``RobotDescription`` (use ``RobotSpec``).
+ROBOT_DESCRIPTION_REMOVAL = "2027-06-01"
 
-@dataclasses.dataclass(frozen=True)
-class RobotDescription:
-    """A picklable recipe for a :class:`~drake_topt.robot.Robot`.
+_OLD_OVERRIDES = ("tool_frame", "coulomb", "torque_lower", "torque_upper", "velocity_lower",
+                  "velocity_upper")
 
-    Attributes:
-        model: a bundled model name (``"m16ib"``, ``"puma560"``), a URDF file path (read where
-            the robot is built: on a cluster the workers must see the file; pass the text to be
-            safe), or the URDF text itself.
-        overrides: name -> value, names from :data:`OVERRIDES`; per-joint values are sequences of
-            n numbers in the model's joint order, link side (N m, rad/s).
+
+def _symmetric(overrides: dict, what: str):
+    """``{what}_lower/_upper`` of the old vocabulary as one symmetric limit (or None)."""
+    lower, upper = overrides.get(f"{what}_lower"), overrides.get(f"{what}_upper")
+    if lower is None and upper is None:
+        return None
+    if upper is None:
+        return (-np.asarray(lower, dtype=float)).tolist()
+    if lower is not None:
+        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        if lo.shape != hi.shape or not np.array_equal(lo, -hi):
+            raise ValueError(f"RobotDescription overrides {what}_lower and {what}_upper are not "
+                             f"symmetric: a robot's limits are symmetric (RobotSpec "
+                             f"{what}_limits=); give plan() torque_lower=/torque_upper= for an "
+                             f"asymmetric torque band")
+    return np.asarray(upper, dtype=float).tolist()
+
+
+def RobotDescription(model, overrides: dict | None = None) -> RobotSpec:  # noqa: N802
+    """Deprecated: use :class:`~drake_topt.robot.RobotSpec` (``RobotSpec(model=...,
+    torque_limits=..., coulomb=..., tool_frame=...)``). Returns that spec.
+
+    Args:
+        model: a bundled model name, a URDF file path, or the URDF text itself.
+        overrides: the old names: ``tool_frame``, ``coulomb`` and symmetric
+            ``torque_lower/upper``, ``velocity_lower/upper`` (N m, rad/s, link side).
 
     Raises:
-        ValueError: an empty model or an unknown override name.
+        ValueError: an empty model, an unknown override name or asymmetric limits (say which
+            replaced them).
     """
-
-    model: str
-    overrides: dict = dataclasses.field(default_factory=dict)
-
-    def __post_init__(self):
-        if not isinstance(self.model, (str, Path)) or not str(self.model).strip():
-            raise ValueError(f"RobotDescription.model must be a bundled name, a URDF path or URDF "
-                             f"text, got {self.model!r}")
-        object.__setattr__(self, "model", str(self.model))
-        if not isinstance(self.overrides, dict):
-            raise ValueError(f"RobotDescription.overrides must be a dict, got "
-                             f"{type(self.overrides).__name__}")
-        unknown = sorted(set(self.overrides) - set(OVERRIDES))
-        if unknown:
-            raise ValueError(f"unknown robot override(s) {unknown}; allowed: {list(OVERRIDES)}")
-
-    @property
-    def key(self) -> str:
-        """A digest of the model and the overrides (the cache key)."""
-        overrides = {k: (v if isinstance(v, str) else np.asarray(v, float).tolist())
-                     for k, v in sorted(self.overrides.items())}
-        text = json.dumps([self.model, overrides])
-        return hashlib.sha256(text.encode()).hexdigest()
-
-    def __hash__(self):
-        return hash(self.key)
-
-    def __eq__(self, other):
-        return isinstance(other, RobotDescription) and other.key == self.key
-
-    def build(self):
-        """A fresh :class:`~drake_topt.robot.Robot` (parses the model)."""
-        from drake_topt.robot import Robot, resolve_model
-
-        tool_frame = self.overrides.get("tool_frame")
-        if self.model.lstrip().startswith("<"):  # URDF text
-            robot = Robot.from_urdf(self.model, tool_frame=tool_frame)
-        else:
-            robot = Robot.from_urdf(resolve_model(self.model), tool_frame=tool_frame)
-        arrays = {}
-        for name in OVERRIDES[1:]:
-            if name in self.overrides:
-                arr = robot.check_joint_vector(self.overrides[name], f"robot override {name!r}")
-                arr.setflags(write=False)
-                arrays[name] = arr
-        if "coulomb" in arrays and np.any(arrays["coulomb"] < 0):
-            i = int(np.flatnonzero(arrays["coulomb"] < 0)[0])
-            raise ValueError(f"robot override 'coulomb' of joint {robot.joint_names[i]!r} must be "
-                             f">= 0, got {arrays['coulomb'][i]}")
-        return dataclasses.replace(robot, **arrays) if arrays else robot
-
-    def __repr__(self):
-        model = self.model if len(self.model) < 80 else f"<URDF text, {len(self.model)} chars>"
-        return f"RobotDescription({model!r}, overrides={sorted(self.overrides)})"
+    warn_deprecated("RobotDescription(model, overrides) is deprecated; use "
+                    "drake_topt.robot.RobotSpec(model=..., torque_limits=..., velocity_limits=..., "
+                    "coulomb=..., tool_frame=...) instead.", date=ROBOT_DESCRIPTION_REMOVAL)
+    overrides = {} if overrides is None else overrides
+    if not isinstance(overrides, dict):
+        raise ValueError(f"RobotDescription overrides must be a dict, got "
+                         f"{type(overrides).__name__}")
+    unknown = sorted(set(overrides) - set(_OLD_OVERRIDES))
+    if unknown:
+        raise ValueError(f"unknown robot override(s) {unknown}; allowed: {list(_OLD_OVERRIDES)} "
+                         f"(RobotSpec takes {list(OVERRIDES)})")
+    fields = {}
+    for what in ("torque", "velocity"):
+        value = _symmetric(overrides, what)
+        if value is not None:
+            fields[f"{what}_limits"] = value
+    if overrides.get("coulomb") is not None:
+        fields["coulomb"] = overrides["coulomb"]
+    if overrides.get("tool_frame"):
+        fields["tool_frame"] = overrides["tool_frame"]
+    if not isinstance(model, (str, Path)) or not str(model).strip():
+        raise ValueError(f"RobotDescription.model must be a bundled name, a URDF path or URDF "
+                         f"text, got {model!r}")
+    return RobotSpec(model=str(model), **fields)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -143,28 +132,26 @@ class PickledRobot:
 
 def as_description(robot):
     """Something that rebuilds ``robot`` on a worker (``.build()``, a stable ``.key``): a
-    :class:`RobotDescription` or a :class:`~drake_topt.robot_spec.RobotSpec` as it is; a model
-    string (bundled name, path or URDF text) as a description; a loaded
-    :class:`~drake_topt.robot.Robot` (from a file, URDF text, a bundled model or a description,
-    overrides included) as its pickle (:class:`PickledRobot`).
+    :class:`~drake_topt.robot.RobotSpec` as it is; a model string (bundled name, path or URDF
+    text) as a spec; a loaded :class:`~drake_topt.robot.Robot` (from a file, URDF text, a bundled
+    model or a spec, overrides included) as its pickle (:class:`PickledRobot`).
 
     Raises:
         ValueError: anything else, or a ``Robot`` that cannot be pickled (made with
             ``Robot.from_plant`` without ``add_model=``).
     """
     from drake_topt.robot import Robot
-    from drake_topt.robot import RobotSpec
 
-    if isinstance(robot, (RobotDescription, RobotSpec, PickledRobot)):
+    if isinstance(robot, (RobotSpec, PickledRobot)):
         return robot  # each rebuilds on a worker (.build()) and has a stable .key
     if isinstance(robot, (str, Path)):
-        return RobotDescription(str(robot))
+        return RobotSpec(model=str(robot))
     if isinstance(robot, Robot):
         try:
             return PickledRobot.of(robot)
         except TypeError as e:
             raise ValueError(f"robot {robot.name!r} cannot travel to the workers: {e}") from None
-    raise ValueError(f"robot must be a RobotDescription, a model name, a URDF path or text, or a "
+    raise ValueError(f"robot must be a RobotSpec, a model name, a URDF path or text, or a "
                      f"drake_topt Robot; got {type(robot).__name__}")
 
 

@@ -1,7 +1,7 @@
 """``plan_many``: many plans on a Dask cluster (a laptop's ``LocalCluster`` or a real one).
 
 Each task is one :func:`drake_topt.plan` call on a worker. What travels: the robot as a
-:class:`~drake_topt.batch.description.RobotDescription` or a loaded ``Robot``'s pickle (built once
+:class:`~drake_topt.robot.RobotSpec` or a loaded ``Robot``'s pickle (built once
 per worker process and cached),
 the path as its polynomial data, the options as a dict; back comes a compact plan (grid arrays,
 timings, verification, solver statistics, options, the time law), rebuilt into a full
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib.util
 import logging
 import os
 import socket
@@ -112,6 +113,11 @@ class PlanOutcome:
         files: export file name -> its bytes, ``result.write_trajectory(name, period)`` made on
             the worker (sampling is the costliest part of writing a result); empty without
             exports, or when the stream was refused.
+        skipped: True for a task that was not planned in this call (``skip=`` said so, or
+            ``out_dir=`` holds its outcome made from the same problem); ``result`` is then None.
+        stored: for a task skipped because ``out_dir`` holds it, the stored record
+            (:mod:`drake_topt.batch.resume`: ``status``, ``key``, ``summary`` (its summary row),
+            ``files``, ``folder``, ...); else None.
     """
 
     index: int
@@ -124,6 +130,8 @@ class PlanOutcome:
     warnings: tuple = ()
     stream_check: object = None
     files: dict = dataclasses.field(default_factory=dict)
+    skipped: bool = False
+    stored: dict | None = None
 
     @property
     def trajectory_csv(self) -> str | None:
@@ -143,7 +151,9 @@ class PlanOutcome:
 
     def summary(self) -> dict:
         """One row of a batch summary: status, traversal time, dense ratios per family, timings.
-        Keys carry their units."""
+        Keys carry their units. A stored outcome (``stored``) gives its stored row."""
+        if self.stored is not None and isinstance(self.stored.get("summary"), dict):
+            return {**self.stored["summary"], "task": self.name, "index": self.index}
         row = {"task": self.name, "index": self.index, "status": self.status}
         r = self.result
         row["traversal_time [s]"] = r.traversal_time if r is not None else None
@@ -171,7 +181,8 @@ class PlanOutcome:
 
     def __repr__(self):
         what = repr(self.result) if self.result is not None and self.error is None else \
-            f"{type(self.error).__name__}: {self.error}" if self.error is not None else ""
+            f"{type(self.error).__name__}: {self.error}" if self.error is not None else \
+            "skipped" if self.skipped else ""
         return f"PlanOutcome({self.index} {self.name!r}: {self.status}; {what})"
 
 
@@ -189,7 +200,7 @@ def run_task(payload: dict) -> dict:
     """The worker's side of one task (module level, so Dask ships it by reference).
 
     Never raises (an exception comes back as data). ``payload``: ``description``
-    (:class:`RobotDescription`), ``path`` (:func:`encode_path` data), ``options`` (dict).
+    (a :class:`~drake_topt.robot.RobotSpec` or a robot's pickle), ``path`` (:func:`encode_path` data), ``options`` (dict).
     """
     from drake_topt.planner import plan
 
@@ -281,7 +292,8 @@ def outcome_of_error(index, name, error) -> PlanOutcome:
 
 def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
               progress=None, period: float | None = None, exports=(),
-              csv_dt: float | None = None, **plan_options) -> list:
+              csv_dt: float | None = None, skip=None, out_dir=None, dashboard=False,
+              **plan_options) -> list:
     """Plan many paths (or a sweep of option sets) on a Dask cluster; one outcome per task.
 
     Two forms::
@@ -291,7 +303,7 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
                              num_points=800)
 
     Args:
-        robot: the robot: a :class:`~drake_topt.batch.description.RobotDescription`, a model
+        robot: the robot: a :class:`~drake_topt.robot.RobotSpec`, a model
             string (bundled name, URDF path or text), or a loaded ``Robot`` as it is (from a
             file, URDF text, a bundled model or a description, overrides included: it travels
             as its pickle). Workers build it once and cache it; the plant never travels.
@@ -300,12 +312,13 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
             (over ``plan_options``) and optionally its own robot.
         client: a ``distributed.Client`` to run on; ``None`` starts a ``LocalCluster`` of
             ``workers`` processes with one thread each (Drake and Clarabel are CPU-bound; default
-            ``os.cpu_count()``) and closes it afterwards. Give your own cluster's workers one
-            thread each too (``--nthreads 1``): a worker records its task's warnings with
-            ``warnings.catch_warnings``, which threads of one process would share.
+            ``os.cpu_count()``), listening on 127.0.0.1 only, and closes it afterwards. Give your
+            own cluster's workers one thread each too (``--nthreads 1``): a worker records its
+            task's warnings with ``warnings.catch_warnings``, which threads of one process would
+            share.
         workers: worker processes of the ``LocalCluster`` (only with ``client=None``).
         progress: optional callable ``progress(done, total, outcome)``, called on the caller's
-            side as each task completes (in completion order).
+            side as each task completes (in completion order; skipped tasks first).
         period: s; when given (or with ``exports``), each worker also checks its plan's setpoint
             stream at this period (default 0.001 s with ``exports``; a task's own ``period``
             overrides it): :attr:`PlanOutcome.stream_check`.
@@ -314,6 +327,27 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
             ``exports``).
         csv_dt: the old form of ``period=csv_dt, exports=["trajectory.csv"]`` (the text is
             ``PlanOutcome.trajectory_csv``).
+        skip: optional callable ``skip(task) -> bool | PlanOutcome``, asked for each
+            :class:`PlanTask` (``paths`` become ``PlanTask(path)``) before it is sent: a false
+            value plans the task; a :class:`PlanOutcome` (e.g. one you stored) is returned in
+            its place (index and name set to the task's, ``skipped=True``); another true value
+            returns ``PlanOutcome(status="skipped", skipped=True)`` (no result).
+        out_dir: a folder (or a :class:`drake_topt.batch.resume.OutcomeStore`): each outcome is
+            written there as it completes, whole and atomically, to ``out_dir/<task name>/``
+            (``result.json``, the export files, ``error.json`` for a task that raised, and
+            ``outcome.json``, the record with the task's key), so an interrupted batch loses no
+            finished task; a task whose folder holds an outcome made from the same problem
+            (same key: path data, ``plan()`` keywords, stream, robot recipe, the robot model
+            file's content, drake_topt and Drake versions; :func:`drake_topt.batch.resume.
+            task_key`) is not planned: its outcome is the stored one (``skipped=True``,
+            ``result`` None, ``stored`` the record). Task names become folder names (other
+            characters as ``_``) and must stay distinct; ``result.json``, ``error.json`` and
+            ``outcome.json`` cannot be export names.
+        dashboard: for the ``LocalCluster`` that ``client=None`` starts: ``False`` (default)
+            serves no dashboard (Dask's health and metrics routes still listen on 127.0.0.1, on
+            a free port); ``True`` serves it on 127.0.0.1 on a free port; a ``"host:port"``
+            string there (``":8787"`` listens on every interface: your choice). The dashboard's
+            address is printed on stderr when it starts (the pages need ``bokeh``).
         **plan_options: keyword arguments of :func:`drake_topt.plan` common to all tasks.
 
     Returns:
@@ -323,11 +357,14 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
 
     Raises:
         ValueError: both or neither of ``paths`` and ``tasks``, a task that is not a
-            ``PlanTask``, or a bad ``workers``/``client``/``robot``.
+            ``PlanTask``, a bad ``workers``/``client``/``robot``/``skip``/``out_dir``/
+            ``dashboard``, or (with ``out_dir``) two tasks named for one folder.
         ImportError: Dask is not installed (``pip install drake_topt[batch]``).
+        OSError: ``out_dir`` cannot be written.
     """
     stream = plan_iter(robot, paths, tasks=tasks, client=client, workers=workers, period=period,
-                       exports=exports, csv_dt=csv_dt, **plan_options)
+                       exports=exports, csv_dt=csv_dt, skip=skip, out_dir=out_dir,
+                       dashboard=dashboard, **plan_options)
     outcomes = [None] * stream.total
     for done, outcome in enumerate(stream, 1):
         outcomes[outcome.index] = outcome
@@ -337,10 +374,14 @@ def plan_many(robot, paths=None, *, tasks=None, client=None, workers: int | None
 
 
 class _OutcomeStream:
-    """The iterator of :func:`plan_iter`; ``total`` is the number of tasks."""
+    """The iterator of :func:`plan_iter`: ``total`` is the number of tasks, ``skipped`` the
+    number that are not planned (their outcomes come first, after those that could not be
+    sent), ``planned = total - skipped``."""
 
-    def __init__(self, total, generator):
+    def __init__(self, total, generator, skipped=0):
         self.total = total
+        self.skipped = skipped
+        self.planned = total - skipped
         self._generator = generator
 
     def __iter__(self):
@@ -356,14 +397,25 @@ class _OutcomeStream:
 
 def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None = None,
               period: float | None = None, exports=(), csv_dt: float | None = None,
-              **plan_options):
+              skip=None, out_dir=None, dashboard=False, **plan_options):
     """:func:`plan_many` as an iterator of :class:`PlanOutcome` in completion order.
 
-    Arguments as :func:`plan_many` (checked at the call, before any task runs). The outcomes of
-    tasks that could not be sent (e.g. a path that cannot travel) come first. The iterator's
-    ``total`` is the number of tasks; a ``LocalCluster`` of its own lives until the iterator is
-    exhausted or closed.
+    Args:
+        robot, paths, tasks, client, workers, period, exports, csv_dt, plan_options: as
+            :func:`plan_many` (checked at the call, before any task runs).
+        skip: as :func:`plan_many`: ``skip(task) -> bool | PlanOutcome``, asked at the call.
+        out_dir: as :func:`plan_many`: each outcome is written to its task's folder before it
+            is handed out (a batch stopped early keeps every outcome handed out so far); the
+            stored outcomes are looked up at the call.
+        dashboard: as :func:`plan_many`.
+
+    The outcomes of tasks that could not be sent (e.g. a path that cannot travel) come first,
+    then the skipped ones. The iterator's ``total`` is the number of tasks, ``skipped`` the
+    number not planned; a ``LocalCluster`` of its own lives until the iterator is exhausted
+    or closed.
     """
+    from drake_topt.batch.resume import RESERVED, OutcomeStore, folder_name, task_key
+
     distributed = require_distributed()
     if (paths is None) == (tasks is None):
         raise ValueError("give either paths or tasks (a list of PlanTask), not both or neither")
@@ -384,6 +436,12 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
             raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if client is not None and not isinstance(client, distributed.Client):
         raise ValueError(f"client must be a distributed.Client, got {type(client).__name__}")
+    _dashboard_address(dashboard)
+    if dashboard not in (False, None) and client is not None:
+        raise ValueError("dashboard is for the LocalCluster that plan_many starts; a client's "
+                         "cluster serves its own")
+    if skip is not None and not callable(skip):
+        raise ValueError(f"skip must be a callable skip(task) or None, got {skip!r}")
     if csv_dt is not None:
         if isinstance(csv_dt, bool) or not isinstance(csv_dt, (int, float)) \
                 or not 0 < csv_dt < float("inf"):
@@ -395,24 +453,67 @@ def plan_iter(robot, paths=None, *, tasks=None, client=None, workers: int | None
         period_ns(period, "period")
     exports = _names(exports, "exports")
     default_robot = as_description(robot)
-    descriptions = {}
-    local, payloads = [], {}
+    store = None
+    if out_dir is not None:
+        if isinstance(out_dir, OutcomeStore):
+            store = out_dir
+        elif isinstance(out_dir, (str, os.PathLike)):
+            store = OutcomeStore(out_dir)
+        else:
+            raise ValueError(f"out_dir must be a folder or an OutcomeStore, got "
+                             f"{type(out_dir).__name__}")
+        folders = {}
+        for i, task in enumerate(tasks):
+            name = task.name or f"task_{i:03d}"
+            folder = folder_name(name)
+            if folder in folders:
+                raise ValueError(f"out_dir: the tasks {folders[folder]!r} and {name!r} "
+                                 f"(tasks[{i}]) would share the folder {folder!r}: give them "
+                                 "distinct names")
+            folders[folder] = name
+    descriptions, model_digests = {}, {}
+    local, skipped, payloads, keys = [], [], {}, {}
     for i, task in enumerate(tasks):
         name = task.name or f"task_{i:03d}"
+        if skip is not None:
+            said = skip(task)
+            if said:
+                skipped.append(dataclasses.replace(said, index=i, name=name, skipped=True)
+                               if isinstance(said, PlanOutcome) else
+                               PlanOutcome(index=i, name=name, status="skipped", skipped=True))
+                continue
         try:
             if not isinstance(task.options, dict):
                 raise ValueError(f"the options of task {name!r} must be a dict, got "
                                  f"{type(task.options).__name__}")
             stream = _task_stream(task, name, period, exports)
+            if store is not None and stream is not None:
+                taken = sorted(set(stream["files"]) & set(RESERVED))
+                if taken:
+                    raise ValueError(f"task {name!r} exports to {taken}, a name its folder in "
+                                     "out_dir uses itself")
             desc = default_robot if task.robot is None else as_description(task.robot)
             desc = descriptions.setdefault(desc.key, desc)
             path, data = encode_path(task.path)
         except ValueError as e:
             local.append(outcome_of_error(i, name, e))
             continue
+        options = {**plan_options, **task.options}
+        if store is not None:
+            key, inputs = task_key(desc, data, options, stream, cache=model_digests,
+                                   robot=robot if task.robot is None else task.robot)
+            record = store.lookup(name, key)
+            if record is not None:
+                skipped.append(PlanOutcome(index=i, name=name, status=record["status"],
+                                           worker=record.get("worker", ""), skipped=True,
+                                           stored=store.stored(name, record)))
+                continue
+            keys[i] = (key, inputs)
         payloads[i] = (name, path, {"description": desc, "path": data, "stream": stream,
-                                    "options": {**plan_options, **task.options}})
-    return _OutcomeStream(len(tasks), _stream(local, payloads, client, workers, distributed))
+                                    "options": options})
+    generator = _stream(local, skipped, payloads, client, workers, distributed, store, keys,
+                        dashboard)
+    return _OutcomeStream(len(tasks), generator, skipped=len(skipped))
 
 
 def _names(exports, what) -> tuple:
@@ -443,15 +544,24 @@ def _task_stream(task, name, period, exports):
             "files": tuple(dict.fromkeys(files))}
 
 
-def _stream(local, payloads, client, workers, distributed):
-    yield from local
+def _stream(local, skipped, payloads, client, workers, distributed, store, keys, dashboard):
+    for outcome in local:
+        if store is not None:
+            store.write(outcome)
+        yield outcome
+    yield from skipped
     if not payloads:
         return
-    if client is not None:
-        yield from _run(client, distributed, payloads)
-        return
-    with _quiet_dask(), local_cluster(workers) as own:
-        yield from _run(own, distributed, payloads)
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            stack.enter_context(_quiet_dask())
+            client = stack.enter_context(local_cluster(workers, dashboard=dashboard))
+        # Closed before the cluster: cancels what has not run when the iterator is closed.
+        outcomes = stack.enter_context(contextlib.closing(_run(client, distributed, payloads)))
+        for outcome in outcomes:
+            if store is not None:
+                store.write(outcome, *keys.get(outcome.index, (None, None)))
+            yield outcome
 
 
 @contextlib.contextmanager
@@ -467,14 +577,52 @@ def _quiet_dask():
         logger.setLevel(level)
 
 
+#: Where the LocalCluster that plan_many starts listens: this machine only.
+LOCAL_HOST = "127.0.0.1"
+
+
+def _dashboard_address(dashboard) -> str | None:
+    """The dashboard address of ``dashboard`` (False, True or "host:port"); None: no dashboard.
+
+    Raises:
+        ValueError: anything else.
+    """
+    if dashboard is False or dashboard is None:
+        return None
+    if dashboard is True:
+        return f"{LOCAL_HOST}:0"
+    if isinstance(dashboard, str) and ":" in dashboard:
+        return dashboard
+    raise ValueError(f"dashboard must be False, True or a 'host:port' address, got "
+                     f"{dashboard!r}")
+
+
 @contextlib.contextmanager
-def local_cluster(workers: int | None = None):
+def local_cluster(workers: int | None = None, *, dashboard=False):
     """A ``distributed.Client`` on a fresh ``LocalCluster`` of ``workers`` processes (default
-    ``os.cpu_count()``) with one thread each and its dashboard on a free port; closed on exit."""
+    ``os.cpu_count()``) with one thread each, closed on exit. Scheduler, nannies and workers
+    listen on 127.0.0.1 only.
+
+    Args:
+        workers: worker processes.
+        dashboard: ``False`` (default): no dashboard (Dask's health and metrics routes listen on
+            127.0.0.1 on a free port); ``True``: the dashboard on 127.0.0.1 on a free port; a
+            ``"host:port"`` string: there. Its link is printed on stderr (and logged on
+            ``drake_topt.batch``) when it starts.
+    """
     distributed = require_distributed()
+    address = _dashboard_address(dashboard)
     with distributed.LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                  processes=True, dashboard_address=":0") as cluster, \
+                                  processes=True, host=LOCAL_HOST,
+                                  dashboard_address=address or f"{LOCAL_HOST}:0",
+                                  scheduler_kwargs={"dashboard": address is not None}) as cluster, \
             distributed.Client(cluster) as client:
+        if address is not None:
+            message = f"Dask dashboard: {client.dashboard_link}"
+            if importlib.util.find_spec("bokeh") is None:
+                message += " (its pages need bokeh: pip install bokeh)"
+            logging.getLogger("drake_topt.batch").info(message)
+            print(f"drake_topt.batch: {message}", file=sys.stderr, flush=True)
         yield client
 
 

@@ -1,7 +1,7 @@
 """Batch task files (``drake-topt batch TASKS.yaml``): one problem per task, in the problem-file
 vocabulary.
 
-Every task is a :class:`~drake_topt.config.PlanProblem` (the fields of a ``drake-topt plan``
+Every task is a :class:`~drake_topt.problem_file.PlanProblem` (the fields of a ``drake-topt plan``
 problem file: robot, path, boundary speeds, limits, ``options:``) plus a ``name``; ``defaults``
 holds the fields common to all tasks, and a task's fields override them, nested ``options``
 field by field. Example ``tasks.yaml``::
@@ -33,7 +33,8 @@ Besides the problem fields, a task (or ``defaults``) may set ``period``, the per
 setpoint stream in s (:mod:`drake_topt.stream`; default 0.001: the ``trajectory.csv`` of its
 folder holds the plan at exactly t_k = k * period, checked against its limits), and ``export``,
 one file name or a list of them (plain relative names, the format by suffix: ``.csv``, ``.npz``,
-``.json``, ``.yaml``) to which the stream is written as well, in the task's folder.
+``.json``, ``.yaml``) to which the stream is written as well, in the task's folder (not
+``result.json``, ``error.json`` or ``outcome.json``, which the batch writes there itself).
 
 Units: rad, s, N m (link side) unless a field says otherwise.
 """
@@ -55,7 +56,7 @@ class BatchTask:
     of its setpoint stream (s) and the files it is exported to (names in the task's folder)."""
 
     name: str
-    problem: object  # a drake_topt.config.PlanProblem
+    problem: object  # a drake_topt.problem_file.PlanProblem
     period: float = 1e-3
     export: tuple = ()
 
@@ -67,6 +68,7 @@ STREAM_FIELDS = ("period", "export")
 def _stream_fields(path, what, data, base=(1e-3, ())):
     """``(period, export)`` of a task or of ``defaults`` (popped from the mapping ``data``), over
     ``base``, checked: a period in s, and one file name or a list of plain relative names."""
+    from drake_topt.batch.resume import RESERVED
     from drake_topt.stream import export_format, period_ns
 
     period, export = base
@@ -87,6 +89,9 @@ def _stream_fields(path, what, data, base=(1e-3, ())):
                 if Path(name).is_absolute() or ".." in parts or not parts:
                     raise ValueError(f"export {name!r} must be a plain relative file name (it is "
                                      "written in the task's folder)")
+                if Path(name).as_posix() in RESERVED:
+                    raise ValueError(f"export {name!r} is a file the task's folder holds "
+                                     f"already (the batch writes {', '.join(RESERVED)} itself)")
             export = tuple(export)
     except ValueError as e:
         raise ValueError(f"tasks file {path}: {what}: {e}") from None
@@ -115,7 +120,7 @@ def load_tasks_file(path) -> list:
     import yaml
     from pydrake.common.yaml import yaml_load_data
 
-    from drake_topt.config import PlanProblem, resolve_relative_paths
+    from drake_topt.problem_file import PlanProblem, resolve_relative_paths
     from drake_topt.serialization import DuplicateKeyError, check_unique_keys, yaml_error_text
 
     path = Path(path)

@@ -4,8 +4,8 @@
 per family its name, its keywords with their defaults, and the builder that makes the family
 from them. Everything else that lists the keywords is derived from it (:data:`LIMIT_KEYWORDS`,
 :func:`families_from_keywords`, ``planner._FAMILY_KEYWORDS``, ``config._LIMIT_FIELDS`` and the
-problem file's list-to-array conversion) or checked against it by ``tests/test_registry.py``
-(``plan()``'s signature and docstring, :class:`~drake_topt.config.PlanProblem`'s fields,
+problem file's list-to-array conversion) or checked against it by ``tests/constraints/test_registry.py``
+(``plan()``'s signature and docstring, :class:`~drake_topt.problem_file.PlanProblem`'s fields,
 ``config.EXAMPLE``, the verification's figure fields and the README's keyword table).
 
 A new keyword family is one :class:`KeywordFamily` entry here, plus its keywords in those places.

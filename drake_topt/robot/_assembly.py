@@ -7,9 +7,10 @@ later (:meth:`Robot.make_plant`), so all of them are the same model.
 
 import dataclasses
 import math
+import re
 
 __all__ = ["BuildOptions", "BuildInfo", "build_plant", "actuators_by_joint", "moving_joints",
-           "ordered_joints", "FLOATING"]
+           "ordered_joints", "choose_joints", "default_position", "lock_joints", "FLOATING"]
 
 #: ``base=FLOATING`` asks for a floating base (refused: the method needs a fixed base).
 FLOATING = "floating"
@@ -29,6 +30,11 @@ class BuildOptions:
         gear_ratio: ``{joint: r}``, motor angle per link angle (on the Drake actuator).
         rotor_inertia: ``{joint: J_m}``, kg m^2, motor side (on the Drake actuator; Drake reflects
             ``J_m r^2`` into M).
+        joints: the joints to plan, by name (None: the default choice, see
+            :func:`choose_joints`); every other single-dof joint is locked.
+        locked_joints: ``{joint: position}``, rad (m for prismatic joints), for joints to lock
+            (None as the value: the default position).
+        tool_frame: the tool frame's name, if given (the default chain ends at its body).
     """
 
     base: object = None
@@ -38,6 +44,9 @@ class BuildOptions:
     coulomb: dict = dataclasses.field(default_factory=dict)
     gear_ratio: dict = dataclasses.field(default_factory=dict)
     rotor_inertia: dict = dataclasses.field(default_factory=dict)
+    joints: tuple | None = None
+    locked_joints: dict = dataclasses.field(default_factory=dict)
+    tool_frame: str | None = None
 
 
 @dataclasses.dataclass
@@ -54,6 +63,8 @@ class BuildInfo:
         welded: name of the body welded to the world, or None.
         added_actuators: joints that had no actuator in the model and got one.
         notes: other remarks on the model (e.g. parts whose file data is not read).
+        locked: ``{joint: position}`` of the joints welded at a position (rad or m).
+        parser_messages: Drake's parser warnings, one line per kind.
     """
 
     instances: list
@@ -64,6 +75,214 @@ class BuildInfo:
     welded: str | None
     added_actuators: list = dataclasses.field(default_factory=list)
     notes: list = dataclasses.field(default_factory=list)
+    locked: dict = dataclasses.field(default_factory=dict)
+    parser_messages: list = dataclasses.field(default_factory=list)
+
+
+#: Joint names that look like an end effector's (locked by default when they end a chain).
+_GRIPPER = re.compile(r"grip|finger|jaw|claw|hand|thumb", re.IGNORECASE)
+
+
+def _parent_joint(plant, joints, body):
+    return next((j for j in joints if j.child_body().index() == body.index()), None)
+
+
+def _chain_to(plant, all_joints, body):
+    """The joints (moving or not) from the world to ``body``, base first."""
+    chain = []
+    while body.index() != plant.world_body().index():
+        joint = _parent_joint(plant, all_joints, body)
+        if joint is None:
+            break
+        chain.append(joint)
+        body = joint.parent_body()
+    return chain[::-1]
+
+
+def default_position(joint) -> float:
+    """The position a joint is locked at by default: 0, or the middle of its range when 0 is
+    outside it (the finite end when the other is infinite)."""
+    lower, upper = float(joint.position_lower_limits()[0]), float(joint.position_upper_limits()[0])
+    if lower <= 0.0 <= upper:
+        return 0.0
+    if math.isfinite(lower) and math.isfinite(upper):
+        return 0.5 * (lower + upper)
+    return lower if math.isfinite(lower) else upper
+
+
+def choose_joints(plant, instances, options: BuildOptions, mimics: list, description: str):
+    """Which single-dof joints to plan and which to lock, and why.
+
+    With ``options.joints`` those are planned (all must exist and move) and every other moving
+    joint is locked. Else: joints named like an end effector's (grip, finger, jaw, claw, hand,
+    thumb) with an arm joint before them and no planned joint after them, and the mimic followers of locked joints, are
+    locked; then the joints off the chain from the world to the tool frame's body (the frame
+    ``options.tool_frame`` names, else ``tool0`` if the model has one); the joints left must form one chain (else the user is asked to choose). ``options.locked_joints`` are
+    locked in any case.
+
+    Returns:
+        ``(planned, {name: reason})``: the planned joints, and the joints to lock with the reason.
+
+    Raises:
+        ValueError: unknown joint names, a joint both planned and locked, planned joints that
+            branch (naming the branches and ``joints=``).
+    """
+    all_joints = [plant.get_joint(i) for mi in instances for i in plant.GetJointIndices(mi)]
+    moving = [j for j in all_joints if j.num_velocities() == 1 and j.num_positions() == 1]
+    names = [j.name() for j in moving]
+    locked_given = dict(options.locked_joints or {})
+    unknown = [n for n in locked_given if n not in names]
+    if unknown:
+        raise ValueError(f"{description}: locked_joints names {unknown}, which are not moving "
+                         f"joints of the model; the joints are {names}")
+    reasons = {}
+    if options.joints is not None:
+        wanted = list(options.joints)
+        unknown = [n for n in wanted if n not in names]
+        if unknown:
+            raise ValueError(f"{description}: joints names {unknown}, which are not moving joints "
+                             f"of the model; the joints are {names}")
+        both = [n for n in wanted if n in locked_given]
+        if both:
+            raise ValueError(f"{description}: joints {both} are given in joints= and in "
+                             "locked_joints=; a joint is planned or locked, not both")
+        for name in names:
+            if name not in wanted:
+                reasons[name] = ("locked_joints=" if name in locked_given
+                                 else "not in joints=")
+    else:
+        for name in locked_given:
+            reasons[name] = "locked_joints="
+        children = {}
+        for j in moving:
+            children.setdefault(j.parent_body().index(), []).append(j)
+
+        def downstream(joint):
+            out, todo = [], [joint.child_body()]
+            while todo:
+                body = todo.pop()
+                for other in all_joints:
+                    if other.parent_body().index() == body.index():
+                        if other in moving:
+                            out.append(other)
+                        todo.append(other.child_body())
+            return out
+
+        def arm_before(joint):
+            """An arm joint (not named like an end effector's) moves this one's parent."""
+            return any(c in moving and not _GRIPPER.search(c.name())
+                       for c in _chain_to(plant, all_joints, joint.parent_body()))
+
+        followers = {f: leader for f, leader in mimics}
+        changed = True
+        while changed:
+            changed = False
+            for j in moving:
+                name = j.name()
+                if name in reasons:
+                    continue
+                if followers.get(name) in reasons:
+                    reasons[name] = f"mimic of locked joint {followers[name]!r}"
+                    changed = True
+                elif _GRIPPER.search(name) and arm_before(j) and all(o.name() in reasons or
+                                                   followers.get(o.name()) == name
+                                                   or _GRIPPER.search(o.name())
+                                                   for o in downstream(j)):
+                    reasons[name] = "an end effector's joint at the end of the chain"
+                    changed = True
+        tool = options.tool_frame or ("tool0" if plant.HasFrameNamed("tool0") else None)
+        if tool and plant.HasFrameNamed(tool):
+            chain = {j.name() for j in _chain_to(plant, all_joints,
+                                                   plant.GetFrameByName(tool).body())}
+            for name in names:
+                if name not in chain and name not in reasons:
+                    reasons[name] = f"not on the chain to the tool frame {tool!r}"
+    planned = sorted((j for j in moving if j.name() not in reasons),
+                     key=lambda j: len(_chain_to(plant, all_joints, j.child_body())))
+    if not planned or options.joints is not None:
+        return planned, reasons  # joints= chosen by the user may branch (two fingers, say)
+    # The default choice must be one chain: each one's chain to the world holds the others
+    # before it.
+    tips = [j for j in planned
+            if not any(j.name() in {c.name() for c in _chain_to(plant, all_joints,
+                                                                o.child_body())[:-1]}
+                       for o in planned if o is not j)]
+    if len(tips) > 1:
+        branches = [[c.name() for c in _chain_to(plant, all_joints, tip.child_body())
+                     if c in planned] for tip in tips]
+        raise ValueError(f"{description}: the planned joints branch into {len(tips)} chains "
+                         f"{branches}: choose one with joints=[...] (the others are locked, "
+                         "locked_joints={name: position} sets where) or tool_frame=")
+    return planned, reasons
+
+
+def _lock(plant, joint, value: float, description: str) -> None:
+    """Replace ``joint`` by a weld at ``value`` (rad or m), its actuators removed."""
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RigidTransform
+
+    kind = joint.type_name()
+    if kind in ("revolute", "continuous"):
+        X_FM = RigidTransform(AngleAxis(value, joint.revolute_axis()), [0.0, 0.0, 0.0])
+    elif kind == "prismatic":
+        X_FM = RigidTransform(value * joint.translation_axis())
+    else:
+        raise ValueError(f"{description}: joint {joint.name()!r} is a {kind} joint, which cannot "
+                         "be locked; plan it (joints=) or make it fixed in the model")
+    lower, upper = float(joint.position_lower_limits()[0]), float(joint.position_upper_limits()[0])
+    if not lower - 1e-12 <= value <= upper + 1e-12:
+        raise ValueError(f"{description}: locked_joints[{joint.name()!r}] = {value} is outside "
+                         f"the joint's range [{lower}, {upper}]")
+    for index in list(plant.GetJointActuatorIndices()):
+        if plant.get_joint_actuator(index).joint().index() == joint.index():
+            plant.RemoveJointActuator(plant.get_joint_actuator(index))
+    parent, child = joint.frame_on_parent(), joint.frame_on_child()
+    plant.RemoveJoint(joint)
+    plant.WeldFrames(parent, child, X_FM)
+
+
+def lock_joints(plant, instances, options: BuildOptions, mimics: list, couplings: list,
+                description: str):
+    """Weld the joints :func:`choose_joints` locks; drop the mimic couplings that involve a
+    locked joint (their coupler constraints too, when no other remains).
+
+    Returns:
+        ``(locked, couplings, notes)``: ``{joint: position}``, the couplings left (to refuse),
+        and notes for ``robot.notes``.
+    """
+    planned, reasons = choose_joints(plant, instances, options, mimics, description)
+    if not reasons:
+        return {}, couplings, []
+    given = dict(options.locked_joints or {})
+    joints = {plant.get_joint(i).name(): plant.get_joint(i)
+              for mi in instances for i in plant.GetJointIndices(mi)}
+    locked = {}
+    for name in reasons:
+        value = given.get(name)
+        locked[name] = float(default_position(joints[name]) if value is None else value)
+    dropped = [(f, leader) for f, leader in mimics if f in locked or leader in locked]
+    kept = [c for c in couplings
+            if not any(f"joint {f!r} mimics joint {leader!r}" in c for f, leader in dropped)]
+    if dropped and plant.num_constraints():
+        if len(kept) != len(couplings) - len(dropped) or len(dropped) != plant.num_constraints():
+            raise ValueError(f"{description}: the model couples joints {dropped} of which some "
+                             f"are locked, and has {plant.num_constraints()} constraints: "
+                             "cannot tell which to drop; remove the couplings from the model")
+        for constraint in list(plant.GetConstraintIds()):
+            plant.RemoveConstraint(constraint)
+    unit = {name: ("m" if joints[name].type_name() == "prismatic" else "rad") for name in locked}
+    planned_names = [j.name() for j in planned]
+    for name, value in locked.items():
+        _lock(plant, joints[name], value, description)  # the joint object is gone after this
+    notes = [f"joint {name!r} locked at {locked[name]:g} {unit[name]} ({reasons[name]})"
+             for name in locked]
+    if options.joints is None:
+        notes.append(f"planned joints {planned_names}; pass joints=[...] to plan "
+                     "others (locked_joints={name: position} sets where the rest are locked)")
+    notes.extend(f"mimic coupling dropped: joint {f!r} follows {leader!r}, which is locked"
+                 if leader in locked else f"mimic coupling dropped: joint {f!r} (locked) follows "
+                 f"{leader!r}" for f, leader in dropped)
+    return locked, kept, notes
 
 
 def _free_root_bodies(plant, instances):
@@ -190,15 +409,24 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
     description = source.description
     if isinstance(options.base, str):  # refuse 'floating' before parsing
         _weld_base(plant, [], options.base, description)
-    instances, dropped = source.add_to(plant, scene_graph=scene_graph)
+    from drake_topt.robot._source import ParserMessages
+
+    messages = ParserMessages()
+    instances, dropped = source.add_to(plant, scene_graph=scene_graph, messages=messages)
     welded = _weld_base(plant, instances, options.base, description)
+    couplings, mimics, notes = [], [], []
+    for data in file_data.values():
+        couplings.extend(data.couplings)
+        mimics.extend(data.mimics)
+        notes.extend(data.notes)
+    locked, couplings, lock_notes = lock_joints(plant, instances, options, mimics, couplings,
+                                                description)
+    notes.extend(lock_notes)
     joints = moving_joints(plant, instances, description)
     actuators = actuators_by_joint(plant)
 
-    effort, coulomb, couplings, added, notes = {}, {}, [], [], []
-    for data in file_data.values():
-        couplings.extend(data.couplings)
-        notes.extend(data.notes)
+    effort, coulomb, added = {}, {}, []
+    reduced = []
     for joint in joints:
         name = joint.name()
         data = (file_data.get(plant.GetModelInstanceName(joint.model_instance()))
@@ -224,6 +452,10 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
             actuator = plant.AddJointActuator(actuator_name, joint, limit)
             added.append(name)
         gear = options.gear_ratio.get(name, data.gear_ratio.get(name) if data else None)
+        if gear is None and data is not None and name in data.reductions:
+            gear = data.reductions[name]
+            if gear != 1.0:
+                reduced.append(f"{name}: {gear:g}")
         if gear is not None:
             actuator.set_default_gear_ratio(gear)
         rotor = options.rotor_inertia.get(name, data.rotor_inertia.get(name) if data else None)
@@ -235,5 +467,9 @@ def build_plant(source, options: BuildOptions, plant, *, file_data: dict, scene_
             v = options.velocity_limits[name]
             joint.set_velocity_limits([-v], [v])
         coulomb[name] = options.coulomb.get(name, data.coulomb.get(name, 0.0) if data else 0.0)
+    if reduced:
+        notes.append(f"gear ratios read from <mechanicalReduction> (Drake ignores it): "
+                     f"{', '.join(reduced)}")
     return BuildInfo(instances=instances, effort=effort, coulomb=coulomb, couplings=couplings,
-                     dropped=dropped, welded=welded, added_actuators=added, notes=notes)
+                     dropped=dropped, welded=welded, added_actuators=added, notes=notes,
+                     locked=locked, parser_messages=messages.kinds())

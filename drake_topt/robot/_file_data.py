@@ -1,6 +1,6 @@
 """What a model file says that Drake's parsers do not carry into the plant.
 
-Measured with Drake 1.51.1 (and tested in ``tests/test_robot_loading.py``):
+Measured with Drake 1.51.1 (and tested in ``tests/robot/test_robot_loading.py``):
 
 ====================  ==========================================  ================================
 format                Drake reads                                  read here
@@ -8,7 +8,9 @@ format                Drake reads                                  read here
 URDF                  ``<dynamics damping>``, ``<limit effort>``   ``<dynamics friction>`` (Coulomb,
                       *only* through a ``<transmission>``, and     ignored by Drake with a warning);
                       not when ``effort="0"``; ``<mimic>`` as a    ``<limit effort>`` of joints with
-                      coupler constraint                           no transmission; ``<mimic>``
+                      coupler constraint; ``drake:gear_ratio``     no transmission; ``<mimic>``;
+                      (not ``<mechanicalReduction>``: a warning)   ``<mechanicalReduction>`` as the
+                                                                   gear ratio (no drake:gear_ratio)
 SDFormat              ``<dynamics><damping>``, ``<limit>           ``<dynamics><friction>`` (Coulomb,
                       <effort>`` (an actuator per joint, with      silently ignored by Drake);
                       an infinite limit when none is given)        ``<limit><effort>``; ``<mimic>``
@@ -50,6 +52,11 @@ class JointFileData:
         rotor_inertia: kg m^2, with ``gear_ratio`` (MJCF: armature and 1).
         gear_ratio: motor angle per joint angle.
         couplings: human-readable descriptions of joints the file couples (mimic, equality).
+        mimics: ``(follower, leader)`` joint names of each ``<mimic>`` (each also in
+            ``couplings``): a coupling the robot drops when it locks one of the two joints.
+        reductions: ``{joint: r}`` from URDF ``<mechanicalReduction>`` (Drake ignores it) of
+            transmissions without ``drake:gear_ratio``; applied as ``gear_ratio`` where no
+            override is given.
         notes: what was not read (e.g. the files an SDFormat or MJCF ``<include>`` pulls in:
             their Coulomb friction needs the ``coulomb=`` override).
     """
@@ -59,6 +66,8 @@ class JointFileData:
     rotor_inertia: dict = dataclasses.field(default_factory=dict)
     gear_ratio: dict = dataclasses.field(default_factory=dict)
     couplings: list = dataclasses.field(default_factory=list)
+    mimics: list = dataclasses.field(default_factory=list)
+    reductions: dict = dataclasses.field(default_factory=dict)
     notes: list = dataclasses.field(default_factory=list)
 
 
@@ -106,7 +115,35 @@ def _urdf(root: ET.Element, where: str) -> JointFileData:
         mimic = joint.find("mimic")
         if mimic is not None:
             data.couplings.append(f"joint {name!r} mimics joint {mimic.get('joint')!r} (<mimic>)")
+            data.mimics.append((name, mimic.get("joint")))
+    _urdf_reductions(root, where, data)
     return data
+
+
+def _local(tag: str) -> str:
+    return tag.rpartition("}")[2].rpartition(":")[2]
+
+
+def _urdf_reductions(root: ET.Element, where: str, data: JointFileData) -> None:
+    """``<transmission>`` gear data Drake does not read: ``<mechanicalReduction>`` (in
+    ``<actuator>``, in ``<joint>`` or in the transmission itself) where the actuator has no
+    ``drake:gear_ratio`` (which Drake reads, and which wins)."""
+    for transmission in root.iter("transmission"):
+        elements = list(transmission.iter())
+        if any(_local(e.tag) == "gear_ratio" for e in elements):
+            continue
+        values = [e.text for e in elements if _local(e.tag) == "mechanicalReduction"]
+        if not values:
+            continue
+        reduction = _number(values[0], f"{where}: transmission {transmission.get('name')!r} "
+                                       "<mechanicalReduction>")
+        joints = [j.get("name") for j in transmission.findall("joint") if j.get("name")]
+        for joint in joints:
+            if reduction > 0:
+                data.reductions[joint] = reduction
+            else:
+                data.notes.append(f"{where}: joint {joint!r}: <mechanicalReduction> {reduction} "
+                                  "is not > 0 and is not used as the gear ratio")
 
 
 def _sdf(root: ET.Element, where: str) -> JointFileData:
@@ -127,6 +164,7 @@ def _sdf(root: ET.Element, where: str) -> JointFileData:
         for mimic in joint.iter("mimic"):
             data.couplings.append(f"joint {name!r} mimics joint {mimic.get('joint')!r} "
                                   "(<mimic>)")
+            data.mimics.append((name, mimic.get("joint")))
     return data
 
 

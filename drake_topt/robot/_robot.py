@@ -15,6 +15,7 @@ files often lack or get wrong (see :meth:`Robot.from_file`).
 """
 
 import dataclasses
+import logging
 import math
 from pathlib import Path
 
@@ -27,6 +28,8 @@ from drake_topt.robot._packages import collect_packages
 from drake_topt.robot._source import ModelSource, model_format
 
 __all__ = ["Robot", "FLOATING"]
+
+_log = logging.getLogger("drake_topt.robot")
 
 #: The per-joint keyword overrides every constructor takes.
 OVERRIDES = ("torque_limits", "velocity_limits", "viscous", "coulomb", "gear_ratio",
@@ -84,6 +87,39 @@ def _per_joint(value, what: str, names: tuple) -> dict:
     return out
 
 
+def _joint_choice(joints, locked_joints):
+    """``joints=`` and ``locked_joints=`` checked: a tuple of names (or None), a dict name ->
+    float or None (the default position)."""
+    if joints is not None:
+        if isinstance(joints, str) or not all(isinstance(n, str) for n in joints):
+            raise ValueError(f"joints must be a list of joint names, got {joints!r}")
+        joints = tuple(joints)
+        if len(set(joints)) != len(joints):
+            raise ValueError(f"joints names a joint twice: {list(joints)}")
+        if not joints:
+            raise ValueError("joints must name at least one joint")
+    if locked_joints is None:
+        return joints, {}
+    if isinstance(locked_joints, (list, tuple, set)) and all(isinstance(n, str)
+                                                             for n in locked_joints):
+        locked_joints = dict.fromkeys(locked_joints)
+    if not isinstance(locked_joints, dict):
+        raise ValueError(f"locked_joints must be a dict {{joint name: position (rad or m)}}, got "
+                         f"{locked_joints!r}")
+    out = {}
+    for key, value in locked_joints.items():
+        if not isinstance(key, str):
+            raise ValueError(f"locked_joints keys must be joint names, got {key!r}")
+        if value is not None:
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
+                    or not math.isfinite(float(value)):
+                raise ValueError(f"locked_joints[{key!r}] must be a finite position (rad or m) "
+                                 f"or None (the default), got {value!r}")
+            value = float(value)
+        out[key] = value
+    return joints, out
+
+
 def _massless_links(plant, instances) -> tuple[list[str], bool]:
     """The moving links whose welded group has no mass, and whether no moving link has mass."""
     welded_to_world = {b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())}
@@ -129,7 +165,10 @@ class Robot:
             torque limits are then meaningless, and the planner plans with velocity and
             acceleration limits only.
         massless_links: the moving links without mass (welded groups), ``()`` normally.
-        notes: what loading changed on the way (base welded, actuators added, geometry dropped).
+        locked_joints: ``{joint: position}`` (rad, m for prismatic joints) of the model's joints
+            that are welded at a position (not planned); ``{}`` when none.
+        notes: what loading changed or read on the way (base welded, joints locked, actuators
+            added, gear ratios read, geometry dropped, Drake's parser warnings once per kind).
     """
 
     name: str
@@ -150,6 +189,7 @@ class Robot:
     source: str = ""
     massless: bool = False
     massless_links: tuple = ()
+    locked_joints: dict = dataclasses.field(default_factory=dict)
     notes: tuple = ()
     _model: object = dataclasses.field(default=None, repr=False)
     _options: object = dataclasses.field(default=None, repr=False)
@@ -214,6 +254,15 @@ class Robot:
                 enters M).
             allow_massless: accept moving links without mass (a kinematics-only file); the
                 robot then has ``massless=True`` and plans are velocity/acceleration limited.
+            joints: the joints to plan, by name, in the model's order (base to tool); every
+                other joint is locked. Default: every joint but an end effector's (a joint named
+                grip*, finger*, jaw*, claw*, hand*, thumb* that ends an arm's chain), the mimic
+                followers of locked joints, and joints off the chain to the tool frame
+                (``tool_frame``, else ``tool0`` if the model has one); ``robot.notes`` says
+                which joints are locked and why.
+            locked_joints: ``{name: position}`` (rad, m for prismatic joints) of joints to lock
+                and where; a joint locked by default sits at 0, or the middle of its range when
+                0 is outside it. A locked joint is a weld in every plant of the robot.
 
         Raises:
             ValueError: missing or malformed file; a floating or multi-rooted model; joints with
@@ -288,9 +337,15 @@ class Robot:
                              f"{add_model!r}")
         if name is not None and not isinstance(name, str):
             raise ValueError(f"name must be a string or None, got {name!r}")
-        unknown = set(overrides) - set(OVERRIDES) - {"base"}
+        unknown = set(overrides) - set(OVERRIDES) - {"base", "joints", "locked_joints"}
         if unknown:
             raise TypeError(f"from_plant() got unexpected keyword arguments {sorted(unknown)}")
+        if add_model is None and any(overrides.get(k) is not None
+                                     for k in ("joints", "locked_joints")):
+            raise ValueError("joints= and locked_joints= need a model to lock joints in: the "
+                             "plant is finalized (weld them before Finalize), or pass add_model=")
+        overrides.pop("joints", None) if add_model is None else None
+        overrides.pop("locked_joints", None) if add_model is None else None
         floating = [plant.get_body(b).name() for b in plant.GetFloatingBaseBodies()
                     if model_instance is None or plant.get_body(b).model_instance() == model_instance]
         if floating:
@@ -362,31 +417,43 @@ class Robot:
 
     @classmethod
     def _load(cls, source: ModelSource, *, name: str | None = None, base=None,
-              tool_frame: str | None = None, allow_massless: bool = False,
-              **overrides) -> "Robot":
+              tool_frame: str | None = None, allow_massless: bool = False, joints=None,
+              locked_joints=None, **overrides) -> "Robot":
         from pydrake.multibody.plant import MultibodyPlant
 
         unknown = set(overrides) - set(OVERRIDES)
         if unknown:
             raise TypeError(f"unexpected keyword arguments {sorted(unknown)}; the overrides are "
                             f"{list(OVERRIDES)}")
+        joints, locked_joints = _joint_choice(joints, locked_joints)
         file_data = source.file_data()
-        options = BuildOptions(base=base)
+        options = BuildOptions(base=base, joints=joints, locked_joints=locked_joints,
+                               tool_frame=tool_frame if isinstance(tool_frame, str) else None)
         plant = MultibodyPlant(time_step=0.0)
         info = build_plant(source, options, plant, file_data=file_data)
         plant.Finalize()
-        joints = ordered_joints(plant, info.instances, source.description)
-        names = tuple(j.name() for j in joints)
+        joint_list = ordered_joints(plant, info.instances, source.description)
+        names = tuple(j.name() for j in joint_list)
+        if joints is not None and names != tuple(joints):
+            raise ValueError(f"{source.description}: joints= must list the joints in the model's "
+                             f"order, base to tool: {list(names)}; got {list(joints)}")
+        # What was chosen, explicitly: every later plant (overrides, make_plant, a pickle) locks
+        # the same joints at the same positions.
+        options = dataclasses.replace(options, joints=names, locked_joints=dict(info.locked))
         resolved = {key: _per_joint(overrides.get(key), key, names) for key in OVERRIDES}
         if any(resolved.values()):
             resolved["torque_limits"] = {k: (-v, v) for k, v in resolved["torque_limits"].items()}
-            options = BuildOptions(base=base, **resolved)
+            options = dataclasses.replace(options, **resolved)
+            first = info
             plant = MultibodyPlant(time_step=0.0)
             info = build_plant(source, options, plant, file_data=file_data)
             plant.Finalize()
-            joints = ordered_joints(plant, info.instances, source.description)
+            info.notes, info.parser_messages = first.notes, first.parser_messages
+            joint_list = ordered_joints(plant, info.instances, source.description)
+        for message in info.parser_messages:
+            _log.info("%s: %s", source.description, message)
         label = name or plant.GetModelInstanceName(info.instances[0])
-        return cls._assemble(plant, joints, info, name=label, tool_frame=tool_frame,
+        return cls._assemble(plant, joint_list, info, name=label, tool_frame=tool_frame,
                              allow_massless=allow_massless, source=source, options=options,
                              file_data=file_data, description=source.description)
 
@@ -401,8 +468,9 @@ class Robot:
         if couplings:
             raise ValueError(f"robot {name!r} ({description}): coupled joints are not supported: "
                              f"{'; '.join(couplings)}. The planner would move them as "
-                             "independent joints. Remove the coupling (and the coupled joint) "
-                             "from the model, or fix the coupled joint with a fixed joint")
+                             "independent joints. Plan one of them only (joints=[...], or "
+                             "locked_joints={name: position} for the other), or remove the "
+                             "coupling from the model")
         massless, all_massless = _massless_links(plant, info.instances)
         if massless and not allow_massless:
             raise ValueError(f"robot {name!r} ({description}): the moving links {massless} have no "
@@ -410,11 +478,27 @@ class Robot:
                              "the inertials, or pass allow_massless=True to plan with velocity "
                              "and acceleration limits only")
         missing = [n for n in names if n not in info.effort]
+        kinematic = bool(all_massless and massless)
+        if missing and kinematic:
+            # A kinematics-only model: no torque limits needed (none are planned).
+            info.effort.update({n: (-math.inf, math.inf) for n in missing})
+            info.notes.append(f"no torque limits for the joints {missing} (a kinematics-only "
+                              "model: plans are velocity and acceleration limited)")
+            missing = []
         if missing:
+            full = "{" + ", ".join(f"{n!r}: {info.effort[n][1]:g}" if n in info.effort
+                                   else f"{n!r}: ..." for n in names) + "}"
+            given = sorted(options.torque_limits) if options is not None else []
+            if given:
+                raise ValueError(f"robot {name!r} ({description}): torque_limits= gives the "
+                                 f"joints {given}; the joints {missing} still have no torque "
+                                 "limit (effort missing or 0 in the file): give every joint, "
+                                 f"e.g. torque_limits={full} (N m, link side)")
             raise ValueError(f"robot {name!r} ({description}): no torque limit for the joints "
                              f"{missing} (effort missing or 0 in the file, e.g. URDF "
                              "<limit effort=\"0\">); pass torque_limits= (N m, link side: one "
-                             f"per joint {list(names)}, or a dict by joint name)")
+                             f"per joint {list(names)}, or a dict by joint name, e.g. "
+                             f"torque_limits={full})")
         actuators = actuators_by_joint(plant)
         lower = np.array([info.effort[n][0] for n in names], dtype=float)
         upper = np.array([info.effort[n][1] for n in names], dtype=float)
@@ -454,6 +538,7 @@ class Robot:
             notes.append(f"actuators added for joints {info.added_actuators}")
         notes.extend(info.notes)
         notes.extend(f"collision geometry dropped: {d}" for d in info.dropped)
+        notes.extend(info.parser_messages)
         robot = cls(
             name=name,
             plant=plant,
@@ -474,6 +559,7 @@ class Robot:
             source=description,
             massless=bool(all_massless and massless),
             massless_links=tuple(massless),
+            locked_joints=dict(info.locked),
             notes=tuple(notes),
             _model=source,
             _options=options,
@@ -499,11 +585,14 @@ class Robot:
                             "robot.RobotSpec) or use Robot.from_plant(..., add_model=...)")
         overrides = {key: getattr(self._options, key) for key in OVERRIDES}
         overrides["torque_limits"] = {k: v[1] for k, v in overrides["torque_limits"].items()}
-        # The arrays travel too: a robot changed after loading (``dataclasses.replace``, as
-        # ``RobotDescription.build`` does) comes back as it is, not as its file says.
+        overrides["joints"] = self._options.joints
+        overrides["locked_joints"] = dict(self._options.locked_joints)
+        # The arrays travel too: a robot changed after loading (``dataclasses.replace``) comes
+        # back as it is, not as its file says.
         arrays = {key: np.array(getattr(self, key)) for key in _ARRAYS}
         return (_rebuild, (self._model, self._options.base, self.name, self.tool_frame,
-                           bool(self.massless_links), overrides, self.joint_names, arrays))
+                           bool(self.massless_links), overrides, self.joint_names, arrays,
+                           self.notes))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -626,10 +715,11 @@ _ARRAYS = ("viscous", "coulomb", "torque_lower", "torque_upper", "velocity_lower
 
 
 def _rebuild(source, base, name, tool_frame, allow_massless, overrides, joint_names=None,
-             arrays=None):
+             arrays=None, notes=None):
     robot = Robot._load(source, name=name, base=base, tool_frame=tool_frame,
                         allow_massless=allow_massless,
                         **{k: (v or None) for k, v in overrides.items()})
+    robot = dataclasses.replace(robot, notes=tuple(notes)) if notes is not None else robot
     if joint_names is not None and robot.joint_names != tuple(joint_names):
         raise ValueError(f"robot {name!r} ({robot.source}): the model now has the joints "
                          f"{list(robot.joint_names)}, the pickled robot had {list(joint_names)}")

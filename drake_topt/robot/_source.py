@@ -8,6 +8,7 @@ visualization come from the same record, so they are the same model.
 
 import dataclasses
 import logging
+import re
 from pathlib import Path
 
 from drake_topt.robot._file_data import JointFileData, read_file_data
@@ -25,7 +26,8 @@ _SUFFIXES = {".urdf": "urdf", ".sdf": "sdf", ".xml": "mjcf", ".xacro": "xacro",
 
 #: Drake warnings about values this package reads itself (see _file_data): dropped while parsing.
 _HANDLED_WARNINGS = ("'friction' attribute", "'frictionloss' found in a 'joint' tag",
-                     "'actuatorfrcrange' found in a 'joint' tag")
+                     "'actuatorfrcrange' found in a 'joint' tag",
+                     "contains a mechanicalReduction element")
 
 
 #: Parser.AddModelsFromString file types.
@@ -46,9 +48,38 @@ def model_format(path: Path) -> str:
                      ".dmd.yaml (Drake model directives)")
 
 
-def _drop_handled(record) -> bool:
-    message = record.getMessage()
-    return not any(text in message for text in _HANDLED_WARNINGS)
+class ParserMessages:
+    """Drake's parser warnings, collected instead of printed (a ``logging`` filter on the
+    ``drake`` logger while a model is parsed): ``robot.notes`` lists each kind once with its
+    count; they are logged to ``drake_topt.robot`` at INFO (``logging.basicConfig(level=
+    logging.INFO)`` shows them). Warnings about values this package reads itself are dropped."""
+
+    _WHERE = re.compile(r"^.*?:(\d+): (?:warning|error): ")
+
+    def __init__(self):
+        self.records = []
+
+    def filter(self, record) -> bool:
+        message = record.getMessage()
+        if not any(text in message for text in _HANDLED_WARNINGS):
+            self.records.append(message)
+        return False
+
+    def kinds(self) -> list[str]:
+        """One line per kind of message: the text without its file, with a count and lines."""
+        kinds = {}
+        for message in self.records:
+            match = self._WHERE.match(message)
+            text = message[match.end():] if match else message
+            kinds.setdefault(text.strip(), []).append(match.group(1) if match else None)
+        out = []
+        for text, lines in kinds.items():
+            where = [line for line in lines if line]
+            at = (f" (lines {', '.join(where[:6])}{', ...' if len(where) > 6 else ''})"
+                  if where else "")
+            count = f"{len(lines)} x " if len(lines) > 1 else ""
+            out.append(f"Drake's parser: {count}{text}{at}")
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,12 +149,14 @@ class ModelSource:
         return out
 
     # ------------------------------------------------------------------ parsing
-    def add_to(self, plant, *, scene_graph: bool = False) -> tuple[list, list[str]]:
+    def add_to(self, plant, *, scene_graph: bool = False,
+               messages: "ParserMessages | None" = None) -> tuple[list, list[str]]:
         """Parse the model into the unfinalized ``plant``.
 
         Args:
             scene_graph: the plant is registered with a SceneGraph, so geometry is registered
                 too and collision meshes Drake cannot use are dropped first.
+            messages: collects Drake's parser warnings (else they are dropped).
 
         Returns:
             the model instances added, and notes on dropped collision geometry.
@@ -145,7 +178,8 @@ class ModelSource:
         parser = Parser(plant)
         apply_packages(parser, self.packages)
         drake_logger = logging.getLogger("drake")
-        drake_logger.addFilter(_drop_handled)
+        capture = messages if messages is not None else ParserMessages()
+        drake_logger.addFilter(capture)
         notes = []
         try:
             if self.text:
@@ -170,7 +204,7 @@ class ModelSource:
                         "inertia it derives from geoms: convert the meshes to .obj)")
             raise ValueError(f"Drake could not parse {self.description}: {e}{hint}") from None
         finally:
-            drake_logger.removeFilter(_drop_handled)
+            drake_logger.removeFilter(capture)
         if notes:
             _log.warning("%s: dropped %d collision geometries Drake cannot use (it takes convex "
                          "hulls of .obj/.vtk/.gltf meshes only): %s", self.description,

@@ -9,9 +9,12 @@ Loadable with Drake's ``yaml_load_typed``::
       base_xyz: [0.0, 0.0, 0.8]                    # m
       base_rpy_deg: [0.0, 0.0, 90.0]               # deg
 
-A ``RobotSpec`` holds only plain data (strings, lists, dicts), so it pickles and can be shipped to
-Dask workers, which call :meth:`RobotSpec.build` to make their own :class:`~drake_topt.robot.Robot`.
-Empty lists mean "as in the model file".
+A ``RobotSpec`` holds only plain data (strings, lists, dicts), so it pickles in a few bytes and
+can be shipped to Dask workers, which call :meth:`RobotSpec.build` to make their own
+:class:`~drake_topt.robot.Robot` (:func:`drake_topt.batch.cached_robot` builds each spec once per
+process). Empty lists mean "as in the model file". The overrides are those of
+:meth:`~drake_topt.robot.Robot.from_file` (:data:`drake_topt.robot.OVERRIDES`), under the same
+names: one vocabulary for Python, problem files, task files and workers.
 """
 
 # (no "from __future__ import annotations": yaml_load_typed needs the real field types)
@@ -20,12 +23,27 @@ import dataclasses
 from pathlib import Path
 
 from drake_topt.robot._bundled import resolve_model
-from drake_topt.robot._robot import Robot
+from drake_topt.robot._robot import OVERRIDES, Robot
 
 __all__ = ["RobotSpec", "robot_spec"]
 
-_LIST_OVERRIDES = ("torque_limits", "velocity_limits", "viscous", "coulomb", "gear_ratio",
-                   "rotor_inertia")
+
+def _plain(value, what: str):
+    """A per-joint override as plain data (a list of floats, or a dict name -> float), so the
+    spec pickles small and hashes stably; numpy arrays and tuples become lists."""
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): float(v) if isinstance(v, (int, float, np.number)) else v
+                for k, v in value.items()}
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"RobotSpec.{what} must be numbers (one per joint) or a dict by joint "
+                         f"name, got {value!r}")
+    arr = np.asarray(value, dtype=object)
+    if arr.ndim == 0:
+        return [value]
+    return [float(v) if isinstance(v, (int, float, np.number)) and not isinstance(v, bool) else v
+            for v in arr.ravel().tolist()]
 
 
 @dataclasses.dataclass
@@ -33,9 +51,10 @@ class RobotSpec:
     """A robot to load: model file or bundled name, packages and overrides."""
 
     model: str = "m16ib"
-    """Bundled model name (``m16ib``, ``puma560``) or model file path (.urdf, .sdf, .xml MJCF,
-    .xacro, .dmd.yaml). A relative path is taken relative to ``base_dir`` (the problem file's
-    folder when loaded by :meth:`from_yaml`), else the working directory."""
+    """Bundled model name (``m16ib``, ``puma560``), model file path (.urdf, .sdf, .xml MJCF,
+    .xacro, .dmd.yaml), or URDF text (starting with ``<``: the model travels with the spec, for
+    workers that do not see your files). A relative path is taken relative to ``base_dir`` (the
+    problem file's folder when loaded by :meth:`from_yaml`), else the working directory."""
     package_map: dict[str, str] = dataclasses.field(default_factory=dict)
     """Package name -> folder, for ``package://`` URIs and xacro ``$(find)``; relative folders
     are taken like ``model``."""
@@ -63,9 +82,29 @@ class RobotSpec:
     """Rotor inertia J_m, kg m^2, motor side; empty = file (0 where none)."""
     allow_massless: bool = False
     """Accept moving links without mass (velocity/acceleration-limited plans)."""
+    joints: list[str] = dataclasses.field(default_factory=list)
+    """The joints to plan, by name, in the model's order; the others are locked. Empty = the
+    default choice (every joint but an end effector's; see ``Robot.from_file``)."""
+    locked_joints: dict[str, float] = dataclasses.field(default_factory=dict)
+    """Joints to lock and where, rad (m for prismatic joints)."""
     base_dir: str = ""
     """Folder that relative ``model`` and ``package_map`` paths are relative to; empty = the
     working directory."""
+
+    def __post_init__(self):
+        if isinstance(self.model, Path):
+            self.model = str(self.model)
+        if isinstance(self.joints, tuple):
+            self.joints = list(self.joints)
+        if isinstance(self.model, str) and not self.model.strip():
+            raise ValueError(f"RobotSpec.model must be a bundled name, a model file path or URDF "
+                             f"text, got {self.model!r}")
+        for key in OVERRIDES:
+            value = getattr(self, key)
+            if value is None:
+                setattr(self, key, [])
+            elif not (isinstance(value, list) and all(type(v) is float for v in value)):
+                setattr(self, key, _plain(value, key))
 
     @classmethod
     def from_yaml(cls, filename, *, child_name: str | None = None) -> "RobotSpec":
@@ -116,21 +155,40 @@ class RobotSpec:
                                             if k in {f.name for f in dataclasses.fields(self)}})
         extra = {k: v for k, v in overrides.items()
                  if k not in {f.name for f in dataclasses.fields(self)}}
-        kwargs = {key: getattr(spec, key) for key in _LIST_OVERRIDES if len(getattr(spec, key))}
+        kwargs = {key: getattr(spec, key) for key in OVERRIDES if len(getattr(spec, key))}
         if spec.name:
             kwargs["name"] = spec.name
         if spec.tool_frame:
             kwargs["tool_frame"] = spec.tool_frame
         if spec.allow_massless:
             kwargs["allow_massless"] = True
+        if spec.joints:
+            kwargs["joints"] = list(spec.joints)
+        if spec.locked_joints:
+            kwargs["locked_joints"] = dict(spec.locked_joints)
         base = spec._base()
         if base is not None:
             kwargs["base"] = base
         kwargs.update(extra)
         package_map = {name: str(spec._path(folder)) for name, folder in spec.package_map.items()}
+        if spec.model.lstrip().startswith("<"):  # URDF text
+            if spec.xacro_args:
+                raise ValueError("RobotSpec.xacro_args given with URDF text: xacro arguments "
+                                 "apply to .xacro files only")
+            return Robot.from_urdf(spec.model, package_map=package_map or None, **kwargs)
         path = resolve_model(spec.model, spec.base_dir)
         return Robot.from_file(path, package_map=package_map or None,
                                xacro_args=dict(spec.xacro_args) or None, **kwargs)
+
+    def __repr__(self):
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if getattr(self, f.name) != f.default and f.name != "model"
+                  and (f.default_factory is dataclasses.MISSING
+                       or getattr(self, f.name) != f.default_factory())}
+        model = (self.model if len(self.model) < 80 or not self.model.lstrip().startswith("<")
+                 else f"<URDF text, {len(self.model)} chars>")
+        rest = "".join(f", {k}={v!r}" for k, v in fields.items())
+        return f"RobotSpec({model!r}{rest})"
 
     def _base(self):
         import numpy as np

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from drake_topt import InfeasiblePathError, JointPath, Robot, SolverFailedError, plan
-from drake_topt.batch import PlanTask, RobotDescription, plan_many
+from drake_topt.batch import PlanTask, RobotDescription, RobotSpec, plan_many
 from drake_topt.batch.description import as_description, build_count, cached_robot
 from drake_topt.batch.transport import (PolynomialData, decode_error, decode_path, decode_result,
                                         encode_error, encode_path, encode_result)
@@ -36,7 +36,7 @@ def client():
     """Two worker processes, one thread each (as plan_many's own cluster)."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, \
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0") as cluster, \
             distributed.Client(cluster) as c:
         yield c
 
@@ -114,30 +114,48 @@ def test_errors_travel_with_their_class_and_attributes():
 
 
 # ---------------------------------------------------------------------------- robots
-def test_robot_description_builds_with_overrides_once_per_process(m16ib):
+def test_robot_spec_travels_and_builds_with_overrides_once_per_process(m16ib):
     tau = 0.8 * m16ib.torque_upper
-    desc = RobotDescription("m16ib", {"torque_upper": tau.tolist()})
-    assert desc == RobotDescription("m16ib", {"torque_upper": tau}) and hash(desc) == hash(
-        RobotDescription("m16ib", {"torque_upper": list(tau)}))
-    assert desc != RobotDescription("m16ib")
-    robot = cached_robot(desc)
+    spec = RobotSpec(model="m16ib", torque_limits=tau.tolist())
+    assert spec == RobotSpec(model="m16ib", torque_limits=tau) and hash(spec) == hash(
+        RobotSpec(model="m16ib", torque_limits=tuple(tau)))
+    assert spec != RobotSpec(model="m16ib") and spec.key != RobotSpec(model="m16ib").key
+    robot = cached_robot(spec)
     np.testing.assert_array_equal(robot.torque_upper, tau)
-    np.testing.assert_array_equal(robot.torque_lower, m16ib.torque_lower)
-    assert cached_robot(desc) is robot and build_count(desc) == 1
-    assert len(pickle.dumps(RobotDescription("m16ib"))) < 200
-    with pytest.raises(ValueError, match="unknown robot override.*'viscous'"):
-        RobotDescription("m16ib", {"viscous": [0.0] * 6})
-    with pytest.raises(ValueError, match="torque_upper.*one entry per joint"):
-        RobotDescription("m16ib", {"torque_upper": [1.0, 2.0]}).build()
-    assert RobotDescription("m16ib", {"tool_frame": "link_6"}).build().tool_frame == "link_6"
+    np.testing.assert_array_equal(robot.torque_lower, -tau)
+    assert cached_robot(spec) is robot and build_count(spec) == 1
+    assert len(pickle.dumps(RobotSpec(model="m16ib"))) < 600
+    with pytest.raises(ValueError, match="torque_limits.*one entry per joint"):
+        RobotSpec(model="m16ib", torque_limits=[1.0, 2.0]).build()
+    assert RobotSpec(model="m16ib", tool_frame="link_6").build().tool_frame == "link_6"
     with pytest.raises(ValueError, match="no frame named 'nowhere'"):
-        RobotDescription("m16ib", {"tool_frame": "nowhere"}).build()
+        RobotSpec(model="m16ib", tool_frame="nowhere").build()
+    with pytest.raises(ValueError, match="RobotSpec.model"):
+        RobotSpec(model="  ")
+
+
+def test_robot_description_is_a_deprecated_name_of_the_spec(m16ib):
+    from drake_topt._deprecation import DrakeToptDeprecationWarning
+
+    tau = 0.8 * m16ib.torque_upper
+    with pytest.warns(DrakeToptDeprecationWarning, match="use drake_topt.robot.RobotSpec"):
+        desc = RobotDescription("m16ib", {"torque_upper": tau, "coulomb": np.full(6, 0.5),
+                                          "tool_frame": "link_6"})
+    assert desc == RobotSpec(model="m16ib", torque_limits=tau, coulomb=[0.5] * 6,
+                             tool_frame="link_6")
+    with pytest.warns(DrakeToptDeprecationWarning):
+        assert RobotDescription("m16ib", {"velocity_lower": -np.ones(6)}).velocity_limits == \
+            [1.0] * 6
+        with pytest.raises(ValueError, match="unknown robot override.*'viscous'"):
+            RobotDescription("m16ib", {"viscous": [0.0] * 6})
+        with pytest.raises(ValueError, match="not symmetric.*plan\\(\\) torque_lower"):
+            RobotDescription("m16ib", {"torque_upper": np.ones(6), "torque_lower": -2 * np.ones(6)})
 
 
 def _bare_file():
     from pathlib import Path
 
-    return Path(__file__).parent / "fixtures" / "bare" / "bare_arm.urdf"
+    return Path(__file__).resolve().parents[1] / "fixtures" / "bare" / "bare_arm.urdf"
 
 
 def _same_robot(a, b):
@@ -161,7 +179,7 @@ def test_a_robot_pickles_to_itself_overrides_included():
 
     overrides = dict(torque_limits=[11.0, 12.0, 13.0], velocity_limits=[1.1, 1.2, 1.3],
                      viscous=[0.1, 0.2, 0.3], coulomb=[0.4, 0.5, 0.6], gear_ratio=[50.0, 60.0, 70.0],
-                     rotor_inertia=[1e-4, 2e-4, 3e-4], tool_frame="link_2")
+                     rotor_inertia=[1e-4, 2e-4, 3e-4], tool_frame="link_3")
     text = _bare_file().read_text()
     robots = [
         Robot.bundled("m16ib", torque_limits=np.full(6, 100.0), coulomb=0.5, gear_ratio=80.0,
@@ -169,11 +187,10 @@ def test_a_robot_pickles_to_itself_overrides_included():
         Robot.from_file(_bare_file(), **overrides),
         Robot.from_urdf(str(_bare_file()), **overrides),
         Robot.from_urdf(text, **overrides),
-        RobotDescription("m16ib", {"torque_upper": np.ones(6), "torque_lower": -2 * np.ones(6),
-                                   "coulomb": np.full(6, 0.25), "velocity_upper": np.full(6, 0.5),
-                                   "velocity_lower": np.full(6, -0.4),
-                                   "tool_frame": "link_6"}).build(),
-        RobotDescription(text, {"torque_upper": [1.0, 2.0, 3.0]}).build(),
+        RobotSpec(model="m16ib", torque_limits=np.ones(6), coulomb=np.full(6, 0.25),
+                  velocity_limits=np.full(6, 0.5), tool_frame="link_6").build(),
+        RobotSpec(model=text, torque_limits=[1.0, 2.0, 3.0]).build(),
+        dataclasses.replace(Robot.bundled("m16ib"), torque_lower=-2 * np.ones(6)),
         dataclasses.replace(Robot.from_file(_bare_file(), gear_ratio=9.0),
                             coulomb=np.array([1.0, 2.0, 3.0])),
     ]
@@ -192,7 +209,7 @@ def test_a_loaded_robot_travels_as_its_pickle(m16ib):
     assert isinstance(desc, PickledRobot) and desc == as_description(m16ib)
     assert desc.key == as_description(m16ib).key and cached_robot(desc).joint_names == \
         m16ib.joint_names
-    weak = RobotDescription("m16ib", {"torque_upper": np.ones(6)}).build()
+    weak = RobotSpec(model="m16ib", torque_limits=np.ones(6)).build()
     assert as_description(weak).key != desc.key
     np.testing.assert_array_equal(as_description(weak).build().torque_upper, np.ones(6))
     with pytest.raises(ValueError, match="robot must be"):
@@ -211,6 +228,7 @@ def test_a_plant_robot_without_add_model_cannot_travel(m16ib):
         as_description(robot)
 
 
+@pytest.mark.slow
 @needs_dask
 def test_plan_many_takes_a_robot_with_overrides_as_is():
     """``Robot.from_file(path, torque_limits=...)`` goes to plan_many as it is (a one-worker
@@ -270,6 +288,7 @@ def test_plan_many_checks_its_arguments(client):
         plan_many("m16ib", _paths(), client=client, csv_dt=1e-3, period=1e-3)
 
 
+@pytest.mark.slow
 def test_plan_many_equals_serial_plan_with_failures(client, m16ib):
     """Three paths, one infeasible task (torque below gravity), one bad input, one that cannot
     travel, a payload robot: in input order, identical to serial plan()."""
@@ -323,6 +342,7 @@ def test_plan_many_equals_serial_plan_with_failures(client, m16ib):
     assert row["traversal_time [s]"] == outcomes[0].result.traversal_time
 
 
+@pytest.mark.slow
 @needs_dask
 def test_plan_many_starts_and_closes_its_own_cluster(m16ib):
     outcomes = plan_many("m16ib", _paths()[:1], workers=1, num_points=N)

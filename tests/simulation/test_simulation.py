@@ -563,7 +563,7 @@ def test_cli_simulate_prints_its_headline(tmp_path, capsys):
 def test_seven_joint_fixture_and_its_drive_load():
     from pathlib import Path
 
-    fixture = Path(__file__).resolve().parent / "fixtures" / "iiwa14_class"
+    fixture = Path(__file__).resolve().parents[1] / "fixtures" / "iiwa14_class"
     arm = Robot.from_urdf(fixture / "iiwa14_class.urdf")
     drive = load_drive_parameters(fixture / "drive.yaml").resolved(arm)  # checks J_m = rotor
     assert arm.num_joints == 7 and drive.kp.shape == (7,) and drive.servo_rate == 1000.0

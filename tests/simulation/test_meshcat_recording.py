@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from test_simulation import flexible_drive, make_robot, make_smooth_plan  # noqa: E402
 
 from drake_topt.simulation import simulate  # noqa: E402
@@ -49,6 +49,7 @@ def _png_pixels(path):
     return np.asarray(matplotlib.image.imread(str(path)))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed "
                                                "(CI installs it: apt-get install -y chromium)")
 def test_headless_chromium_renders_the_recording(recording, tmp_path):

@@ -11,7 +11,7 @@ from drake_topt import LinearRamp, PowerRamp
 
 @pytest.fixture(scope="module")
 def bench():
-    path = Path(__file__).resolve().parents[1] / "analysis" / "bench_planner.py"
+    path = Path(__file__).resolve().parents[2] / "analysis" / "bench_planner.py"
     spec = importlib.util.spec_from_file_location("bench_planner", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -90,7 +90,7 @@ def test_automatic_screen_solves_the_plans_with_a_jerk_penalty_screened(m16ib, m
 
 
 def test_row_screening_reads_from_a_problem_file(tmp_path):
-    from drake_topt.config import EXAMPLE, load_problem
+    from drake_topt.problem_file import EXAMPLE, load_problem
 
     assert load_problem().options.row_screening == "auto"
     for text, value in (("auto", "auto"), ("true", True), ("false", False)):
@@ -100,7 +100,7 @@ def test_row_screening_reads_from_a_problem_file(tmp_path):
     assert "row_screening: auto" in EXAMPLE
     from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-    from drake_topt.config import PlanProblem
+    from drake_topt.problem_file import PlanProblem
 
     for value in ("auto", True, False):  # a problem written out (batch tasks) reads back the same
         text = yaml_dump_typed(PlanProblem(options=PlanOptions(row_screening=value)))

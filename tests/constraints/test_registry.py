@@ -12,14 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_topt import PlanOptions, config, planner, plan, verification
+from drake_topt import PlanOptions, planner, plan, verification
+from drake_topt import problem_file as config
 from drake_topt.constraints import (AccelerationLimits, CartesianSpeedLimit, ConstraintFamily,
                                     JerkPenalty, MotorTorqueLimits, TorqueLimits,
                                     TorqueRateLimits, VelocityLimits, band_check, keywords)
 from drake_topt.constraints.keywords import (KEYWORD_FAMILIES, LIMIT_KEYWORDS, KeywordFamily,
                                              families_from_keywords)
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 #: Figures of the whole plan, not of one family (``stages.verify_attempt``: jerk_figures).
 PLAN_FIGURES = {"peak_jerk", "total_jerk"}
 

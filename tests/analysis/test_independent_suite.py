@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 pytest.importorskip("pinocchio", reason="the test extra installs pin (Pinocchio)")
 
@@ -24,7 +24,7 @@ from independent import (TOLERANCE, arm_catalog, check_plan, check_samples,  # n
                          spline_problem)
 
 from drake_topt import InfeasiblePathError, PlanVerificationError, plan  # noqa: E402
-from drake_topt.random_problems import random_problem  # noqa: E402
+from random_problems import random_problem  # noqa: E402
 
 CATALOG = {arm.name: arm for arm in arm_catalog()}
 LOADABLE = [name for name, arm in CATALOG.items() if arm.skip is None]

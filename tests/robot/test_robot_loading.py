@@ -23,7 +23,7 @@ from drake_topt.drive import DriveParameters
 from drake_topt.robot import Robot, load_robot
 from drake_topt.robot_spec import RobotSpec
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures"
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 PACKAGE = FIXTURES / "acme_arm_description"
 ACME = PACKAGE / "urdf" / "acme_arm.urdf"
 ACME_XACRO = PACKAGE / "urdf" / "acme_arm.urdf.xacro"
@@ -586,7 +586,7 @@ def test_problem_files_and_the_cli_take_model_files_with_overrides(tmp_path):
     import json
 
     from drake_topt.cli import main
-    from drake_topt.config import load_problem, load_robot_and_path
+    from drake_topt.problem_file import load_problem, load_robot_and_path
 
     problem = tmp_path / "problem.yaml"
     problem.write_text(f"""

@@ -2,7 +2,7 @@
 ``plan()`` says why not.
 
 The randomized suite draws seeded problems as a new user would write them
-(:mod:`drake_topt.random_problems`) on both bundled arms; every case must end verified or with an
+(``tests/random_problems.py``) on both bundled arms; every case must end verified or with an
 ``InfeasiblePathError`` that names where and why. The torque of every returned plan is recomputed
 here independently of the package: a plant parsed separately from the URDF file, Drake's mass
 matrix, bias and gravity terms, and friction read from the URDF's ``<dynamics>`` in this file.
@@ -16,7 +16,7 @@ import pytest
 
 from drake_topt import (InfeasiblePathError, JointPath, PlanOptions, PlanVerificationError,
                         Robot, plan)
-from drake_topt.random_problems import random_problem
+from random_problems import random_problem
 from drake_topt.repair import RelaxationTangent, gap_points, refine_grid
 from drake_topt.robot import bundled_model_path
 from drake_topt.verification import PlanVerificationWarning

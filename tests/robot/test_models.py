@@ -16,7 +16,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
+MODELS = Path(__file__).resolve().parents[2] / "models"
 M16IB_URDF = MODELS / "m16ib" / "m16ib.urdf"
 M16IB_PAYLOAD_URDF = MODELS / "m16ib" / "m16ib_payload20.urdf"
 M16IB_DRIVE = MODELS / "m16ib" / "drive.yaml"

@@ -253,6 +253,7 @@ def test_b_next_to_a_rest_end_follows_the_collocation():
             assert np.array_equal(b[end], noisy[end])
 
 
+@pytest.mark.slow
 def test_smooth_plan_on_a_fine_grid_keeps_its_ramp_next_to_rest(robot, path):
     """At N = 4800 the linear ramp's b next to the rest ends is O(1e-5): the returned trajectory
     keeps the ramp there (sampled 400 times per segment) and the first solve passes the dense check

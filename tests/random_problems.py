@@ -4,7 +4,7 @@
 the robot's position limits (a margin of 10 % of each joint's range), a grid of 150-2000 points,
 the torque band scaled by 0.6-1.3, and sometimes nonzero boundary speeds, the model's velocity
 limits scaled down, acceleration limits (with a ramp and a jerk weight) or a Cartesian speed limit
-of the tool frame. ``tests/test_robustness.py`` runs a few dozen of them, ``analysis/robustness.py``
+of the tool frame. ``tests/analysis/test_robustness.py`` runs a few dozen of them, ``analysis/robustness.py``
 hundreds.
 """
 
