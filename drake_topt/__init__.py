@@ -15,7 +15,7 @@ from drake_topt.path import JointPath
 from drake_topt.options import PlanOptions
 from drake_topt.constraints import (AccelerationLimits, CartesianSpeedLimit, ConstraintFamily,
                                     JerkPenalty, LinearRamp, MotorTorqueLimits, PowerRamp,
-                                    TorqueLimits, TorqueRateLimits, VelocityLimits)
+                                    TorqueLimits, TorqueRateLimits, VelocityLimits, JerkLimits)
 from drake_topt.planner import plan
 from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
@@ -64,6 +64,7 @@ __all__ = [
     "PowerRamp",
     "JerkPenalty",
     "TorqueRateLimits",
+    "JerkLimits",
     "PlanningError",
     "InfeasiblePathError",
     "SolverFailedError",

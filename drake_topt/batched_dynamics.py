@@ -8,12 +8,16 @@ kinematic tree and the inertias from a ``MultibodyPlant`` once and then runs the
 recursions with numpy over all samples together (one loop over the bodies, none over the
 samples).
 
-It is an independent implementation of the model, not a wrapper: the planner's coefficients
-(2) come from Drake's ``CalcMassMatrix`` / ``CalcBiasTerm`` / ``CalcGravityGeneralizedForces``,
-and the verification that uses this module recomputes the torque from the sampled trajectory
-with its own kinematics. Each instance checks itself against Drake's ``CalcInverseDynamics``
-at random states when it is built (:meth:`BatchedInverseDynamics.for_plant` returns None when
-the check fails or the tree has a joint it does not model, and the caller falls back to Drake).
+It is an implementation of the model of its own, not a wrapper around Drake's: the planner's
+coefficients (2) (:meth:`BatchedInverseDynamics.path_terms`: M h', M h'' + C(h, h') h' and g at
+all grid points at once, instead of Drake's ``CalcMassMatrix`` / ``CalcBiasTerm`` /
+``CalcGravityGeneralizedForces`` per point) and the dense verification (the torque recomputed
+from the sampled trajectory, not from the coefficients) both use it. Each instance checks itself
+against Drake's ``CalcInverseDynamics`` at random states when it is built
+(:meth:`BatchedInverseDynamics.for_plant` returns None when the check fails or the tree has a
+joint it does not model, and the callers fall back to Drake per sample);
+``tests/test_path_dynamics_vectorized.py`` checks the path terms against Drake's ``M``, ``C`` and
+``g``.
 
 Supported: trees of revolute, prismatic and weld joints from the world (fixed base), with the
 plant's gravity, joint damping and reflected rotor inertia. Everything is expressed in the world
@@ -83,6 +87,11 @@ class _Link:
     mass: float
     com_B: np.ndarray      # (3, 1): p_BoBcm_B
     inertia_B: np.ndarray  # (3, 3): I_BBo_B, about Bo
+
+
+def _samples(*arrays):
+    """The arrays as C-contiguous float (K, n) arrays (what the compiled pass takes)."""
+    return tuple(np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float))) for x in arrays)
 
 
 def _pack(links):
@@ -279,16 +288,41 @@ class BatchedInverseDynamics:
         """Joint torques, shape (K, n), N m, for q, v, vdot of shape (K, n) (rad, rad/s,
         rad/s^2; velocity order = the plant's): the Newton-Euler pass compiled by Numba
         (:mod:`drake_topt._rnea_kernel`), sample by sample."""
+        q, v, vdot = _samples(q, v, vdot)
+        tau = self._rnea(q, v, vdot, self._gravity)
+        return tau + self._reflected * vdot + self._damping * v
+
+    def path_terms(self, h, dh, ddh):
+        """The rigid-body terms of the path dynamics (2) at K points of a path q = h(s):
+        ``(M(h) h', M(h) h'' + C(h, h') h', g(h))``, each shape (K, n), N m (per 1/s^2 for the
+        first two), link side, for h, h', h'' of shape (K, n) (rad, per unit s).
+
+        ``M`` includes the reflected rotor inertia J_m r^2 (as Drake's ``CalcMassMatrix``), ``C``
+        is Drake's ``CalcBiasTerm`` (no damping) and g = -``CalcGravityGeneralizedForces``.
+        Newton-Euler passes without gravity give M h' = RNEA(h, 0, h') and M h'' + C h' =
+        RNEA(h, h', h'') (plus J_m r^2 h' and J_m r^2 h'', which the pass leaves out), and one with
+        gravity at rest gives g = RNEA(h, 0, 0): no difference of large terms, so they agree with
+        Drake's to rounding (checked in ``tests/test_path_dynamics_vectorized.py``)."""
+        h, dh, ddh = _samples(h, dh, ddh)
+        K = h.shape[0]
+        rigid = self._rnea(np.concatenate([h, h]), np.concatenate([np.zeros_like(dh), dh]),
+                           np.concatenate([dh, ddh]), np.zeros(3))
+        gravity = self._rnea(h, np.zeros_like(h), np.zeros_like(h), self._gravity)
+        a1 = rigid[:K] + self._reflected * dh
+        a2 = rigid[K:] + self._reflected * ddh
+        return a1, a2, gravity
+
+    def _rnea(self, q, v, vdot, gravity_W):
+        """The compiled Newton-Euler pass (:mod:`drake_topt._rnea_kernel`) for C-contiguous
+        float (K, n) arrays and the gravity vector ``gravity_W`` (3,): joint torques without the
+        reflected rotor inertia and the damping."""
         from drake_topt._rnea_kernel import rnea
 
-        q, v, vdot = (np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float)))
-                      for x in (q, v, vdot))
         packed = self._packed[0]  # the links are replaced, not changed, when edited
         if packed is None or len(packed) != len(self._links) or any(
                 a is not b for a, b in zip(packed, self._links)):
             self._packed = (tuple(self._links), _pack(self._links))
-        tau = rnea(q, v, vdot, self.num_velocities, *self._packed[1], self._gravity)
-        return tau + self._reflected * vdot + self._damping * v
+        return rnea(q, v, vdot, self.num_velocities, *self._packed[1], gravity_W)
 
     def frame_kinematics(self, body_index, X_BT, q, v, vdot):
         """Position and accelerometer reading of a frame T fixed on a body B, for (K, n) samples.

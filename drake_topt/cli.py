@@ -57,8 +57,14 @@ def _problem(args):
               "--waypoints FILE.csv, one row of joint positions in rad per waypoint)",
               file=sys.stderr)
     changes = {"num_points": getattr(args, "num_points", None),
-               "solver": getattr(args, "solver", None)}
+               "solver": getattr(args, "solver", None),
+               "objective": getattr(args, "objective", None)}
     problem.options = problem.options.replace(**changes)
+    if getattr(args, "duration", None) is not None:
+        problem.duration = args.duration
+    if getattr(args, "jerk_limits", None) is not None:
+        problem.jerk_limits = (args.jerk_limits[0] if len(args.jerk_limits) == 1
+                               else list(args.jerk_limits))
     if getattr(args, "smooth", False):
         from drake_topt.robot._data import bundled_robot_data
 
@@ -79,8 +85,10 @@ def _label(problem) -> str:
     smooth = problem.acceleration_ramp is not None or problem.jerk_weight > 0
     from drake_topt.problem_file import robot_label
 
-    return (f"{robot_label(problem.robot)}, {'smooth' if smooth else 'time-optimal'} plan, "
-            f"N = {problem.options.num_points}")
+    kind = f"{'smooth' if smooth else 'time-optimal'} plan"
+    if problem.duration is not None:
+        kind = f"{problem.options.objective} plan of {problem.duration:g} s"
+    return f"{robot_label(problem.robot)}, {kind}, N = {problem.options.num_points}"
 
 
 def _plan_or_report(robot, path, problem, out, extra):
@@ -126,6 +134,8 @@ def cmd_plan(args) -> int:
     if result is None:
         return 3
     print(result, file=sys.stderr)
+    if problem.duration is not None:
+        print(_duration_line(result), file=sys.stderr)
     progress(f"writing {out}/result.json, the stream every {args.period:g} s (trajectory.csv"
              f"{''.join(', ' + str(t) for t in targets[1:])}) and plots")
     result.write_json(out / "result.json", **extra)
@@ -158,6 +168,15 @@ def cmd_plan(args) -> int:
              f"{'passed' if result.verification.passed else 'FAILED'}, stream "
              f"{'passed' if stream_check.passed else 'FAILED'}")
     return 0 if result.verification.passed and stream_check.passed else 3
+
+
+def _duration_line(result) -> str:
+    """One line on a plan of a given duration: its objective and torque reserve."""
+    reserve = result.torque_reserve
+    return (f"duration {result.traversal_time:.6g} s (time-optimal "
+            f"{result.options['minimum_duration']:.6g} s), objective "
+            f"{result.options['objective']} = {result.objective_value:.6g}, torque reserve "
+            + ("n/a" if reserve is None else f"{100 * reserve:.2f} %"))
 
 
 def _stream_targets(args) -> list:
@@ -238,14 +257,28 @@ def build_parser() -> argparse.ArgumentParser:
                        help="bundled robot (m16ib, puma560) or a model file")
         p.add_argument("--num-points", type=int, default=None, help="grid size N")
         if problem:
+            p.add_argument("--jerk-limits", type=float, nargs="+", default=None, metavar="J",
+                           help="hard joint jerk limits, rad/s^3 (one number, or one per joint)")
             p.add_argument("--waypoints", default=None, metavar="CSV",
                            help="joint waypoints, rad, one row per waypoint (replaces the "
                                 "problem's path; default for a model file: 4 postures in the "
                                 "middle of the joint ranges)")
 
+    def duration_options(p):
+        from drake_topt.options import OBJECTIVE_NAMES
+
+        p.add_argument("--duration", type=float, default=None, metavar="S",
+                       help="plan a motion that takes exactly S seconds (at least the "
+                            "time-optimal time), minimizing --objective")
+        p.add_argument("--objective", default=None, choices=OBJECTIVE_NAMES,
+                       help="with --duration: jerk (total jerk) or torque_reserve (the largest "
+                            "fraction of the torque limits used); without: segment (time, the "
+                            "default) or paper")
+
     p = sub.add_parser("plan", help="plan a time-optimal trajectory and verify it")
     common(p)
     p.add_argument("--solver", default=None, help="clarabel (default) or scs")
+    duration_options(p)
     p.add_argument("--smooth", action="store_true",
                    help="the paper's Section V: acceleration ramps and total-jerk penalty")
     p.add_argument("--no-toppra", action="store_true", help="skip the Drake Toppra cross-check")
@@ -270,6 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="plan, then simulate on the flexible-joint robot")
     common(p)
     p.add_argument("--solver", default=None)
+    duration_options(p)
     p.add_argument("--smooth", action="store_true")
     p.add_argument("--servo-rate", type=float, default=None,
                    help="servo loop rate in Hz (default: the drive's, 1000)")

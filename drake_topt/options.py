@@ -18,8 +18,10 @@ __all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
-#: Traversal-time discretizations ``PlanOptions.objective`` accepts.
-OBJECTIVE_NAMES = ("segment", "paper")
+#: Objectives ``PlanOptions.objective`` accepts: the two discretizations of the traversal time of a
+#: time-optimal plan ("time" is "segment"), and the objectives of a plan with a given duration
+#: (``plan(..., duration=T)``; they need one, and a duration needs one of them).
+OBJECTIVE_NAMES = ("segment", "paper", "time", "jerk", "torque_reserve")
 
 
 #: The largest grid ``plan()`` accepts (its coefficients alone take N x n x 7 floats, and Clarabel
@@ -38,7 +40,9 @@ class PlanOptions:
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
     # --- objective
-    objective: str = "segment"  # "segment" (exact at zero speed) or "paper" (eq. (9) with alpha)
+    # time-optimal: "segment" (exact at zero speed; "time" is the same) or "paper" (eq. (9) with
+    # alpha); with plan(duration=T): "jerk" (total jerk (14)-(15)) or "torque_reserve"
+    objective: str = "segment"
     alpha: float = 0.01  # the paper's interior end-point offset in (0, 1) (objective "paper" only)
     s_ddot_regularization: float = 1e-4  # s^5, weight of sum ds (a_{j+1} - a_j)^2; 0: paper's pure
     # --- solver

@@ -25,11 +25,22 @@ __all__ = ["initial_grid", "path_data", "free_ends", "STATIONARY_TOLERANCE"]
 STATIONARY_TOLERANCE = 1e-8
 
 
-def initial_grid(num_points: int, path: JointPath) -> np.ndarray:
+def initial_grid(num_points: int, path: JointPath, *, rest_grading: int = 0,
+                 rest_start: bool = False, rest_end: bool = False) -> np.ndarray:
     """``num_points`` uniform in s, plus two points at every break where h'' jumps (a C1 path):
     the left one carries the path's left-side h'', the right one its right side, with a
-    segment of length zero between them (see :func:`path_data`)."""
+    segment of length zero between them (see :func:`path_data`).
+
+    ``rest_grading`` > 0 adds that many points between a rest end and its neighbour, at
+    ds 2^-k (k = 1 .. rest_grading) from the end (a family whose motion leaves rest in a way a
+    uniform grid resolves only slowly asks for it: :attr:`ConstraintFamily.rest_grading`)."""
     s = np.linspace(0.0, 1.0, num_points)
+    if rest_grading > 0 and num_points > 2:
+        step = s[1] - s[0]
+        graded = step * 2.0 ** -np.arange(1, rest_grading + 1)
+        extra = ([graded] if rest_start else []) + ([1.0 - graded] if rest_end else [])
+        if extra:
+            s = np.sort(np.concatenate([s, *extra]))
     breaks = path.curvature_breaks()
     if breaks.size == 0:
         return s

@@ -7,6 +7,14 @@ Along q = h(s), with a = s'', b = s'^2, c = s':
 
 ``M`` includes the reflected rotor inertia ``J_m r^2`` (Drake adds it in ``CalcMassMatrix``), so the
 torques are link side, N m, and cover the motor inertia as well.
+
+The rigid-body terms M h', M h'' + C(h, h') h' and g(h) at all the points of a call come from one
+compiled Newton-Euler pass over all of them
+(:meth:`~drake_topt.batched_dynamics.BatchedInverseDynamics.path_terms`, checked against Drake's
+``CalcInverseDynamics`` when the robot's model is built, and against ``CalcMassMatrix``,
+``CalcBiasTerm`` and ``CalcGravityGeneralizedForces`` in
+``tests/test_path_dynamics_vectorized.py``); for a plant it does not model, from Drake one point
+at a time.
 """
 
 from __future__ import annotations
@@ -58,25 +66,7 @@ def compute_path_dynamics(robot, samples, *, friction: bool = True) -> PathDynam
         friction: include viscous (a3) and Coulomb (in a4) friction; False gives the rigid-body
             model M, C, g only (what Drake's Toppra uses).
     """
-    plant = robot.plant
-    context = plant.CreateDefaultContext()
-    N, n = samples.h.shape
-    mass = np.empty((N, n, n))
-    bias = np.empty((N, n))
-    gravity = np.empty((N, n))
-    # One Drake evaluation per grid point is unavoidable (there is no batched mass matrix);
-    # everything else below is vectorized.
-    state = np.hstack([samples.h, samples.dh])
-    set_state, calc_mass = plant.SetPositionsAndVelocities, plant.CalcMassMatrix
-    calc_bias, calc_gravity = plant.CalcBiasTerm, plant.CalcGravityGeneralizedForces
-    for k in range(N):
-        set_state(context, state[k])
-        mass[k] = calc_mass(context)
-        bias[k] = calc_bias(context)
-        gravity[k] = calc_gravity(context)
-    gravity = -gravity
-    a1 = np.einsum("kij,kj->ki", mass, samples.dh)
-    a2 = np.einsum("kij,kj->ki", mass, samples.ddh) + bias
+    a1, a2, gravity = _rigid_terms(robot, samples.h, samples.dh, samples.ddh)
     if friction:
         a3 = samples.dh * robot.viscous
         a4 = gravity + robot.coulomb * np.sign(samples.dh)
@@ -87,12 +77,14 @@ def compute_path_dynamics(robot, samples, *, friction: bool = True) -> PathDynam
 
 
 def inverse_dynamics(robot, q, v, vdot, *, friction: bool = True, coulomb_sign=None) -> np.ndarray:
-    """Torque of the complete model (1) for samples of a motion, computed independently of (2).
+    """Torque of the complete model (1) for samples of a motion, computed from the motion itself,
+    not from the coefficients of (2).
 
     The rigid-body part with gravity and joint damping is Drake's ``CalcInverseDynamics`` (with
     ``CalcForceElementsContribution``) or, for many samples of a tree of revolute, prismatic and
     weld joints, the same quantity from :class:`~drake_topt.batched_dynamics.BatchedInverseDynamics`
-    (a Newton-Euler pass vectorized over the samples, checked against Drake when it is built);
+    (a Newton-Euler pass vectorized over the samples, checked against Drake when it is built; the
+    coefficients of (2) come from the same pass, :func:`compute_path_dynamics`);
     plus Coulomb friction ``Fc sgn(q')``.
 
     Args:
@@ -124,6 +116,40 @@ def static_torque(robot, q) -> np.ndarray:
     q = np.atleast_2d(np.asarray(q, dtype=float))
     zeros = np.zeros_like(q)
     return inverse_dynamics(robot, q, zeros, zeros, friction=False)
+
+
+def _rigid_terms(robot, h, dh, ddh):
+    """``(M(h) h', M(h) h'' + C(h, h') h', g(h))`` at K points, shape (K, n) each (N m per 1/s^2,
+    per 1/s^2, and N m; link side): the batched Newton-Euler pass over all points, or Drake per
+    point for a plant it does not model."""
+    from drake_topt.batched_dynamics import batched_model
+
+    model = batched_model(robot)
+    if model is not None:
+        return model.path_terms(h, dh, ddh)
+    return _drake_rigid_terms(robot.plant, h, dh, ddh)
+
+
+def _drake_rigid_terms(plant, h, dh, ddh):
+    """:func:`_rigid_terms` from Drake's ``CalcMassMatrix``, ``CalcBiasTerm`` and
+    ``CalcGravityGeneralizedForces``, one point at a time (Drake has no batched mass matrix):
+    the fallback for plants the batched model does not cover, and the reference of the tests."""
+    context = plant.CreateDefaultContext()
+    N, n = h.shape
+    mass = np.empty((N, n, n))
+    bias = np.empty((N, n))
+    gravity = np.empty((N, n))
+    state = np.hstack([h, dh])
+    set_state, calc_mass = plant.SetPositionsAndVelocities, plant.CalcMassMatrix
+    calc_bias, calc_gravity = plant.CalcBiasTerm, plant.CalcGravityGeneralizedForces
+    for k in range(N):
+        set_state(context, state[k])
+        mass[k] = calc_mass(context)
+        bias[k] = calc_bias(context)
+        gravity[k] = calc_gravity(context)
+    a1 = np.einsum("kij,kj->ki", mass, dh)
+    a2 = np.einsum("kij,kj->ki", mass, ddh) + bias
+    return a1, a2, -gravity
 
 
 #: Fewest samples for which :func:`inverse_dynamics` uses the batched model (below, Drake's

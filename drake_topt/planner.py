@@ -19,6 +19,8 @@ from __future__ import annotations
 import numbers
 import time
 
+import numpy as np
+
 from drake_topt import stages
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.constraints import ConstraintFamily, families_from_keywords
@@ -31,6 +33,9 @@ from drake_topt.result import PlanResult
 from drake_topt.robot import Robot
 from drake_topt.stages import Problem
 from drake_topt.transcription import Grid
+from drake_topt import validation
+from drake_topt.constraints.torque import TorqueLimits
+from drake_topt.transcription.objective import DURATION_OBJECTIVES
 from drake_topt.validation import nonnegative
 
 __all__ = ["plan", "PAPER_SMOOTH"]
@@ -67,10 +72,10 @@ _FAMILY_KEYWORDS = family_keywords()
 
 
 def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0,
-         options: PlanOptions | None = None, constraints=(),
+         duration: float | None = None, options: PlanOptions | None = None, constraints=(),
          torque_lower=None, torque_upper=None, velocity_limits="model", acceleration_limits=None,
          acceleration_ramp=None, jerk_weight: float = 0.0, cartesian_speed_limit=None,
-         cartesian_frame=None, motor_torque_limits=None, torque_rate_limits=None,
+         cartesian_frame=None, motor_torque_limits=None, torque_rate_limits=None, jerk_limits=None,
          num_points: int | None = None, solver: str | None = None, objective: str | None = None,
          alpha: float | None = None, friction: bool | None = None,
          midpoint_rows: bool | None = None, s_ddot_regularization: float | None = None,
@@ -85,6 +90,15 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         robot: the :class:`~drake_topt.robot.Robot`.
         path: a :class:`~drake_topt.path.JointPath` (or any pydrake ``Trajectory`` of h(s)).
         s_dot_start, s_dot_end: boundary path speeds s'(0), s'(1) >= 0, 1/s (rest: 0).
+        duration: None (default): the time-optimal plan. T (s): the motion takes exactly T
+            (``result.traversal_time == T``), holds every limit (verified and repaired as every
+            plan), and minimizes ``objective``, which must then be ``"jerk"`` (the total jerk
+            (14)-(15), each joint's acceleration change normalized by its acceleration limit
+            when the plan has them, else in rad/s^2) or ``"torque_reserve"`` (the largest
+            fraction alpha of the torque limits used anywhere, every torque row written as
+            alpha tau_lower <= tau <= alpha tau_upper: ``result.torque_reserve`` = 1 - alpha,
+            the torque left for feedback). A T below the time-optimal traversal time raises
+            ``InfeasiblePathError`` naming that time (``.minimum_duration``).
         options: :class:`~drake_topt.options.PlanOptions`; the option keywords below override
             its fields (``None``: not given).
         constraints: further constraint families
@@ -107,9 +121,13 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         motor_torque_limits: motor-side torque limits |tau_i| / r_i <= u_max_i, (n,), N m motor
             side; None: off.
         torque_rate_limits: |d tau_i / dt| <= r_i, (n,) or one number, N m/s, link side; None: off.
+        jerk_limits: |q'''_i| <= j_i the whole motion long, (n,) or one number, rad/s^3; None: off
+            (solved in convex rounds; a rest end is joined with q'' = 0).
 
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
-    ``solver``, ``objective``, ``alpha``, ``friction``, ``midpoint_rows``,
+    ``solver``, ``objective`` (``"segment"``, the default, or its synonym ``"time"``: the
+    time-optimal plan; ``"paper"``: the same with the paper's (9); with ``duration``: ``"jerk"``
+    or ``"torque_reserve"``), ``alpha``, ``friction``, ``midpoint_rows``,
     ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
     ``control_period`` (s: the dense verification samples at least this densely, the rate at
     which a controller receives the motion; default 1e-3), ``max_rounds``, ``repair``,
@@ -152,7 +170,8 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
         control_period=control_period, max_rounds=max_rounds, repair=repair,
         row_screening=row_screening)
-    problem = _validate(robot, path, s_dot_start, s_dot_end, opts, limits, constraints)
+    problem = _validate(robot, path, s_dot_start, s_dot_end, opts, limits, constraints,
+                        duration)
     result = _plan(problem, t_start)
     if opts.repair and not result.verification.passed:
         raise verification_error(problem, result)
@@ -164,7 +183,12 @@ def _plan(problem: Problem, t_start: float) -> PlanResult:
     verification (the caller decides). The repair's boundary-speed search runs this again on its
     probes (handed to :func:`~drake_topt.repair.repair_attempt` as ``replan``)."""
     opts = problem.options
-    data = path_data(problem, Grid(initial_grid(opts.num_points, problem.path)))
+    # (A ramp already makes the motion leave rest slowly, s'' ~ s: no grading then.)
+    grading = (0 if any(f.ramp is not None for f in problem.families)
+               else max([f.rest_grading for f in problem.families], default=0))
+    data = path_data(problem, Grid(initial_grid(
+        opts.num_points, problem.path, rest_grading=grading,
+        rest_start=problem.s_dot_start == 0.0, rest_end=problem.s_dot_end == 0.0)))
     timings = {"coefficients": time.perf_counter() - t_start, "build": 0.0, "solve": 0.0,
                "result": 0.0, "verification": 0.0}
     attempt = stages.attempt(problem, data, timings)
@@ -182,6 +206,7 @@ def _plan(problem: Problem, t_start: float) -> PlanResult:
     timings["plan"] = timings["coefficients"] + timings["build"] + timings["solve"]
     timings["total"] = time.perf_counter() - t_start
     solution, parts = attempt.solution, attempt.parts
+    reserve = stages.torque_reserve(problem.families, attempt.motion)
     return PlanResult(
         robot_name=problem.robot.name, joint_names=problem.robot.joint_names, s=solution.s,
         a=solution.a, b=solution.b, c=solution.c, t=solution.t, tau=parts["tau"],
@@ -191,7 +216,8 @@ def _plan(problem: Problem, t_start: float) -> PlanResult:
         verification=attempt.verification, solver=attempt.stats, timings=timings,
         options=_options_record(problem, attempt.data), paper_time=solution.paper_time,
         constraints=problem.families, attempts=tuple(attempt.tried), rounds=attempt.rounds,
-        repair=record, robot=problem.robot, path=problem.path)
+        repair=record, robot=problem.robot, path=problem.path, torque_reserve=reserve,
+        objective_value=stages.objective_value(problem, parts, solution, reserve))
 
 
 def _replan(problem: Problem) -> PlanResult:
@@ -203,13 +229,16 @@ def _options_record(problem: Problem, data) -> dict:
     """The options record of the result (``PlanResult.options``)."""
     stationary, _, _ = free_ends(problem, data)
     return {**problem.options.as_dict(), "s_dot_start": problem.s_dot_start,
-            "s_dot_end": problem.s_dot_end, "stationary_points": int(stationary.sum()),
+            "s_dot_end": problem.s_dot_end, "duration": problem.duration,
+            "minimum_duration": problem.calibration.get("minimum"),
+            "stationary_points": int(stationary.sum()),
             "massless_robot": bool(getattr(problem.robot, "massless", False)),
             "constraints": {f.name: {"family": type(f).__name__, **f.describe()}
                             for f in problem.families}}
 
 
-def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints) -> Problem:
+def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints,
+              duration=None) -> Problem:
     """Check the public arguments and build the families; returns the
     :class:`~drake_topt.stages.Problem`."""
     if not isinstance(robot, Robot):
@@ -257,7 +286,43 @@ def _validate(robot, path, s_dot_start, s_dot_end, options, limits, constraints)
             raise ValueError(f"constraint family {fam.name!r} was built for the joints "
                              f"{list(names)}, not this robot's {list(robot.joint_names)}")
         fam.reset()
-    return Problem(robot, path, tuple(families), options, s_dot_start, s_dot_end)
+    duration = _check_duration(duration, options, families, limits)
+    return Problem(robot, path, tuple(families), options, s_dot_start, s_dot_end,
+                   duration=duration)
+
+
+def _check_duration(duration, options, families, limits):
+    """``duration`` (s) as a float, or None, checked against the objective (a duration needs
+    ``"jerk"`` or ``"torque_reserve"``, and those need a duration) and the limits."""
+    kind = options.objective
+    if duration is None:
+        if kind in DURATION_OBJECTIVES:
+            raise ValueError(f"objective={kind!r} needs duration= (the motion's time, s): it is "
+                             "minimized over the motions of that duration; without one the plan "
+                             "is time-optimal (objective='time')")
+        return None
+    duration = validation.duration(duration, "duration")
+    if kind not in DURATION_OBJECTIVES:
+        raise ValueError(f"duration= needs objective='jerk' or 'torque_reserve' (what the motion "
+                         f"of that duration minimizes), got objective={kind!r} (the time-optimal "
+                         "plan, whose duration is its result)")
+    if not _is_default(limits["jerk_weight"], LIMIT_KEYWORDS["jerk_weight"]) \
+            or any(f.adds_jerk_cost for f in families):
+        raise ValueError("jerk_weight penalizes jerk in the time-optimal objective; with "
+                         "duration= the objective is objective='jerk' or 'torque_reserve' alone "
+                         "(leave jerk_weight at 0)")
+    if kind == "torque_reserve":
+        torque = [f for f in families if isinstance(f, TorqueLimits)]
+        if not torque:
+            raise ValueError("objective='torque_reserve' needs torque limits (the plan has no "
+                             "torque family: a massless robot, or none in constraints=)")
+        for fam in torque:
+            if np.any(fam.lower >= 0.0) or np.any(fam.upper <= 0.0):
+                raise ValueError(f"objective='torque_reserve' scales the {fam.name!r} band "
+                                 "toward zero torque, so every joint's band must hold 0 "
+                                 f"(lower < 0 < upper), got lower {fam.lower.tolist()}, upper "
+                                 f"{fam.upper.tolist()}")
+    return duration
 
 
 def _is_default(value, default) -> bool:

@@ -19,6 +19,7 @@ from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 from drake_topt.options import PlanOptions
 from drake_topt.robot import RobotSpec
 from drake_topt.serialization import DuplicateKeyError, check_unique_keys, yaml_error_text
+from drake_topt.validation import duration as seconds
 
 __all__ = ["PlanProblem", "load_problem", "load_robot", "load_path", "load_robot_and_path",
            "default_postures", "uses_default_postures", "DEFAULT_POSTURES",
@@ -46,6 +47,9 @@ class PlanProblem:
     # --- boundary speeds
     s_dot_start: float = 0.0  # 1/s, path speed at s = 0
     s_dot_end: float = 0.0  # 1/s, path speed at s = 1
+    # s: the motion takes exactly this long and minimizes options.objective ("jerk" or
+    # "torque_reserve"); null: time-optimal
+    duration: typing.Optional[float] = None
     # --- limits (each builds its constraint family; null: off, or the robot's where noted)
     torque_lower: typing.Optional[list[float]] = None  # N m, link side, (n,); null: the robot's
     torque_upper: typing.Optional[list[float]] = None  # N m, link side, (n,); null: the robot's
@@ -57,6 +61,7 @@ class PlanProblem:
     cartesian_frame: typing.Optional[str] = None  # frame name; null: the robot's tool frame
     motor_torque_limits: typing.Optional[list[float]] = None  # N m, motor side, (n,)
     torque_rate_limits: typing.Optional[list[float]] = None  # N m/s, link side, (n,)
+    jerk_limits: typing.Optional[list[float]] = None  # rad/s^3, (n,): |q'''| <= jerk
     # --- how to plan
     options: PlanOptions = dataclasses.field(default_factory=PlanOptions)
     toppra_check: bool = True  # cross-check with Drake's Toppra (the CLI's plan command)
@@ -79,6 +84,8 @@ class PlanProblem:
                              f"mapping, got {model!r}")
         if self.waypoints and self.path_file:
             raise ValueError("give either waypoints or path_file, not both")
+        if self.duration is not None:
+            seconds(self.duration, "duration")
 
     def plan_keywords(self) -> dict:
         """Keyword arguments for :func:`drake_topt.plan` (limits, boundary speeds, options)."""
@@ -87,6 +94,7 @@ class PlanProblem:
             if isinstance(kw[name], list):
                 kw[name] = np.asarray(kw[name], float)
         return {**kw, "s_dot_start": self.s_dot_start, "s_dot_end": self.s_dot_end,
+                "duration": self.duration,
                 "options": dataclasses.replace(self.options)}
 
     def as_dict(self) -> dict:
@@ -113,6 +121,8 @@ interpolation: cubic          # cubic (C2 spline) or pchip (C1, no overshoot bet
 ik_samples: 300               # IK samples of the bundled Cartesian path (without waypoints)
 s_dot_start: 0.0              # path speed at s = 0, 1/s (0: start at rest)
 s_dot_end: 0.0                # path speed at s = 1, 1/s
+duration: null                # s: the motion takes exactly this long, minimizing options.objective
+                              # (jerk or torque_reserve); null: the time-optimal plan
 torque_lower: null            # N m per joint, link side; null: the robot's effort limits
 torque_upper: null            # N m per joint, link side; null: the robot's effort limits
 velocity_limits: model        # rad/s per joint, "model" (the URDF's) or null (off)
@@ -123,11 +133,13 @@ cartesian_speed_limit: 2.0    # m/s of cartesian_frame's origin, or null
 cartesian_frame: tool0        # frame name, or null (the robot's tool frame)
 motor_torque_limits: null     # N m per joint, motor side, or null
 torque_rate_limits: null      # N m/s per joint, link side, or null
+jerk_limits: null             # rad/s^3 per joint (|q'''| <= it, the whole motion long), or null
 options:
   num_points: 1200            # grid size N
   midpoint_rows: true         # limits also at segment midpoints (and near rest)
   friction: true              # viscous and Coulomb friction in the plan (false: rigid body)
-  objective: segment          # segment or paper (the paper's (9))
+  objective: segment          # time-optimal: segment (or time) or paper (the paper's (9));
+                              # with duration: jerk (total jerk) or torque_reserve
   alpha: 0.01                 # the paper's end-point offset (objective paper only)
   s_ddot_regularization: 0.0001   # s^5, smooths s'' (0: the pure objective)
   solver: clarabel            # clarabel or scs

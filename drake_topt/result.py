@@ -59,6 +59,18 @@ class PlanResult:
             solve (relaxation and refinement rounds, grid points added, gap, times).
         robot: the :class:`~drake_topt.robot.Robot` the plan was made for.
         path: the :class:`~drake_topt.path.JointPath` h(s) it follows.
+        torque_reserve: 1 - the largest fraction alpha of the torque limits the returned motion
+            uses (the smallest alpha with alpha tau_lower <= tau <= alpha tau_upper on every dense
+            verification sample, for the torque and motor torque families; for a symmetric band
+            1 - the family's verification ratio): the torque left for feedback. About 0 for a
+            time-optimal plan (negative by at most ``verify_tolerance``); ``None`` without torque
+            limits or with a band that does not hold 0.
+        objective_value: the plan's objective measured on the returned motion: its traversal
+            time (s) when time-optimal; with ``duration``, the total jerk (15)
+            sum_ij |q''_i(s_{j+1}) - q''_i(s_j)| / w_i over the grid (``objective="jerk"``; w_i
+            the acceleration limits, else 1 rad/s^2) or the load fraction 1 - ``torque_reserve``
+            (``objective="torque_reserve"``). The duration asked for and the time-optimal time
+            of the first grid are ``options["duration"]`` and ``options["minimum_duration"]``.
 
     What a controller receives (:mod:`drake_topt.stream`): :meth:`sample` ``(period)``, the
     setpoints at exactly t_k = k * period; :meth:`verify_stream` ``(period)``, their check;
@@ -91,6 +103,8 @@ class PlanResult:
     repair: object = None
     robot: object = None
     path: object = None
+    torque_reserve: float | None = None
+    objective_value: float | None = None
 
     @property
     def torque(self):
@@ -131,6 +145,8 @@ class PlanResult:
         return {
             "robot": self.robot_name,
             "traversal_time_s": self.traversal_time,
+            "torque_reserve": self.torque_reserve,
+            "objective_value": self.objective_value,
             "objective_time_s": self.objective_time,
             "paper_time_11_s": None if self.paper_time is None else float(self.paper_time[-1]),
             "num_points": self.num_points,

@@ -384,7 +384,22 @@ def _finite_differences(result, st: _Stream):
                 limit = np.asarray(fam.qdd_max, float)
             checks[f"{fam.name}_fd"] = band_check(f"{fam.name}_fd", acceleration, -limit, limit,
                                                   s0, t0, names, "rad/s^2")
-    jerk = np.abs(np.diff(m.vdot, axis=0) / dt)
+    jerk_fd = np.diff(m.vdot, axis=0) / dt
+    jerk_limit = next((f for f in result.constraints if getattr(f, "name", "") == "jerk_limit"
+                       and hasattr(f, "jerk")), None)
+    if jerk_limit is not None:
+        # The controller's view: the differences of the accelerations streamed, and the third
+        # differences of the positions streamed (Franka's check), where three steps are equal.
+        checks["jerk_limit_fd"] = band_check("jerk_limit_fd", jerk_fd, -jerk_limit.jerk,
+                                             jerk_limit.jerk, s0, t0, names, "rad/s^3")
+        even = np.flatnonzero(np.abs(st.dt[2:] - st.dt[:-2]) + np.abs(st.dt[1:-1] - st.dt[:-2])
+                              <= 1e-9 * st.dt[:-2])
+        if even.size:
+            third = np.diff(m.q, n=3, axis=0)[even] / st.dt[even, None] ** 3
+            checks["jerk_limit_fd3"] = band_check("jerk_limit_fd3", third, -jerk_limit.jerk,
+                                                  jerk_limit.jerk, m.s[even + 1], m.t[even + 1],
+                                                  names, "rad/s^3")
+    jerk = np.abs(jerk_fd)
     k, j = np.unravel_index(int(np.argmax(jerk)), jerk.shape)
     return checks, (float(jerk[k, j]), float(t0[k]), names[j])
 

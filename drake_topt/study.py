@@ -3,7 +3,11 @@
 On a bundled robot and its default Cartesian path (Fig. 1): the pure time-optimal plan (Section IV)
 and the smooth plan (Section V: acceleration ramps and total-jerk penalty), both verified against
 (1), cross-checked with Drake's Toppra, simulated on the flexible-joint robot, with PNG figures
-that correspond to the paper's Figs. 1-8, ``summary.json`` and ``report.md``.
+that correspond to the paper's Figs. 1-8, ``summary.json`` and ``report.md``. Beyond the paper,
+two more plans of the same path, verified and simulated like the others: a jerk-limited plan
+(hard joint jerk limits, ``models/<robot>/planning.yaml``) and a plan for a given cycle time
+(:data:`FIXED_DURATION` x the time-optimal time, the torque reserve maximized), so the reader
+sees tracking error and saturation against cycle time (Fig. 9 compares the motions).
 """
 
 from __future__ import annotations
@@ -14,7 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run_study"]
+__all__ = ["run_study", "PLAN_NAMES", "FIXED_DURATION"]
+
+#: The study's plans, in order (keys of ``summary.json``).
+PLAN_NAMES = ("time_optimal", "smooth", "jerk_limited", "fixed_duration")
+#: The fixed-duration plan's time, in units of the time-optimal traversal time.
+FIXED_DURATION = 1.25
+_HEADERS = {"time_optimal": "time-optimal", "smooth": "smooth", "jerk_limited": "jerk-limited",
+            "fixed_duration": f"{FIXED_DURATION:g} x t_opt, torque reserve"}
 
 
 def _metrics_table(summary):
@@ -25,9 +36,12 @@ def _metrics_table(summary):
             ("total jerk [rad/s^2]", "total_jerk_rad_per_s2"),
             ("peak jerk [rad/s^3]", "peak_jerk_rad_per_s3"),
             ("plan time [s]", "plan_time_s")]
-    lines = ["| quantity | time-optimal | smooth |", "|---|---|---|"]
+    names = [k for k in PLAN_NAMES if k in summary]
+    rows.insert(1, ("torque reserve (1 - max |tau|/limit)", "torque_reserve"))
+    lines = ["| quantity | " + " | ".join(_HEADERS[k] for k in names) + " |",
+             "|---|" + "---|" * len(names)]
     for label, key in rows:
-        vals = [summary[k].get(key) for k in ("time_optimal", "smooth")]
+        vals = [summary[k].get(key) for k in names]
         lines.append(f"| {label} | " + " | ".join("-" if v is None else f"{v:.5g}" for v in vals)
                      + " |")
     sim_rows = [("peak tracking error [rad, motor side]", "peak_tracking_error", 1.0),
@@ -41,10 +55,10 @@ def _metrics_table(summary):
                 ("peak accelerometer deviation [m/s^2]", "peak_accelerometer_deviation", 1.0),
                 ("simulation real-time factor", "real_time_factor", 1.0)]
     for label, key, scale in sim_rows:
-        vals = [summary[k].get("simulation", {}).get(key) for k in ("time_optimal", "smooth")]
+        vals = [summary[k].get("simulation", {}).get(key) for k in names]
         fmt = lambda v: "-" if v is None else (f"{v * scale:.4g}" if np.isscalar(v) else  # noqa: E731
                                                f"{np.max(v) * scale:.4g} (max)")
-        lines.append(f"| sim: {label} | {fmt(vals[0])} | {fmt(vals[1])} |")
+        lines.append(f"| sim: {label} | " + " | ".join(fmt(v) for v in vals) + " |")
     return "\n".join(lines)
 
 
@@ -55,13 +69,15 @@ STUDY_MAX_WALL_TIME = 600.0
 
 def _simulation_note(summary) -> str:
     sat = {k: 100.0 * summary[k]["simulation"]["saturated_fraction_any"]
-           for k in ("time_optimal", "smooth")}
+           for k in PLAN_NAMES if k in summary}
     return ("Simulation: flexible-joint arm stepped at the servo period, digital PID + "
             "feedforward at the drive's servo rate (1 kHz for the bundled drives) with "
             "zero-order hold, motor command clipped at the motor torque limits. "
             f"The drive saturates {sat['time_optimal']:.1f} % of the time on the time-optimal "
-            f"plan, which leaves the motors no torque reserve, and {sat['smooth']:.1f} % on the "
-            "smooth plan.\n")
+            f"plan, which leaves the motors no torque reserve, {sat['smooth']:.1f} % on the "
+            f"smooth plan, {sat['jerk_limited']:.1f} % on the jerk-limited plan and "
+            f"{sat['fixed_duration']:.1f} % on the plan that takes {FIXED_DURATION:g} x the "
+            "time-optimal time with the most torque left for feedback.\n")
 
 
 def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress=None,
@@ -76,7 +92,7 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     from drake_topt import CartesianPath, Robot, plan
     from drake_topt.options import PlanOptions
     from drake_topt.plotting import (plot_acceleration_profile, plot_joint_motion, plot_path,
-                                     plot_speed, plot_torques)
+                                     plot_plan_comparison, plot_speed, plot_torques)
     from drake_topt.robot._data import bundled_robot_data
     from drake_topt.toppra_check import compare_with_toppra
 
@@ -92,10 +108,15 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     plot_path(cartesian, path, out / "fig1_path.png")
     data = bundled_robot_data(robot)
     smooth_kw = data.smooth.plan_keywords()
+    jerk_kw = data.jerk_limited.plan_keywords()
     plans = {}
-    for name, kw in (("time_optimal", {}), ("smooth", smooth_kw)):
+    for name, kw in (("time_optimal", {}), ("smooth", smooth_kw), ("jerk_limited", jerk_kw)):
         say(f"planning {name} (N = {num_points})")
         plans[name] = plan(bot, path, num_points=num_points, **kw)
+    duration = FIXED_DURATION * plans["time_optimal"].traversal_time
+    say(f"planning fixed_duration ({duration:.4f} s, the most torque reserve; N = {num_points})")
+    plans["fixed_duration"] = plan(bot, path, num_points=num_points, duration=duration,
+                                   objective="torque_reserve")
     say("cross-checking with Drake's Toppra (rigid model, same grid and limits)")
     comparison = compare_with_toppra(bot, path, plans["time_optimal"])
     toppra = comparison.toppra
@@ -113,6 +134,12 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
     plot_speed(plans["smooth"], out / "fig6b_speed_smooth.png", label="smooth plan")
     plot_joint_motion(plans["smooth"], out / "fig6c_trajectory_smooth.png",
                       title="smooth plan (acceleration ramps, jerk penalty)")
+    plot_plan_comparison({"time-optimal": plans["time_optimal"], "smooth (ramp + penalty)":
+                          plans["smooth"], "jerk-limited": plans["jerk_limited"]}, bot,
+                         out / "fig9_plan_comparison.png", jerk_limits=jerk_kw["jerk_limits"])
+    plot_plan_comparison({"time-optimal": plans["time_optimal"],
+                          f"{FIXED_DURATION:g} x t_opt, torque reserve": plans["fixed_duration"]},
+                         bot, out / "fig10_fixed_duration.png")
     summary = {"robot": robot, "num_points": num_points,
                "ik": {"max_position_error_m": ik.max_position_error,
                       "max_orientation_error_rad": ik.max_orientation_error},
@@ -125,7 +152,10 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
                          "verification_passed": v.passed, "verification": v.as_dict(),
                          "max_acceleration_ratio": v.max_acceleration_ratio,
                          "total_jerk_rad_per_s2": v.total_jerk,
-                         "peak_jerk_rad_per_s3": v.peak_jerk}
+                         "peak_jerk_rad_per_s3": v.peak_jerk,
+                         "max_jerk_ratio": v.max_jerk_ratio,
+                         "torque_reserve": (None if v.max_torque_ratio is None
+                                            else 1.0 - v.max_torque_ratio)}
     summary["time_difference_s"] = (plans["smooth"].traversal_time
                                     - plans["time_optimal"].traversal_time)
     if simulate_plans:
@@ -164,6 +194,14 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
               _metrics_table(summary), "",
               f"{comparison.line()} ({toppra.max_torque_ratio_rigid:.4f} through the rigid "
               "model).", "",
+              f"Beyond the paper: the jerk-limited plan (joint jerk <= "
+              f"{list(jerk_kw['jerk_limits'])} rad/s^3) takes "
+              f"{plans['jerk_limited'].traversal_time:.3f} s in "
+              f"{plans['jerk_limited'].rounds} rounds (largest jerk "
+              f"{plans['jerk_limited'].verification.max_jerk_ratio:.4f} of its limit); the plan "
+              f"for {duration:.3f} s ({FIXED_DURATION:g} x the time-optimal time) keeps "
+              f"{100 * summary['fixed_duration']['torque_reserve']:.1f} % of the torque limits "
+              "in reserve.", "",
               _simulation_note(summary) if simulate_plans else "",
               f"Total run time {summary['wall_time_s']:.1f} s."]
     (out / "report.md").write_text("\n".join(report) + "\n")

@@ -422,12 +422,12 @@ def _path_event_times(path, time_scaling, t, s, sign, d):
 
 #: Figures the families report that are explicit fields of :class:`Verification`.
 FIGURE_FIELDS = ("max_velocity_ratio", "max_acceleration_ratio", "max_cartesian_speed",
-                 "max_cartesian_speed_ratio", "max_torque_rate_ratio", "peak_jerk", "total_jerk",
-                 "jerk_penalty")
+                 "max_cartesian_speed_ratio", "max_torque_rate_ratio", "max_jerk_ratio",
+                 "peak_jerk", "total_jerk", "jerk_penalty")
 #: Families whose check's ratio is an explicit field of :class:`Verification`.
 _RATIO_FIELDS = {"velocity": "max_velocity_ratio", "acceleration": "max_acceleration_ratio",
                  "cartesian_speed": "max_cartesian_speed_ratio",
-                 "torque_rate": "max_torque_rate_ratio"}
+                 "torque_rate": "max_torque_rate_ratio", "jerk_limit": "max_jerk_ratio"}
 #: JSON keys of the fields that carry a unit.
 _JSON_KEYS = {"max_cartesian_speed": "max_cartesian_speed_m_per_s",
               "peak_jerk": "peak_jerk_rad_per_s3", "total_jerk": "total_jerk_rad_per_s2"}
@@ -450,7 +450,8 @@ class Verification:
         tolerance: allowed relative excess over a limit for ``passed``.
         passed: every family within ``1 + tolerance``.
         max_velocity_ratio, max_acceleration_ratio, max_cartesian_speed_ratio,
-        max_torque_rate_ratio: the dense ratio of that family (``None`` when it is not planned).
+        max_torque_rate_ratio, max_jerk_ratio: the dense ratio of that family (``None`` when it
+            is not planned).
         max_cartesian_speed: m/s (``None`` without a Cartesian speed limit).
         peak_jerk: max |d^3 q / dt^3| over samples and joints, rad/s^3.
         total_jerk: sum over joints of the total variation of q'', rad/s^2.
@@ -472,6 +473,7 @@ class Verification:
     max_cartesian_speed: float | None = None
     max_cartesian_speed_ratio: float | None = None
     max_torque_rate_ratio: float | None = None
+    max_jerk_ratio: float | None = None
     peak_jerk: float | None = None
     total_jerk: float | None = None
     jerk_penalty: float | None = None

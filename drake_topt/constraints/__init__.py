@@ -11,6 +11,7 @@ family                     limit                                         ``plan(
 :class:`AccelerationLimits` joint acceleration with a ramp, rad/s^2 (13)  ``acceleration_limits``
 :class:`JerkPenalty`       total-jerk cost (14)-(15)                      ``jerk_weight``
 :class:`TorqueRateLimits`  joint torque rate, N m/s, link side            ``torque_rate_limits``
+:class:`JerkLimits`        joint jerk, rad/s^3 (a hard limit)            ``jerk_limits``
 =========================  ============================================  ======================
 
 Each is built from user-level data and validated in its constructor; ``plan(robot, path,
@@ -30,9 +31,10 @@ from drake_topt.constraints.cartesian_speed import CartesianSpeedLimit
 from drake_topt.constraints.acceleration import AccelerationLimits, acceleration_profile
 from drake_topt.constraints.jerk import JerkPenalty, jerk_figures
 from drake_topt.constraints.torque_rate import TorqueRateLimits
+from drake_topt.constraints.jerk_limits import JerkLimits
 from drake_topt.constraints.keywords import families_from_keywords
 
 __all__ = ["ConstraintFamily", "LimitCheck", "PathData", "band_check", "LinearRamp", "PowerRamp",
            "TorqueLimits", "MotorTorqueLimits", "VelocityLimits", "CartesianSpeedLimit",
            "AccelerationLimits", "acceleration_profile", "JerkPenalty", "jerk_figures",
-           "TorqueRateLimits", "families_from_keywords"]
+           "TorqueRateLimits", "JerkLimits", "families_from_keywords"]

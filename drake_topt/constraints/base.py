@@ -277,6 +277,11 @@ class ConstraintFamily:
     #: (instead of refining) inside the ramp's end windows.
     ramp = None
 
+    #: Points the initial grid adds between a rest end and its neighbour, at ds 2^-k (k = 1 ..
+    #: rest_grading) from the end, for a family whose motion leaves rest in a way a uniform grid
+    #: resolves slowly (a jerk limit: s'' grows like s^(1/3) there), or 0.
+    rest_grading: int = 0
+
     #: Whether the family adds a jerk cost to the objective (the row screening's ``auto`` then
     #: screens: ``PlanOptions.screens(jerk_penalty=...)``).
     adds_jerk_cost: bool = False

@@ -19,6 +19,7 @@ import typing
 from drake_topt.constraints.acceleration import AccelerationLimits
 from drake_topt.constraints.cartesian_speed import CartesianSpeedLimit
 from drake_topt.constraints.jerk import JerkPenalty
+from drake_topt.constraints.jerk_limits import JerkLimits
 from drake_topt.constraints.motor_torque import MotorTorqueLimits
 from drake_topt.constraints.torque import TorqueLimits
 from drake_topt.constraints.torque_rate import TorqueRateLimits
@@ -125,6 +126,11 @@ def _torque_rate(robot, values, built):
     return [] if rate is None else [TorqueRateLimits(robot, rate)]
 
 
+def _jerk_limits(robot, values, built):
+    jerk = values["jerk_limits"]
+    return [] if jerk is None else [JerkLimits(robot, jerk)]
+
+
 #: The keyword families, in the order they are built (and appear in ``result.constraints``).
 KEYWORD_FAMILIES: list[KeywordFamily] = [
     KeywordFamily("torque", "TorqueLimits", {"torque_lower": None, "torque_upper": None},
@@ -145,6 +151,8 @@ KEYWORD_FAMILIES: list[KeywordFamily] = [
     KeywordFamily("torque_rate", "TorqueRateLimits", {"torque_rate_limits": None},
                   _torque_rate, array_keywords=("torque_rate_limits",),
                   ratio_field="max_torque_rate_ratio"),
+    KeywordFamily("jerk_limit", "JerkLimits", {"jerk_limits": None}, _jerk_limits,
+                  array_keywords=("jerk_limits",), ratio_field="max_jerk_ratio"),
 ]
 
 

@@ -32,6 +32,13 @@ Sides of the grid and midpoint rows that other rows of the same point imply are 
 that the speed limits and c^2 <= b imply most of them lie above another one everywhere (about three
 quarters on a 6-joint arm). The feasible set, and so the optimum, is unchanged; the interior-point
 solver has a quarter of the rows to factor.
+
+In a plan of a given duration with ``objective="torque_reserve"`` (``tp.load_fraction`` set by
+:class:`~drake_topt.transcription.objective.DurationObjective`) every row above, the relaxation
+repair's tangent rows included, holds the band scaled by the load fraction alpha that the program
+minimizes, alpha tau_lower <= tau <= alpha tau_upper: one row per side, linear in alpha, left out
+of the pooled reduction (which knows no alpha), so that program has about four times the torque
+rows.
 """
 
 from __future__ import annotations
@@ -101,6 +108,29 @@ def _rest_end_c(j, theta):
     j, theta = np.asarray(j), np.asarray(theta, float)
     start = j == 0
     return np.where(start, j + 1, j), np.sqrt(np.where(start, theta, 1.0 - theta))
+
+
+def _add_load_fraction_rows(tp, A, lo, hi, d) -> int:
+    """Rows ``lo <= A x <= hi`` of a torque band, whose torque in units of the band's half-width
+    is ``A x + d`` (so the band is [L, U] = [lo + d, hi + d] there), as
+    ``alpha L <= A x + d <= alpha U`` with the load fraction alpha (column ``tp.load_fraction``):
+    one row per finite side, linear in alpha. Not pooled with the other families' rows (their
+    reduction does not know alpha). Returns the number of rows added."""
+    import scipy.sparse as sp
+
+    A = sp.csr_matrix(A)
+    added = 0
+    for bound, upper in ((hi, True), (lo, False)):
+        rows = np.flatnonzero(np.isfinite(bound))
+        if rows.size == 0:
+            continue
+        limit = bound[rows] + d[rows]  # U or L
+        where = (np.arange(rows.size), np.full(rows.size, tp.load_fraction))
+        alpha = sp.csr_matrix((-limit, where), shape=(rows.size, A.shape[1]))
+        inf = np.full(rows.size, np.inf)
+        tp.add_linear(A[rows] + alpha, -inf if upper else -d[rows], -d[rows] if upper else inf)
+        added += rows.size
+    return added
 
 
 class TorqueLimits(ConstraintFamily):
@@ -231,14 +261,31 @@ class TorqueLimits(ConstraintFamily):
                 tangent_sites.append((seg[near], theta[near], full(pick(ca)), full(pick(cb)),
                                       full(pick(cc)), full(gravity + side * fc)))
             self._add_tangent_rows(tp, data, tangent_sites)
+        if tp.load_fraction is not None:
+            # A torque-reserve plan: every row with the load fraction alpha. The rows of a grid
+            # point, a midpoint, a rest row or a knot come one per joint (in joint order, n at a
+            # time), the reversal rows one each for their ``joint``.
+            joints = np.concatenate([np.arange(rows - seg.size) % n, joint])
+            lo, hi = np.concatenate(lo), np.concatenate(hi)
+            # The constant torque of each row in units of its band's half-width: lo = -g - off,
+            # hi = g - off with off = (a4 - centre) / half.
+            d = -0.5 * (lo + hi) + (self._centre() / self._half())[joints]
+            self.num_rows = _add_load_fraction_rows(tp, tp.sparse_rows(rows, entries), lo, hi, d)
+            return
         add_pointwise_family_rows(tp, self, rows, entries, lo, hi, (ca, cb, cc), mid, knot_rows)
+
+    def _centre(self):
+        return 0.5 * (self.upper + self.lower)
+
+    def _half(self):
+        return 0.5 * (self.upper - self.lower)
 
     def _add_tangent_rows(self, tp, data, sites) -> None:
         """The harder side of the rows at ``sites`` [(seg, theta, ca, cb, cc, offset)] with the
         viscous term a3 sqrt(b) bounded by the tangent of sqrt(b) at the previous solution."""
         tangent = data.tangent
         ds = data.grid.ds
-        entries, lo, hi, rows = [], [], [], 0
+        entries, lo, hi, consts, rows = [], [], [], [], 0
         for seg, theta, ca, cb, cc, off in sites:
             if seg.size == 0:
                 continue
@@ -252,12 +299,19 @@ class TorqueLimits(ConstraintFamily):
             const = off + 0.5 * cc * r0
             hi.append(np.where(active & (cc > 0), 1.0 - const, np.inf).ravel())
             lo.append(np.where(active & (cc < 0), -1.0 - const, -np.inf).ravel())
+            consts.append(np.broadcast_to(const, ca.shape).ravel())
             rows += ca.size
         if not rows:
             return
         A = tp.sparse_rows(rows, entries)
         lo, hi = np.concatenate(lo), np.concatenate(hi)
         keep = np.isfinite(lo) | np.isfinite(hi)
+        if tp.load_fraction is not None:  # with the load fraction alpha (see add_to)
+            n = self.lower.size
+            d = np.concatenate(consts) + np.tile(self._centre() / self._half(), rows // n)
+            self.num_tangent_rows = _add_load_fraction_rows(tp, A[keep], lo[keep], hi[keep],
+                                                            d[keep])
+            return
         if np.any(keep):
             tp.add_linear(A[keep], lo[keep], hi[keep])
         self.num_tangent_rows = int(keep.sum())

@@ -7,8 +7,8 @@ from drake_topt.plotting.figures import new_figure, save_figure
 from drake_topt.plotting.plan import plot_joint_motion, plot_plan, plot_speed, plot_torques
 from drake_topt.plotting.simulation import plot_simulation, plot_simulation_summary
 from drake_topt.plotting.study import (plot_acceleration_profile, plot_path,
-                                       plot_simulation_comparison)
+                                       plot_plan_comparison, plot_simulation_comparison)
 
 __all__ = ["new_figure", "save_figure", "plot_plan", "plot_torques", "plot_speed",
            "plot_joint_motion", "plot_simulation", "plot_simulation_summary", "plot_path",
-           "plot_acceleration_profile", "plot_simulation_comparison"]
+           "plot_acceleration_profile", "plot_simulation_comparison", "plot_plan_comparison"]

@@ -8,7 +8,8 @@ import numpy as np
 
 from drake_topt.plotting.figures import new_figure, save_figure
 
-__all__ = ["plot_path", "plot_acceleration_profile", "plot_simulation_comparison"]
+__all__ = ["plot_path", "plot_acceleration_profile", "plot_simulation_comparison",
+           "plot_plan_comparison"]
 
 
 def plot_path(cartesian, path, out) -> Path:
@@ -75,4 +76,46 @@ def plot_simulation_comparison(sims: dict, out) -> Path:
     for ax in axes[:, 0]:
         ax.legend()
     fig.suptitle("Fig. 8: simulated tracking of the two plans")
+    return save_figure(fig, out)
+
+
+def plot_plan_comparison(plans: dict, robot, out, *, jerk_limits=None, joint=None,
+                         samples: int = 4000) -> Path:
+    """Torque (fraction of the limit, link side), joint acceleration (rad/s^2) and jerk (rad/s^3)
+    of several plans against time, for one joint (default: the one whose jerk comes closest to
+    ``jerk_limits`` in the last plan, else the largest jerk of the first): how a jerk limit, the
+    paper's ramp and penalty, or a given duration shape the motion. ``plans``: label ->
+    :class:`~drake_topt.result.PlanResult`; ``jerk_limits`` (n,) rad/s^3 are drawn as bands."""
+    curves = {}
+    for label, res in plans.items():
+        t = np.linspace(0.0, res.traversal_time, samples)
+        traj = res.trajectory
+        qdd = np.asarray(traj.MakeDerivative(2).vector_values(t)).T
+        jerk = np.asarray(traj.MakeDerivative(3).vector_values(t)).T
+        tau = np.asarray(res.torque.vector_values(t)).T
+        curves[label] = (t, tau / robot.torque_upper, qdd, jerk)
+    if joint is None:
+        last = list(curves.values())[-1 if jerk_limits is not None else 0]
+        score = (np.max(np.abs(last[3]), axis=0)
+                 / (np.asarray(jerk_limits, float) if jerk_limits is not None else 1.0))
+        joint = int(np.argmax(score))
+    name = robot.joint_names[joint]
+    fig, axes = new_figure(3, 1, figsize=(9, 8), sharex=True)
+    for label, (t, ratio, qdd, jerk) in curves.items():
+        axes[0, 0].plot(t, ratio[:, joint], lw=1.0, label=f"{label} (t_f {t[-1]:.3f} s)")
+        axes[1, 0].plot(t, qdd[:, joint], lw=1.0)
+        axes[2, 0].plot(t, jerk[:, joint], lw=0.8)
+    for y in (-1.0, 1.0):
+        axes[0, 0].axhline(y, color="k", lw=0.6, ls=":")
+    if jerk_limits is not None:
+        j = float(np.asarray(jerk_limits, float)[joint])
+        for y in (-j, j):
+            axes[2, 0].axhline(y, color="k", lw=0.6, ls=":")
+        axes[2, 0].set_ylim(-3 * j, 3 * j)
+    axes[0, 0].set_ylabel("tau / tau_max")
+    axes[1, 0].set_ylabel("joint acceleration [rad/s^2]")
+    axes[2, 0].set_ylabel("joint jerk [rad/s^3]")
+    axes[2, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title(f"torque, acceleration and jerk of {name} (dotted: limits)")
+    axes[0, 0].legend(fontsize=7)
     return save_figure(fig, out)

@@ -15,7 +15,8 @@ import numpy as np
 
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp
 
-__all__ = ["SmoothPlan", "CartesianPathData", "RobotData", "bundled_robot_data"]
+__all__ = ["SmoothPlan", "JerkLimitedPlan", "CartesianPathData", "RobotData",
+           "bundled_robot_data"]
 
 
 @dataclasses.dataclass
@@ -30,6 +31,17 @@ class SmoothPlan:
         """``plan()`` keywords: ``plan(robot, path, **data.smooth.plan_keywords())``."""
         return {"acceleration_limits": tuple(self.acceleration_limits),
                 "acceleration_ramp": self.acceleration_ramp, "jerk_weight": self.jerk_weight}
+
+
+@dataclasses.dataclass
+class JerkLimitedPlan:
+    """The study's jerk-limited plan: hard joint jerk limits, rad/s^3 (no ramp, no penalty)."""
+
+    jerk_limits: list[float] = dataclasses.field(default_factory=list)  # rad/s^3, (n,)
+
+    def plan_keywords(self) -> dict:
+        """``plan()`` keywords: ``plan(robot, path, **data.jerk_limited.plan_keywords())``."""
+        return {"jerk_limits": tuple(self.jerk_limits)}
 
 
 @dataclasses.dataclass
@@ -52,6 +64,7 @@ class RobotData:
 
     description: str = ""  # where the model's numbers come from (published or estimated)
     smooth: SmoothPlan = dataclasses.field(default_factory=SmoothPlan)
+    jerk_limited: JerkLimitedPlan = dataclasses.field(default_factory=JerkLimitedPlan)
     cartesian_path: CartesianPathData = dataclasses.field(default_factory=CartesianPathData)
 
 

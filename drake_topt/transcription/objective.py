@@ -1,4 +1,5 @@
-"""The two discretizations of the traversal time t_f = integral of 1/c(s) ds.
+"""The two discretizations of the traversal time t_f = integral of 1/c(s) ds, and the objective
+of a plan with a given duration.
 
 ``SegmentObjective`` (the default): one slack per segment,
 
@@ -14,6 +15,21 @@ segment, and stays finite when c_1 = 0 (rest to rest).
 
 with the cones of (5) at k = 2..N-1 and at 0_alpha, 1_alpha, and its time recovery (11). It is kept
 for faithfulness and comparison; near zero boundary speed it is badly conditioned (its d ~ 1/(alpha c_2) is huge and (11) integrates it across a 1/sqrt(s) singularity).
+
+``DurationObjective``: a plan that takes a given time T (``plan(..., duration=T)``). The segment
+slacks bound the time from above, so sum_j ds_j e_j <= T_bound (the convex side) with the same
+cones, and the cost is the user's objective instead of the time:
+
+* ``"jerk"``: the total jerk (14)-(15) alone (its rows are :class:`~drake_topt.constraints.jerk.
+  JerkPenalty`'s, added by :func:`drake_topt.stages.transcribe`);
+* ``"torque_reserve"``: the largest fraction alpha in [0, 1] of the torque limits used anywhere,
+  a variable of its own (``tp.load_fraction``): the torque families write every row as
+  alpha tau_lower <= tau <= alpha tau_upper (:class:`~drake_topt.constraints.torque.TorqueLimits`),
+  linear in alpha, so the program stays an SOCP.
+
+T_bound is calibrated so that the motion's true time is T (the slacks' sum differs from the time
+law's exact integral by the discretization error), and the motion is then scaled to exactly T
+(:func:`drake_topt.stages.exact_duration`).
 """
 
 from __future__ import annotations
@@ -22,7 +38,7 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["SegmentObjective", "PaperObjective"]
+__all__ = ["SegmentObjective", "PaperObjective", "DurationObjective"]
 
 
 @dataclasses.dataclass
@@ -32,7 +48,12 @@ class SegmentObjective:
     name = "segment"
 
     def add_to(self, tp) -> None:
-        N, ds = tp.N, tp.grid.ds
+        self._add_slacks(tp)
+        tp.prog.AddLinearCost(tp.grid.ds, 0.0, tp.variables(self.block))
+
+    def _add_slacks(self, tp) -> None:
+        """The slacks e_j and their cones (no cost)."""
+        N = tp.N
         self.block = tp.new_block(N - 1, "e")
         e = tp.variables(self.block)
         tp.add_relaxation_cones(np.arange(N))
@@ -40,7 +61,6 @@ class SegmentObjective:
         A = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])  # over (e_j, c_j, c_j+1)
         bvec = np.array([0.0, 0.0, np.sqrt(2.0)])
         tp.add_rotated_cones(A, bvec, [[e[j], tp.c[j], tp.c[j + 1]] for j in range(N - 1)])
-        tp.prog.AddLinearCost(ds, 0.0, e)
         tp.objective_block = self.block
         tp.segment_time_block = self.block  # e_j ds_j bounds the segment time from above
 
@@ -108,3 +128,47 @@ class PaperObjective:
     def time_recovery(s: np.ndarray, d: np.ndarray) -> np.ndarray:
         """The paper's time recovery (11): t_k = t_{k-1} + ds_{k-1} (d_{k-1} + d_k) / 2."""
         return np.concatenate([[0.0], np.cumsum(0.5 * np.diff(s) * (d[:-1] + d[1:]))])
+
+
+#: The objectives of a plan with a given duration (``PlanOptions.objective``).
+DURATION_OBJECTIVES = ("jerk", "torque_reserve")
+
+
+@dataclasses.dataclass
+class DurationObjective(SegmentObjective):
+    """sum_j ds_j e_j <= ``bound`` (s) with the segment slacks e_j (c_j + c_{j+1}) >= 2, and the
+    cost of ``kind`` (see the module docstring): ``"torque_reserve"`` adds the load fraction
+    alpha in [0, 1] (``tp.load_fraction``, its column) and minimizes it; ``"jerk"`` adds no cost
+    here (the jerk rows and their cost are added with the families)."""
+
+    bound: float = 1.0
+    kind: str = "jerk"
+    name = "duration"
+
+    def __post_init__(self):
+        if self.kind not in DURATION_OBJECTIVES:
+            raise ValueError(f"unknown duration objective {self.kind!r}; choose one of "
+                             f"{list(DURATION_OBJECTIVES)}")
+        if not (np.isfinite(self.bound) and self.bound > 0):
+            raise ValueError(f"the duration bound must be finite and > 0 s, got {self.bound}")
+
+    def add_to(self, tp) -> None:
+        import scipy.sparse as sp
+
+        self._add_slacks(tp)
+        cols = tp.col(self.block, np.arange(tp.N - 1))
+        row = sp.csc_matrix((tp.grid.ds, (np.zeros(cols.size, int), cols)),
+                            shape=(1, tp.num_vars))
+        self.binding = tp.add_linear(row, [-np.inf], [self.bound])
+        if self.kind == "torque_reserve":
+            self.load_block = tp.new_block(1, "alpha")
+            alpha = tp.variables(self.load_block)
+            tp.prog.AddBoundingBoxConstraint(0.0, 1.0, alpha)
+            tp.prog.AddLinearCost(np.ones(1), 0.0, alpha)
+            tp.load_fraction = int(tp.col(self.load_block, 0))
+
+    def alpha_value(self, tp, x) -> float | None:
+        """alpha of the solution ``x`` (stacked), or None (objective "jerk")."""
+        if self.kind != "torque_reserve":
+            return None
+        return float(tp.block_values(x, self.load_block)[0])

@@ -87,6 +87,9 @@ class TranscriptionProgram:
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
         self.linear_bindings = []  # bindings of add_linear, over a prefix of x (in order)
+        # Column of the load fraction alpha of a torque-reserve plan (DurationObjective): the
+        # torque families then bound alpha tau_lower <= tau <= alpha tau_upper; None: no alpha.
+        self.load_fraction = None
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
         self._tie_stationary_points(self.stationary)
@@ -186,11 +189,17 @@ class TranscriptionProgram:
     def _add_collocation(self) -> None:
         N, ds = self.N, self.grid.ds
         j = np.arange(N - 1)
+        # A segment much shorter than the grid's (a rest end's graded points) has its row in
+        # units of s'' (divided by ds / ds_max): else the solver's absolute tolerance on b, which
+        # is tiny there, leaves b free of a (seen: 1e-5 against a true 1e-7 next to rest).
+        longest = float(ds.max()) if ds.size else 0.0
+        scale = np.where((ds > 0.0) & (ds < longest / 16), longest / np.where(ds > 0, ds, 1.0),
+                         1.0)
         A = self.sparse_rows(N - 1, [
-            (j, self.col(self.B, j + 1), np.ones(N - 1)),
-            (j, self.col(self.B, j), -np.ones(N - 1)),
-            (j, self.col(self.A, j + 1), -ds),
-            (j, self.col(self.A, j), -ds),
+            (j, self.col(self.B, j + 1), scale),
+            (j, self.col(self.B, j), -scale),
+            (j, self.col(self.A, j + 1), -ds * scale),
+            (j, self.col(self.A, j), -ds * scale),
         ])
         self.collocation = self.add_linear_equality(A, np.zeros(N - 1))
 

@@ -12,6 +12,11 @@ smooth:
   acceleration_limits: [60.0, 60.0, 60.0, 30.0, 30.0, 30.0]
   acceleration_ramp: !LinearRamp {s_lo: 0.02, s_hi: 0.98}
   jerk_weight: 0.02
+# The study's third plan: hard joint jerk limits (rad/s^3, joint_1 .. joint_6), 20 x the smooth
+# plan's acceleration limits per second, with no ramp and no penalty (a jerk limit joins rest with
+# q'' = 0 by itself).
+jerk_limited:
+  jerk_limits: [1200.0, 1200.0, 1200.0, 600.0, 600.0, 600.0]
 # The default Cartesian path (the paper's Fig. 1 kind): flange tool0 (its x axis is the approach
 # direction) sweeps at 0.92-1.12 m from the J1 axis over J1 = -36..35 deg, dipping from
 # z = 1.30 m to 1.02 m and rising again, the tool pointing 40-63 deg down and turning with the

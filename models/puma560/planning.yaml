@@ -12,6 +12,11 @@ smooth:
   acceleration_limits: [30.0, 30.0, 30.0, 15.0, 15.0, 15.0]
   acceleration_ramp: !LinearRamp {s_lo: 0.02, s_hi: 0.98}
   jerk_weight: 0.02
+# The study's third plan: hard joint jerk limits (rad/s^3, joint_1 .. joint_6), 20 x the smooth
+# plan's acceleration limits per second, with no ramp and no penalty (a jerk limit joins rest with
+# q'' = 0 by itself).
+jerk_limited:
+  jerk_limits: [600.0, 600.0, 600.0, 300.0, 300.0, 300.0]
 # The default Cartesian path (standard DH, tool0 = DH frame 6, its z axis is the approach
 # direction): a sweep in front of the arm over J1 = -40..40 deg at z = 0.51-0.68 m, the tool
 # pointing forward and down (roll near -pi, yaw following J1). Waypoints are the FK of the joint

@@ -44,8 +44,9 @@ def test_plan_signature_and_docstring_list_every_keyword():
         assert params[name].kind is inspect.Parameter.KEYWORD_ONLY, name
         assert _same(params[name].default, default), (name, params[name].default, default)
         assert re.search(rf"\b{name}\b", plan.__doc__), f"plan()'s docstring omits {name!r}"
-    # Nothing else in the signature is a limit keyword: the rest are options and the boundary.
-    other = {"robot", "path", "s_dot_start", "s_dot_end", "options", "constraints",
+    # Nothing else in the signature is a limit keyword: the rest are options, the boundary and
+    # the duration.
+    other = {"robot", "path", "s_dot_start", "s_dot_end", "duration", "options", "constraints",
              "torque_midpoints"} | {f.name for f in dataclasses.fields(PlanOptions)}
     assert set(params) - other == set(LIMIT_KEYWORDS)
 
