@@ -18,12 +18,27 @@ model; it is slow on the PUMA 560.
 
     PYTHONPATH=. python analysis/bench_simulation.py [--runs 3] [--num-points 1200] [--arms m16ib puma560
         iiwa14_class] [--reference-substeps 40] [--continuous] [--out bench.json]
+
+``--first-run`` measures instead what a newcomer waits for: a fresh process in an empty Numba
+cache (a new ``NUMBA_CACHE_DIR``, as after installing) imports the package, then for each arm
+(``--arms``, default m16ib and puma560) loads it, plans at ``--num-points`` (default 300 here)
+and simulates the plan; then a second process in the same, now filled, cache does the same.
+Times per phase, in two modes: ``background`` (the default behaviour: the first simulation steps
+uncompiled while a background process compiles) and ``in-process``
+(``DRAKE_TOPT_BACKGROUND_COMPILE=0``: the step is compiled, timed as its own phase, before the
+first simulation). The first plan includes compiling the verification's Newton-Euler kernel.
+
+    PYTHONPATH=. python analysis/bench_simulation.py --first-run [--arms m16ib puma560]
+        [--num-points 300] [--modes background in-process] [--out first_run.json]
 """
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -66,16 +81,123 @@ def smooth_options(robot):
     return options
 
 
+def first_run_child(arms, num_points, compile_first):
+    """One process of ``--first-run``: the phases' wall-clock times, printed as JSON."""
+    start = time.perf_counter()
+    import drake_topt  # noqa: F401
+    from drake_topt import plan, simulate
+
+    phases = {"import": time.perf_counter() - start}
+    warnings.simplefilter("ignore")
+    from drake_topt.systems import arm_step, step_loader
+
+    phases["cached"] = arm_step.is_cached()
+    first_simulation = None
+    for arm in arms:
+        row = {}
+        t = time.perf_counter()
+        robot, path, drive = load_arm(arm)
+        row["load"] = time.perf_counter() - t
+        t = time.perf_counter()
+        result = plan(robot, path, num_points=num_points)
+        row["plan"] = time.perf_counter() - t
+        if compile_first and not arm_step.is_loaded():
+            t = time.perf_counter()
+            arm_step.compile_all()
+            row["compile"] = time.perf_counter() - t
+        t = time.perf_counter()
+        first_simulation = first_simulation or t
+        sim = simulate(robot, result, drive=drive)
+        row["simulate"] = time.perf_counter() - t
+        row["loop"] = sim.metrics["wall_time"]
+        row["simulated"] = float(sim.end_time - sim.t[0])
+        row["compiled_at_end"] = arm_step.is_loaded()
+        phases[arm] = row
+    phases["total"] = time.perf_counter() - start
+    while step_loader.compiling():  # a background compilation still running: wait for it
+        time.sleep(0.05)
+    phases["background_done_after_first_simulate_start"] = time.perf_counter() - first_simulation
+    print(json.dumps(phases))
+
+
+def first_run(args):
+    """``--first-run``: a process in an empty Numba cache, then one in the cache it filled."""
+    rows = {}
+    for mode in args.modes:
+        with tempfile.TemporaryDirectory(prefix="numba_cache_") as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache,
+                   "DRAKE_TOPT_BACKGROUND_COMPILE": "1" if mode == "background" else "0",
+                   "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get(
+                       "PYTHONPATH")) if p)}
+            env.pop("NUMBA_DISABLE_JIT", None)
+            for process in ("first", "later"):
+                print(f"{mode}: {process} process ...", file=sys.stderr, flush=True)
+                command = [sys.executable, str(Path(__file__).resolve()), "--first-run-child",
+                           "--num-points", str(args.num_points), "--arms", *args.arms]
+                if mode == "in-process":
+                    command.append("--compile-first")
+                start = time.perf_counter()
+                done = subprocess.run(command, env=env, capture_output=True, text=True,
+                                      check=True)
+                row = json.loads(done.stdout.strip().splitlines()[-1])
+                row["process_wall"] = time.perf_counter() - start
+                rows[f"{mode}/{process}"] = row
+    print(f"\nFirst run in an empty Numba cache, then a later process; plan N = "
+          f"{args.num_points}; wall-clock s (simulate: the whole call; loop: its simulation "
+          "loop)\n")
+    keys = list(rows)
+    print("| phase | " + " | ".join(keys) + " |")
+    print("|---|" + "---|" * len(keys))
+
+    def cell(value):
+        if isinstance(value, bool):
+            return "yes" if value else "no"
+        return "" if value is None else f"{value:.2f}"
+
+    print("| import | " + " | ".join(cell(rows[k]["import"]) for k in keys) + " |")
+    for arm in args.arms:
+        for phase in ("load", "plan", "compile", "simulate", "loop", "compiled_at_end"):
+            print(f"| {arm} {phase} | " + " | ".join(cell(rows[k][arm].get(phase))
+                                                    for k in keys) + " |")
+    print("| total (in the process) | " + " | ".join(cell(rows[k]["total"]) for k in keys)
+          + " |")
+    print("| background compile done, s after the first simulate() began | " + " | ".join(
+        cell(rows[k]["background_done_after_first_simulate_start"]) if k == "background/first"
+        else "" for k in keys) + " |")
+    print("| process, with Python's start-up | " + " | ".join(cell(rows[k]["process_wall"])
+                                                           for k in keys) + " |")
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=1))
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
-    parser.add_argument("--num-points", type=int, default=1200)
-    parser.add_argument("--arms", nargs="+", default=["m16ib", "puma560", "iiwa14_class"])
+    parser.add_argument("--num-points", type=int, default=None,
+                        help="plan grid (default 1200; 300 with --first-run)")
+    parser.add_argument("--arms", nargs="+", default=None,
+                        help="default m16ib puma560 iiwa14_class (--first-run: m16ib puma560)")
     parser.add_argument("--reference-substeps", type=int, default=40)
     parser.add_argument("--continuous", action="store_true",
                         help="also compare with the continuous model (slow)")
+    parser.add_argument("--first-run", action="store_true",
+                        help="time the first plan and simulation after installing instead")
+    parser.add_argument("--modes", nargs="+", default=["background", "in-process"],
+                        choices=["background", "in-process"], help="with --first-run")
+    parser.add_argument("--first-run-child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--compile-first", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--out", default=None, help="write the results as JSON here")
     args = parser.parse_args(argv)
+    if args.num_points is None:
+        args.num_points = 300 if args.first_run or args.first_run_child else 1200
+    if args.arms is None:
+        args.arms = (["m16ib", "puma560"] if args.first_run or args.first_run_child
+                     else ["m16ib", "puma560", "iiwa14_class"])
+    if args.first_run_child:
+        return first_run_child(args.arms, args.num_points, args.compile_first)
+    if args.first_run:
+        return first_run(args)
 
     from pydrake.systems.analysis import SimulatorConfig
 
@@ -95,8 +217,13 @@ def main(argv=None):
                   "and a reference ...", file=sys.stderr, flush=True)
             if first_call is None:
                 # The first simulation of a process loads the compiled arm step (Numba's cache;
-                # after a fresh install it compiles it): timed apart from the runs.
+                # after a fresh install it compiles it): timed apart from the runs. Loaded here,
+                # not left to the background compilation of a first run (drake_topt.systems.
+                # step_loader), so that every timed run steps compiled.
+                from drake_topt.systems import arm_step
+
                 start = time.perf_counter()
+                arm_step.compile_all()
                 simulate(robot, result, drive=drive)
                 first_call = time.perf_counter() - start
             rtf, cpu_rtf, wall = [], [], []

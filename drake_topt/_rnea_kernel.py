@@ -20,7 +20,10 @@ from numba import njit
 __all__ = ["rnea"]
 
 
-@njit(cache=True, inline="always")
+# Not inline="always": inlined into the Numba IR it made the first compilation of rnea 0.7 s
+# longer (2.4 s against 1.7 s on the 2-core development machine) for the same speed, LLVM
+# inlining the call anyway, and the same results.
+@njit(cache=True)
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]

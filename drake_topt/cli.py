@@ -200,8 +200,11 @@ def cmd_simulate(args) -> int:
     from drake_topt.simulation import simulate
     from drake_topt.simulation.runner import default_drive
 
+    from drake_topt.systems.step_loader import compile_in_background
+
     problem = _problem(args)
     out = _out_dir(args)
+    compile_in_background()  # the simulator's step compiles (if it must) while the plan is made
     progress = Progress(4)
     progress(f"loading robot {robot_label(problem.robot)!r} and the path")
     robot, path, _ = load_robot_and_path(problem)

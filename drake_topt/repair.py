@@ -51,6 +51,11 @@ __all__ = ["RelaxationTangent", "RepairRecord", "gap_points", "failing_segments"
 #: Bisection steps on a boundary speed when the relaxation hid an infeasible problem.
 BISECTION_STEPS = 7
 
+#: The local tightening narrows a failing family's band by this many times the measured excess
+#: at the points beside each failing segment and up to TIGHTEN_SPREAD points beyond.
+TIGHTEN_FACTOR = 1.5
+TIGHTEN_SPREAD = 1
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class RelaxationTangent:
@@ -363,10 +368,18 @@ def _tightened(data: PathData, failing, current: Attempt, opts) -> PathData:
     sol = current.solution
     excess = failing_segments(current.motion, failing, sol.t, opts.verify_tolerance)
     at_points = np.maximum(np.append(excess, 0.0), np.insert(excess, 0, 0.0))
+    # ... and at the points up to TIGHTEN_SPREAD beyond (the peak of a narrowed band moves to
+    # its neighbours: one round, where the points beside the segment alone took two on long
+    # taught paths)
+    spread = at_points.copy()
+    for shift in range(1, TIGHTEN_SPREAD + 1):
+        spread[shift:] = np.maximum(spread[shift:], at_points[:-shift])
+        spread[:-shift] = np.maximum(spread[:-shift], at_points[shift:])
     margins = dict(data.margins or {})
     for fam in failing:
         if fam.accepts_margins:
-            margins[fam.name] = margins.get(fam.name, 0.0) + np.minimum(1.5 * at_points, 0.5)
+            margins[fam.name] = margins.get(fam.name, 0.0) + np.minimum(TIGHTEN_FACTOR * spread,
+                                                                        0.5)
     return dataclasses.replace(data, margins=margins)
 
 

@@ -98,6 +98,10 @@ def run_study(*, robot: str = "m16ib", out_dir, num_points: int = 1200, progress
 
     PlanOptions(num_points=num_points)  # a bad grid is refused before the inverse kinematics
     say = progress or (lambda msg: None)
+    if simulate_plans:
+        from drake_topt.systems.step_loader import compile_in_background
+
+        compile_in_background()  # the simulator's step compiles while the plans are made
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -193,13 +193,6 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
         if not isinstance(drive, DriveParameters):
             raise ValueError(f"drive must be DriveParameters (e.g. DriveParameters.bundled() or "
                              f"load_drive_parameters(file)), got {type(drive).__name__}")
-    if progress is not None and plant_time_step != 0.0:
-        from drake_topt.systems.arm_step import arm_update
-
-        if not arm_update.signatures:  # the first simulation of this process
-            progress("loading the simulator's compiled step (the first run after installing "
-                     "compiles it: 15-20 s)")
-
     builder = DiagramBuilder()
     systems = add_flexible_robot(builder=builder, robot=robot, drive=drive, plan=result,
                                  deflection_compensation=deflection_compensation,
@@ -215,6 +208,10 @@ def simulate(robot, result, *, drive=None, settle_time: float = 0.3, simulator_c
     builder.Connect(systems.motor_state, monitor.motor_state_input)
     diagram = builder.Build()
     diagram.set_name(f"{robot.name}_flexible_closed_loop")
+    if progress is not None and not getattr(systems.arm, "step_compiled", True):
+        progress("the simulator's step is being compiled in the background (once after "
+                 "installing, a few seconds); until then it runs uncompiled, about 15 times "
+                 "slower")
 
     simulator = Simulator(diagram)
     ApplySimulatorConfig(simulator_config, simulator)

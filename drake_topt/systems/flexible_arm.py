@@ -38,7 +38,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_topt.systems.arm_step import PARAM_ROWS, arm_update
+from drake_topt.systems import step_loader
+from drake_topt.systems.arm_step import PARAM_ROWS
 
 __all__ = ["FlexibleJointArm"]
 
@@ -165,16 +166,26 @@ class FlexibleJointArm(LeafSystem):
         self._load_compiled_step()
 
     def _load_compiled_step(self) -> None:
-        """Run one update on a scratch context, so the compiled step is loaded (or, after a fresh
-        install, compiled) here and not inside the first simulated period, where it would count
-        against the run's real-time factor. The arrays come from the same calls as in
-        :meth:`_update`, so Numba sees the same types."""
-        n = self.num_joints
-        context = self.CreateDefaultContext()
-        self.set_state(context, q=np.zeros(n), q_dot=np.zeros(n), theta=np.zeros(n),
-                       theta_dot=np.zeros(n))
-        self.motor_torque_input.FixValue(context, np.zeros(n))
-        self._update(context, context.get_mutable_discrete_state().Clone())
+        """Get the step (:mod:`~drake_topt.systems.step_loader`): the compiled one, loaded here
+        and not inside the first simulated period, where it would count against the run's
+        real-time factor; or, right after installing, the uncompiled one while a background
+        process compiles it (checked every ``POLL_PERIODS`` updates). A compiled step is run
+        once on a scratch context, with arrays from the same calls as in :meth:`_update`."""
+        self._step, compiled = step_loader.arm_update_function()
+        self._polls_left = None if compiled else step_loader.POLL_PERIODS
+        if compiled:
+            n = self.num_joints
+            context = self.CreateDefaultContext()
+            self.set_state(context, q=np.zeros(n), q_dot=np.zeros(n), theta=np.zeros(n),
+                           theta_dot=np.zeros(n))
+            self.motor_torque_input.FixValue(context, np.zeros(n))
+            self._update(context, context.get_mutable_discrete_state().Clone())
+
+    @property
+    def step_compiled(self) -> bool:
+        """Whether the arm steps with the compiled step (False: still the uncompiled one, until
+        the background compilation after installing has finished)."""
+        return self._polls_left is None
 
     # ------------------------------------------------------------------ state helpers
     def set_state(self, context, *, q, q_dot, theta, theta_dot) -> None:
@@ -202,8 +213,17 @@ class FlexibleJointArm(LeafSystem):
 
     # ------------------------------------------------------------------ the step
     def _update(self, context, discrete_state):
-        # The step itself is compiled (drake_topt.systems.arm_step); here only the plant's
-        # three calls for the rigid-body terms.
+        # The step itself is compiled (drake_topt.systems.arm_step; uncompiled only until the
+        # background compilation after installing has finished); here only the plant's three
+        # calls for the rigid-body terms.
+        if self._polls_left is not None:  # uncompiled: is the compiled step ready?
+            self._polls_left -= 1
+            if self._polls_left <= 0:
+                step = step_loader.compiled_if_ready()
+                if step is None:
+                    self._polls_left = step_loader.POLL_PERIODS
+                else:
+                    self._step, self._polls_left = step, None
         link = context.get_discrete_state(self._link_group).get_value()
         motor = context.get_discrete_state(self._motor_group).get_value()
         aux = context.get_discrete_state(self._aux_group).get_value()
@@ -212,7 +232,7 @@ class FlexibleJointArm(LeafSystem):
         # not, are substepped. The midpoint makes them second-order accurate in the period.
         plant, ctx = self._plant, self._plant_context
         plant.SetPositionsAndVelocities(ctx, aux[self._middle])
-        link, motor, aux = arm_update(
+        link, motor, aux = self._step(
             link, motor, aux, plant.CalcMassMatrix(ctx), plant.CalcGravityGeneralizedForces(ctx),
             plant.CalcBiasTerm(ctx), self.motor_torque_input.Eval(context), self._params,
             self.time_step, self.substeps, self._period)
