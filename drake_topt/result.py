@@ -27,7 +27,7 @@ class PlanResult:
     Trajectories (pydrake ``Trajectory``, time in s from 0 to ``traversal_time``):
         trajectory: q_d(t) = h(s(t)), rad; its first and second derivatives are the planned q', q''.
         torque: tau(t), N m, link side, an n x 1 ``PiecewisePolynomial`` (built on first use, about
-            40 ms at N = 1200, from ``robot``, ``path`` and ``time_scaling``): the torque of the
+            20-25 ms at N = 1200, from ``robot``, ``path`` and ``time_scaling``): the torque of the
             complete model (1) of ``trajectory`` itself, not an interpolation of ``tau`` (it
             equals ``tau`` at the grid points, up to rounding), built to 1e-6 of the robot's
             max(|torque_lower|, |torque_upper|) of each joint, checked where each piece's

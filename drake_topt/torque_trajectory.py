@@ -30,8 +30,10 @@ The interpolant is a cubic (:data:`DEGREE`): 3 evaluations of (1) per piece plus
 bundled arms' default paths (N = 100 to 4000) every piece meets ``tolerance / CHECK_MARGIN`` in the
 first round, the largest error against an independent Drake evaluation at 20,000 samples being
 2.5e-8 of the limit; on 32 random problems (N = 100 to 3300) 2.3e-7, four of them with a second
-round. At N = 1200 on the bundled m16ib (1557 pieces, 6229 evaluations) it takes about 43 ms,
-31 ms of them in ``motion_at``.
+round. At N = 1200 on the bundled m16ib (1557 pieces, 6229 evaluations) it takes about 22 ms,
+7 ms of them in ``motion_at`` (the motion evaluated from the coefficients of the path and the time
+scaling, :class:`~drake_topt.verification.MotionEvaluator`; 31 ms through Drake's derivative
+trajectories before).
 """
 
 from __future__ import annotations

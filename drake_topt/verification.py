@@ -11,7 +11,9 @@ the paper's dynamic-feasibility residual tau_d - tau_feas (Section IV).
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
+import weakref
 
 import numpy as np
 
@@ -54,72 +56,385 @@ def _values(traj, t):
     return np.asarray(traj.vector_values(t)).T
 
 
-class _Derivatives:
-    """The path h(u) and the time scaling u(t) with their first three derivatives, made once
-    (``MakeDerivative`` costs about 1.7 ms per call on the bundled paths)."""
+# ------------------------------------------------------------------------- evaluating the motion
+# The returned trajectory is a PathParameterizedTrajectory of the path h(u) (a joint spline: a
+# PiecewisePolynomial) and the time scaling u(t) (a scalar PiecewisePolynomial of quintics).
+# Drake evaluates each derivative order of each through its own trajectory, one call per order
+# (and MakeDerivative costs about 1 ms per trajectory at N = 1200); the compiled loops below
+# read the coefficients once and evaluate all orders and the chain rule in one pass over the
+# samples, in Drake's own floating-point operations, so the values are bitwise those of the
+# numpy chain rule on Drake's values that they replace (tests/test_verification_kernels.py).
 
-    def __init__(self, path, time_scaling):
-        self.h = [path.trajectory] + [path.trajectory.MakeDerivative(k) for k in (1, 2, 3)]
-        self.u = [time_scaling] + [time_scaling.MakeDerivative(k) for k in (1, 2, 3)]
+class _Polynomials:
+    """A column ``PiecewisePolynomial`` (rows x 1) and its derivatives, evaluated from its
+    coefficients (read once) by compiled loops (:func:`_polynomial_values`,
+    :func:`_composed_values`) that compute what Drake's ``vector_values`` of the trajectory and
+    of its ``MakeDerivative(k)`` compute, in the same floating-point operations (checked
+    bitwise in ``tests/test_verification_kernels.py``)."""
+
+    def __init__(self, breaks, coefficients, kernels):
+        self.breaks = np.ascontiguousarray(breaks, dtype=float)
+        c = np.asarray(coefficients, float)[:, :, 0, :]  # (P, rows, d + 1), powers of t - t_p
+        d = c.shape[2] - 1
+        # derivatives[m, p, r, k]: the coefficient of power k of segment p, row r, multiplied
+        # by k, k - 1, ... (m factors, one at a time, as Polynomial::Derivative makes the m-th
+        # derivative's coefficient of power k - m); 0 where k < m; orders 0 .. max(d, 3) (the
+        # chain rule takes the first three)
+        self.orders = max(d + 1, 4)
+        derivatives = np.zeros((self.orders,) + c.shape)
+        for m in range(d + 1):
+            factor = c[:, :, m:]
+            for j in range(m):
+                factor = factor * (np.arange(m, d + 1) - j).astype(float)
+            derivatives[m, :, :, m:] = factor
+        self.derivatives = derivatives
+        self.rows = c.shape[1]
+        self.kernels = kernels
+
+    @staticmethod
+    def of(traj):
+        """The evaluator of ``traj``, or ``None`` unless it is a column ``PiecewisePolynomial``
+        whose coefficients pydrake exposes (and the compiled loops load)."""
+        from pydrake.trajectories import PiecewisePolynomial
+
+        if (not isinstance(traj, PiecewisePolynomial) or traj.cols() != 1
+                or traj.get_number_of_segments() < 1):
+            return None
+        kernels = _kernels()
+        coefficients = getattr(traj, "_polynomials", None)  # made on each access: once
+        if coefficients is None or kernels is None:
+            return None
+        return _Polynomials(traj.get_segment_times(), coefficients, kernels)
+
+    def __call__(self, x, orders: int) -> np.ndarray:
+        """Value and derivatives 1 .. orders - 1 at ``x`` (K,): shape (orders, K, rows)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty((orders, x.size, self.rows))
+        self.kernels[0](self.breaks, self.derivatives, x, min(orders, self.orders), out)
+        out[self.orders:] = 0.0  # above the degree
+        return out
+
+    def composed(self, u, du, lo, hi) -> np.ndarray:
+        """q, v, vdot, jerk and sgn h' of q(t) = h(u(t)), for this path h, from u(t) (K,) and
+        its first three derivatives ``du`` (3, K), h evaluated at u clipped to [lo, hi]:
+        out[0 .. 4] of an array (6, K, n) whose out[5] is left for the torque
+        (:class:`_Values`)."""
+        u = np.ascontiguousarray(u, dtype=float)
+        du = np.ascontiguousarray(du, dtype=float)
+        cube = du[0] ** 3  # numpy's power, with its rounding (the chain rule's u'^3)
+        out = np.empty((6, u.size, self.rows))
+        self.kernels[1](self.breaks, self.derivatives, u, du, cube, lo, hi, out)
+        return out
 
 
-def _composed(path, time_scaling, t, derivatives):
-    """q and its first three time derivatives of q(t) = h(u(t)) at times ``t`` (each (K, n)), u(t)
-    (K,) and dh/du (K, n); ``None`` when the path or the time scaling has no derivatives
-    (``derivatives`` None).
+def _segment(breaks, t):
+    """The segment of ``breaks`` that holds ``t`` (within them), found as Drake's
+    ``PiecewiseTrajectory::get_segment_index`` finds it: by bisection, a time on a break in
+    the segment that starts there, the end in the last segment."""
+    start, end = 0, breaks.size - 1
+    while end - start > 1:
+        mid = (start + end) // 2
+        if t < breaks[mid]:
+            end = mid
+        elif t > breaks[mid]:
+            start = mid
+        else:
+            return mid
+    return start
 
-    The returned trajectory is a ``PathParameterizedTrajectory`` of the path h(u) and the time
-    scaling u(t). Evaluating each of them once per derivative order and composing by the chain
-    rule gives the values of the trajectory's own derivatives (identical to rounding) at about
-    40 % of the cost (bundled m16ib, 4800 samples). ``derivatives``: the :class:`_Derivatives` of
-    the two, or None.
-    """
-    if derivatives is None:
-        return None
-    d = derivatives
-    u0, u1 = path.parameter_interval
-    u = np.asarray(time_scaling.vector_values(t))[0]
-    du1, du2, du3 = (np.asarray(x.vector_values(t))[0][:, None] for x in d.u[1:])
-    uc = np.clip(u, u0, u1)
-    h0, h1, h2, h3 = (_values(x, uc) for x in d.h)
-    v = h1 * du1
-    vdot = h2 * du1**2 + h1 * du2
-    jerk = h3 * du1**3 + 3.0 * h2 * du1 * du2 + h1 * du3
-    return h0, v, vdot, jerk, u, h1
+
+def _locate(breaks, t, power):
+    """(segment, dx) of ``t`` clamped to the breaks, dx the time since the segment's start; and
+    power[k] = pow(dx, k), k = 2 .. power.size - 1 (the C library's pow, as Drake's)."""
+    t = min(max(t, breaks[0]), breaks[breaks.size - 1])
+    seg = _nb_segment(breaks, t)
+    dx = t - breaks[seg]
+    for k in range(2, power.size):
+        power[k] = math.pow(dx, float(k))
+    return seg, dx
+
+
+def _term_sum(derivatives, m, seg, r, dx, power):
+    """The m-th derivative of row r of segment ``seg`` at dx, summed as
+    ``Polynomial::EvaluateUnivariate`` sums it: from 0, lowest power first, c, c dx or
+    c pow(dx, k)."""
+    value = 0.0
+    for k in range(m, derivatives.shape[3]):
+        c = derivatives[m, seg, r, k]
+        degree = k - m
+        if degree == 0:
+            value += c
+        elif degree == 1:
+            value += c * dx
+        else:
+            value += c * power[degree]
+    return value
+
+
+def _polynomial_values(breaks, derivatives, x, orders, out):
+    """out[m, i, r]: the m-th derivative (m < ``orders``) of row r of the piecewise polynomial
+    (``breaks`` (P + 1,), ``derivatives`` (M, P, rows, d + 1), see :class:`_Polynomials`) at
+    x[i]."""
+    power = np.empty(derivatives.shape[3])
+    for i in range(x.size):
+        seg, dx = _nb_locate(breaks, x[i], power)
+        for m in range(orders):
+            for r in range(derivatives.shape[2]):
+                out[m, i, r] = _nb_term_sum(derivatives, m, seg, r, dx, power)
+
+
+def _composed_values(breaks, derivatives, u, du, cube, lo, hi, out):
+    """The chain rule of q(t) = h(u(t)) at K samples: h and its first three derivatives (h:
+    ``breaks``, ``derivatives``) at u clipped to [lo, hi], with u' = du[0], u'' = du[1],
+    u''' = du[2] and ``cube`` = u'^3, into out[0 .. 4] = q, v = h' u', vdot = h'' u'^2 + h' u'',
+    jerk = h''' u'^3 + 3 h'' u' u'' + h' u''' and sgn h' (each (K, rows)), in the order of
+    operations of the numpy expressions they replace."""
+    power = np.empty(derivatives.shape[3])
+    for i in range(u.size):
+        seg, dx = _nb_locate(breaks, min(max(u[i], lo), hi), power)
+        d1, d2, d3, c3 = du[0, i], du[1, i], du[2, i], cube[i]
+        for r in range(derivatives.shape[2]):
+            h0 = _nb_term_sum(derivatives, 0, seg, r, dx, power)
+            h1 = _nb_term_sum(derivatives, 1, seg, r, dx, power)
+            h2 = _nb_term_sum(derivatives, 2, seg, r, dx, power)
+            h3 = _nb_term_sum(derivatives, 3, seg, r, dx, power)
+            out[0, i, r] = h0
+            out[1, i, r] = h1 * d1
+            out[2, i, r] = h2 * (d1 * d1) + h1 * d2
+            out[3, i, r] = h3 * c3 + 3.0 * h2 * d1 * d2 + h1 * d3
+            out[4, i, r] = 1.0 if h1 > 0.0 else (-1.0 if h1 < 0.0 else (0.0 if h1 == 0.0 else h1))
+
+
+def _reversal_brackets(u_breaks, u_derivatives, h_breaks, h_derivatives, lo, hi, joint, side,
+                       u0, u1, steps):
+    """Shrink the brackets [lo[j], hi[j]] (in place) around a reversal of joint ``joint[j]`` by
+    ``steps`` halvings: where sgn h'_joint(u(mid)) (u clipped to [u0, u1]) is still ``side[j]``
+    the reversal lies after mid (:func:`_bisect`, one compiled loop instead of two evaluations
+    per halving)."""
+    pu = np.empty(u_derivatives.shape[3])
+    ph = np.empty(h_derivatives.shape[3])
+    for j in range(lo.size):
+        a, b = lo[j], hi[j]
+        for _ in range(steps):
+            mid = 0.5 * (a + b)
+            seg, dx = _nb_locate(u_breaks, mid, pu)
+            u = _nb_term_sum(u_derivatives, 0, seg, 0, dx, pu)
+            seg, dx = _nb_locate(h_breaks, min(max(u, u0), u1), ph)
+            slope = _nb_term_sum(h_derivatives, 1, seg, joint[j], dx, ph)
+            sign = 1.0 if slope > 0.0 else (-1.0 if slope < 0.0 else 0.0)
+            if sign == side[j]:
+                a = mid
+            else:
+                b = mid
+        lo[j], hi[j] = a, b
+
+
+def _interleave(a, b, at, out):
+    """out[f]: a[f] (K, n) with the rows of b[f] (E, n) inserted before the rows ``at``
+    (non-decreasing), for every f (``np.insert(a, at, b, axis=1)``)."""
+    K, E = a.shape[1], b.shape[1]
+    i = 0
+    for j in range(E + 1):
+        stop = at[j] if j < E else K
+        for f in range(a.shape[0]):
+            for k in range(i, stop):
+                for c in range(a.shape[2]):
+                    out[f, k + j, c] = a[f, k, c]
+            if j < E:
+                for c in range(a.shape[2]):
+                    out[f, stop + j, c] = b[f, j, c]
+        i = stop
+
+
+# The helpers the compiled loops call: plain Python until :func:`_kernels` compiles them.
+_nb_segment, _nb_locate, _nb_term_sum = _segment, _locate, _term_sum
+_KERNELS = []
+
+
+def _kernels():
+    """(:func:`_polynomial_values`, :func:`_composed_values`, :func:`_reversal_brackets`,
+    :func:`_interleave`) compiled by Numba, each with one signature, cached like
+    :mod:`drake_topt._rnea_kernel` (next to this file or in Numba's user cache): compiled once
+    after installing (2-3 s), then loaded once per process (about 20 ms once Numba runs,
+    as it does for the coefficients); ``None`` where Numba is not available."""
+    global _nb_segment, _nb_locate, _nb_term_sum
+    if not _KERNELS:
+        try:
+            from numba import njit, types
+        except ImportError:  # pragma: no cover - numba is a dependency
+            _KERNELS.append(None)
+            return None
+        f8, i8 = types.float64, types.int64
+        # inputs read-only (a writable array is taken as it is, a read-only one is accepted)
+        vector, integers = types.Array(f8, 1, "C", readonly=True), types.Array(i8, 1, "C",
+                                                                               readonly=True)
+        coefficients = types.Array(f8, 4, "C", readonly=True)
+        rows, stacked = types.Array(f8, 2, "C", readonly=True), types.Array(f8, 3, "C",
+                                                                            readonly=True)
+        samples = f8[:, :, ::1]
+        jit = dict(cache=True, error_model="numpy")
+        # compiled into the loops that call them (not loaded of their own)
+        _nb_segment, _nb_locate, _nb_term_sum = (njit(error_model="numpy")(f)
+                                                 for f in (_segment, _locate, _term_sum))
+        _KERNELS.append((
+            njit(types.void(vector, coefficients, vector, i8, samples),
+                 **jit)(_polynomial_values),
+            njit(types.void(vector, coefficients, vector, rows, vector, f8, f8, samples),
+                 **jit)(_composed_values),
+            njit(types.void(vector, coefficients, vector, coefficients, f8[::1], f8[::1],
+                            integers, vector, f8, f8, i8), **jit)(_reversal_brackets),
+            njit(types.void(stacked, stacked, integers, samples), **jit)(_interleave)))
+    return _KERNELS[0]
+
+
+class _DrakeValues:
+    """A ``Trajectory`` and its derivatives evaluated by Drake (``vector_values``), each
+    derivative made once, on first use (``derivatives``: the first ones, if already made)."""
+
+    def __init__(self, traj, derivatives=()):
+        self.traj, self.derivatives = traj, list(derivatives)
+
+    def __call__(self, x, orders: int) -> list:
+        """Value and derivatives 1 .. orders - 1 at ``x`` (K,), each (K, rows)."""
+        while len(self.derivatives) < orders - 1:
+            self.derivatives.append(self.traj.MakeDerivative(len(self.derivatives) + 1))
+        x = np.asarray(x, float)
+        return [_values(self.traj, x)] + [_values(d, x) for d in self.derivatives[:orders - 1]]
+
+
+_PATHS = weakref.WeakKeyDictionary()
+
+
+def _path_values(path):
+    """The evaluator of h(u) and its derivatives, made once per path (kept while the path
+    lives): :class:`_Polynomials` of a ``PiecewisePolynomial``, else :class:`_DrakeValues`
+    starting from the derivatives the path already holds."""
+    traj = path.trajectory
+    cached = _PATHS.get(path)
+    if cached is not None and cached[0] is traj:
+        return cached[1]
+    values = _Polynomials.of(traj)
+    if values is None:
+        made = [getattr(path, "_d1", None), getattr(path, "_d2", None)]  # JointPath's h', h''
+        values = _DrakeValues(traj, made if all(d is not None for d in made) else ())
+    try:
+        _PATHS[path] = (traj, values)
+    except TypeError:  # not weakly referenceable: made again next time
+        pass
+    return values
+
+
+class _Values(tuple):
+    """(q, v, vdot, jerk, s, sgn h') of the motion at K times, the (K, n) fields views of
+    ``stack`` (6, K, n): q, v, vdot, jerk, sign and a slot for the torque (filled by
+    :meth:`MotionEvaluator.motion`), so that sets of samples merge in one copy."""
+
+    def __new__(cls, stack, s):
+        self = super().__new__(cls, (stack[0], stack[1], stack[2], stack[3], s, stack[4]))
+        self.stack = stack
+        return self
+
+
+def _insert_rows(a, b, at):
+    """``np.insert(a, at, b, axis=1)`` for stacks a (F, K, n) and b (F, E, n) of samples (``at``
+    non-decreasing), by the compiled :func:`_interleave` where it loads."""
+    kernels = _kernels()
+    if kernels is None:
+        return np.insert(a, at, b, axis=1)
+    out = np.empty((a.shape[0], a.shape[1] + b.shape[1], a.shape[2]))
+    kernels[3](a, b, np.ascontiguousarray(at, dtype=np.int64), out)
+    return out
+
+
+def _inserted(values, added, at):
+    """``values`` (the evaluator's tuple of (K, ...) arrays or None) with ``added`` (E, ...)
+    inserted before the indices ``at`` (non-decreasing), as ``np.insert``; one copy of the
+    fields held in a stack (:class:`_Values`)."""
+    stack, more = getattr(values, "stack", None), getattr(added, "stack", None)
+    if stack is not None and more is not None:
+        return _Values(_insert_rows(stack, more, at), np.insert(values[4], at, added[4]))
+    return tuple(None if a is None else np.insert(a, at, b, axis=0) for a, b in zip(values, added))
 
 
 class MotionEvaluator:
     """The returned motion q(t) = h(u(t)) at any times: (q, v, vdot, jerk, s, sgn h'(s)), each
     (K, n) but s (K,); jerk is ``None`` where the path or the time scaling has no derivatives.
 
-    Where both have derivatives the values are composed from them by the chain rule
-    (:func:`_composed`; checked against ``trajectory`` at five times), else the trajectory's own
-    derivatives are evaluated. The sign is the direction of motion along the path: sgn(q') while
-    moving, and its one-sided limit at a start or end at rest, where Coulomb friction acts as the
-    motion begins.
+    Where both have derivatives the values are composed from them by the chain rule (checked
+    against ``trajectory`` at five times): u(t) and its first three derivatives, then h and its
+    derivatives at u. A ``PiecewisePolynomial`` (the time scaling, a joint spline) is evaluated
+    from its coefficients by compiled loops in Drake's own operations (:class:`_Polynomials`:
+    bitwise what Drake's evaluation of its derivatives and the chain rule in numpy give), the
+    path's made once per path; another trajectory through Drake, each derivative made once
+    (:class:`_DrakeValues`). Otherwise the trajectory's own derivatives are evaluated. The sign
+    is the direction of motion along the path: sgn(q') while moving, and its one-sided limit at
+    a start or end at rest, where Coulomb friction acts as the motion begins.
     """
 
     def __init__(self, trajectory, time_scaling, path):
         self.trajectory, self.time_scaling, self.path = trajectory, time_scaling, path
         self.u0, self.u1 = path.parameter_interval
-        self.derivatives = (_Derivatives(path, time_scaling) if path.trajectory.has_derivative()
-                            and time_scaling.has_derivative() else None)
-        if self.derivatives is not None:  # the composition must be the trajectory given
+        self._u = _Polynomials.of(time_scaling) or _DrakeValues(time_scaling)
+        self.composed = bool(path.trajectory.has_derivative() and time_scaling.has_derivative())
+        self._h = _path_values(path) if self.composed else None
+        if self.composed:  # the composition must be the trajectory given
             probe = np.linspace(trajectory.start_time(), trajectory.end_time(), 5)
-            q = _composed(path, time_scaling, probe, self.derivatives)[0]
+            q = self._h(np.clip(self.u(probe), self.u0, self.u1), 1)[0]
             if not np.allclose(q, _values(trajectory, probe), rtol=1e-9, atol=1e-9):
-                self.derivatives = None
+                self.composed = False
         self._rates = None
+
+    def u(self, t):
+        """u(t), (K,)."""
+        return self._u(t, 1)[0][:, 0]
+
+    def u_and_rate(self, t):
+        """u(t) and u'(t), each (K,)."""
+        u, du = self._u(t, 2)
+        return u[:, 0], du[:, 0]
+
+    def reversal_brackets(self, lo, hi, joint, side):
+        """The brackets [lo, hi] (times, (R,)) around a reversal of joint ``joint`` (R,), where
+        h'_joint changes from the sign ``side`` (R,), shrunk by :data:`_BISECTION_STEPS`
+        halvings: (lo, hi)."""
+        if isinstance(self._u, _Polynomials) and isinstance(self._h, _Polynomials):
+            lo, hi = np.array(lo, float), np.array(hi, float)
+            self._u.kernels[2](self._u.breaks, self._u.derivatives, self._h.breaks,
+                               self._h.derivatives, lo, hi,
+                               np.ascontiguousarray(joint, dtype=np.int64),
+                               np.ascontiguousarray(side, dtype=float), self.u0, self.u1,
+                               _BISECTION_STEPS)
+            return lo, hi
+        rows = np.arange(len(joint))
+
+        def before(mid):  # h'_i at mid still has the sign it has at the bracket's start
+            um = np.clip(self.u(mid), self.u0, self.u1)
+            if self.composed:
+                slope = self._h(um, 2)[1]
+            else:
+                slope = self.path.evaluate((um - self.u0) / (self.u1 - self.u0)).dh
+            return np.sign(slope[rows, joint]) == side
+
+        return _bisect(before, lo, hi)
 
     def __call__(self, t):
         t = np.asarray(t, float)
-        if self.derivatives is not None:
-            q, v, vdot, jerk, u, dh_du = _composed(self.path, self.time_scaling, t,
-                                                   self.derivatives)
-            return q, v, vdot, jerk, (u - self.u0) / (self.u1 - self.u0), np.sign(dh_du)
+        if self.composed:
+            ut = np.asarray(self._u(t, 4))  # (4, K, 1)
+            if isinstance(self._h, _Polynomials):
+                u = ut[0, :, 0]
+                stack = self._h.composed(u, ut[1:, :, 0], self.u0, self.u1)
+                return _Values(stack, (u - self.u0) / (self.u1 - self.u0))
+            u, du1, du2, du3 = ut
+            u = u[:, 0]
+            h0, h1, h2, h3 = self._h(np.clip(u, self.u0, self.u1), 4)
+            v = h1 * du1
+            vdot = h2 * du1**2 + h1 * du2
+            jerk = h3 * du1**3 + 3.0 * h2 * du1 * du2 + h1 * du3
+            return h0, v, vdot, jerk, (u - self.u0) / (self.u1 - self.u0), np.sign(h1)
         if self._rates is None:
             self._rates = [self.trajectory.MakeDerivative(k) for k in (1, 2)]
-        s = (_values(self.time_scaling, t)[:, 0] - self.u0) / (self.u1 - self.u0)
+        s = (self.u(t) - self.u0) / (self.u1 - self.u0)
         return (_values(self.trajectory, t), _values(self._rates[0], t),
                 _values(self._rates[1], t), None, s,
                 np.sign(self.path.evaluate(np.clip(s, 0.0, 1.0)).dh))
@@ -127,8 +442,14 @@ class MotionEvaluator:
     def motion(self, robot, t, values=None, t_grid=None) -> DenseMotion:
         """The :class:`DenseMotion` at ``t`` (``values``: this evaluator's values there, if
         known), with the torque (1); ``grid_index`` locates ``t_grid`` (empty without it)."""
-        q, v, vdot, jerk, s, sign = self(t) if values is None else values
+        values = self(t) if values is None else values
+        q, v, vdot, jerk, s, sign = values
         tau = inverse_dynamics(robot, q, v, vdot, friction=True, coulomb_sign=sign)
+        stack = getattr(values, "stack", None)
+        if stack is not None:  # beside the other fields, for merging samples in one copy
+            values.stack = None  # one motion per stack: a second gets its torque of its own
+            stack[5] = tau
+            tau = stack[5]
         grid_index = (np.zeros(0, dtype=int) if t_grid is None
                       else np.searchsorted(t, t_grid))
         return DenseMotion(np.asarray(t, float), s, q, v, vdot, tau, sign, grid_index, jerk)
@@ -206,8 +527,29 @@ def _new_times(t, extra, *, index: bool = False):
     return order if index else extra[order]
 
 
+def _stack_of(motion: DenseMotion):
+    """The (6, K, n) array whose views are ``motion``'s q, v, vdot, jerk, sign and tau (see
+    :class:`_Values`), or None."""
+    stack = motion.q.base
+    if (stack is None or stack.ndim != 3 or stack.shape[:2] != (6, motion.t.size)
+            or any(getattr(x, "base", None) is not stack
+                   for x in (motion.v, motion.vdot, motion.jerk, motion.coulomb_sign,
+                             motion.tau))):
+        return None
+    return stack
+
+
 def _merge(motion: DenseMotion, added: DenseMotion, t_grid) -> DenseMotion:
-    """The samples of both motions in time order."""
+    """The samples of both motions in time order (``added``'s times sorted and none of them one
+    of ``motion``'s, as :func:`_search_maxima` gives them)."""
+    stack, more = _stack_of(motion), _stack_of(added)
+    if stack is not None and more is not None:  # one copy of the stacked fields
+        at = np.searchsorted(motion.t, added.t)
+        t = np.insert(motion.t, at, added.t)
+        s = np.insert(motion.s, at, added.s)
+        x = _insert_rows(stack, more, at)
+        return DenseMotion(t, s, x[0], x[1], x[2], x[5], x[4], np.searchsorted(t, t_grid),
+                           x[3])
     order = np.argsort(np.concatenate([motion.t, added.t]), kind="stable")
     fields = {}
     for f in ("t", "s", "q", "v", "vdot", "tau", "coulomb_sign", "jerk"):
@@ -237,15 +579,16 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
     t = sample_times(t_grid, per_segment=per_segment, control_period=control_period,
                      law_breaks=(time_scaling.get_segment_times()
                                  if hasattr(time_scaling, "get_segment_times") else None))
+    # One evaluation of the motion at all the regular samples (per segment, the controller's
+    # rate, graded), one at the path's events they locate, inserted in time order.
     values = ev(t)
-    extra, forced = _path_event_times(path, time_scaling, t, values[4], values[5], ev.derivatives)
+    extra, forced = _path_event_times(ev, t, values[4], values[5])
     if extra.size:
         added = ev(extra)
-        added = added[:5] + (np.where(forced != 0, forced, added[5]),)
-        order = np.argsort(np.concatenate([t, extra]), kind="stable")
-        t = np.concatenate([t, extra])[order]
-        values = tuple(None if a is None else np.concatenate([a, b])[order]
-                       for a, b in zip(values, added))
+        added[5][...] = np.where(forced != 0, forced, added[5])
+        at = np.searchsorted(t, extra)  # extra: sorted, none on a regular sample
+        t = np.insert(t, at, extra)
+        values = _inserted(values, added, at)
     motion = ev.motion(robot, t, values, t_grid)
     found = _search_maxima(ev, robot, motion, families)
     return motion if found is None else _merge(motion, found, t_grid)
@@ -344,36 +687,35 @@ def _bisect(before, lo, hi):
     return lo, hi
 
 
-def _solve_time(time_scaling, du, target, lo, hi, u_lo, u_hi):
+def _solve_time(ev, target, lo, hi, u_lo, u_hi):
     """Times in [lo, hi] where the non-decreasing u(t) reaches ``target`` (u(lo) = u_lo <= target
-    <= u_hi = u(hi); ``du`` its derivative u'(t)): Newton's method from the linear interpolation,
-    kept inside the bracket; where it has not converged to 1e-12 of the bracket after 4 steps
-    (e.g. where u' vanishes, at a rest end), bisection."""
+    <= u_hi = u(hi); ``ev`` the :class:`MotionEvaluator` whose u(t) it is): Newton's method from
+    the linear interpolation, kept inside the bracket; where it has not converged to 1e-12 of
+    the bracket after 4 steps (e.g. where u' vanishes, at a rest end), bisection."""
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(u_hi > u_lo, lo + (hi - lo) * (target - u_lo) / (u_hi - u_lo), 0.5 * (lo + hi))
     for _ in range(4):
-        f = np.asarray(time_scaling.vector_values(x))[0] - target
-        d = np.asarray(du.vector_values(x))[0]
+        u, d = ev.u_and_rate(x)
+        f = u - target
         with np.errstate(divide="ignore", invalid="ignore"):
             x = np.clip(np.where(d > 0, x - f / d, x), lo, hi)
-    f = np.asarray(time_scaling.vector_values(x))[0] - target
+    f = ev.u(x) - target
     bad = np.abs(f) > 1e-12 * np.maximum(np.abs(u_hi - u_lo), 1e-300)
     if np.any(bad):
         tb = target[bad]
-        a, b = _bisect(lambda m: np.asarray(time_scaling.vector_values(m))[0] < tb, lo[bad],
-                       hi[bad])
+        a, b = _bisect(lambda m: ev.u(m) < tb, lo[bad], hi[bad])
         x[bad] = 0.5 * (a + b)
     return x
 
 
-def _path_event_times(path, time_scaling, t, s, sign, d):
+def _path_event_times(ev, t, s, sign):
     """Times of the path's breaks and of both sides of every Coulomb reversal (see
     :func:`sample_motion`) between the regular samples ``t`` (increasing; ``s`` and ``sign`` the
     path position and sgn h' there), leaving out any within 1e-12 of the motion's duration of a
     regular sample or of each other: (times (E,) sorted, signs (E, n)), the signs the Coulomb
-    term takes at those samples where h' rounds to 0 there (0: none). ``d``: the
-    :class:`_Derivatives` of the path and the time scaling, or None (they have no
-    derivatives)."""
+    term takes at those samples where h' rounds to 0 there (0: none). ``ev``: the motion's
+    :class:`MotionEvaluator`."""
+    path = ev.path
     u0, u1 = path.parameter_interval
     u = u0 + s * (u1 - u0)
     extra = []
@@ -384,19 +726,10 @@ def _path_event_times(path, time_scaling, t, s, sign, d):
         k = np.clip(np.searchsorted(u, ub), 1, t.size - 1)
         inside = (ub > u[0]) & (ub < u[-1])
         lo, hi, ub = t[k[inside] - 1], t[k[inside]], ub[inside]
-        du = d.u[1] if d is not None else time_scaling.MakeDerivative(1)
-        extra.append(_solve_time(time_scaling, du, ub, lo, hi, u[k[inside] - 1], u[k[inside]]))
+        extra.append(_solve_time(ev, ub, lo, hi, u[k[inside] - 1], u[k[inside]]))
     k, joint = np.nonzero(sign[:-1] * sign[1:] < 0)
     if k.size:  # a reversal between two samples: locate it
-        def before(mid):  # h'_i at mid still has the sign it has at t[k]
-            um = np.clip(np.asarray(time_scaling.vector_values(mid))[0], u0, u1)
-            if d is not None:
-                dm = np.asarray(d.h[1].vector_values(um))[joint, np.arange(k.size)]
-            else:
-                dm = path.evaluate((um - u0) / (u1 - u0)).dh[np.arange(k.size), joint]
-            return np.sign(dm) == sign[k, joint]
-
-        lo, hi = _bisect(before, t[k], t[k + 1])
+        lo, hi = ev.reversal_brackets(t[k], t[k + 1], joint, sign[k, joint])
         width = REVERSAL_OFFSET * (t[k + 1] - t[k])
         extra += [np.maximum(lo - width, t[k]), np.minimum(hi + width, t[k + 1])]
     # A reversal on a sample (h'_i exactly 0 there, e.g. a spline's slope at a peak waypoint):
@@ -406,8 +739,11 @@ def _path_event_times(path, time_scaling, t, s, sign, d):
     # to 0 or to the wrong sign: those samples take the side's sign from the neighbouring one.
     zero = sign == 0
     zero[[0, -1]] = False
-    left = np.flatnonzero(np.any(zero[1:-1] & (sign[:-2] != 0), axis=1)) + 1
-    right = np.flatnonzero(np.any(zero[1:-1] & (sign[2:] != 0), axis=1)) + 1
+    if not zero.any():
+        left = right = np.zeros(0, dtype=np.intp)
+    else:
+        left = np.flatnonzero(np.any(zero[1:-1] & (sign[:-2] != 0), axis=1)) + 1
+        right = np.flatnonzero(np.any(zero[1:-1] & (sign[2:] != 0), axis=1)) + 1
     n = sign.shape[1]
     forced = [np.zeros((e.size, n)) for e in extra]
     forced += [np.where(zero[left], sign[left - 1], 0.0),
