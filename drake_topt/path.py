@@ -69,6 +69,85 @@ def _frozen(a) -> np.ndarray:
     return a
 
 
+class _PiecewiseValues:
+    """h(u) and its derivatives of a column ``PiecewisePolynomial``, evaluated in numpy from its
+    coefficients exactly as Drake evaluates them (bit for bit: a plan is the same either way):
+    the argument clamped to [start, end], the segment that starts at or before it (the last one
+    at the end), and that segment's polynomial at x = u - (segment start) as the sum of
+    c_k pow(x, k) in increasing k (C's ``pow``, as ``np.float_power`` calls it); the m-th
+    derivative's coefficients are c_k k (k - 1) ..., multiplied in that order (Drake's
+    ``Polynomial::Derivative``). h, h', h'' at 1200 points take about 0.5 ms, against about
+    1.1 ms for the three ``vector_values`` calls (m16ib default path, 299 segments).
+
+    Attributes:
+        breaks: shape (S + 1,), the segment times.
+        coefficients: per derivative order m = 0 .. d (the pieces' largest degree), shape
+            (S, rows, d + 1 - m): the coefficient of x^k of each segment and row.
+    """
+
+    def __init__(self, pp):
+        self.breaks = np.asarray(pp.get_segment_times(), float)
+        c = self._coefficients(pp)
+        self.coefficients = [c]
+        while c.shape[-1] > 1:
+            c = (c * np.arange(c.shape[-1], dtype=float))[..., 1:]
+            self.coefficients.append(c)
+        # the same per power: (d + 1 - m) arrays (S, rows), contiguous, for cheap gathers
+        self._by_power = [[np.ascontiguousarray(c[:, :, k]) for k in range(c.shape[2])]
+                          for c in self.coefficients]
+        self._last = self.breaks.size - 2
+
+    @staticmethod
+    def _coefficients(pp) -> np.ndarray:
+        """(S, rows, d + 1): pydrake's coefficient array when it has one (about 0.4 ms for 300
+        segments of 6 rows), else one ``GetCoefficients`` per polynomial (about 3 ms)."""
+        S, rows = pp.get_number_of_segments(), pp.rows()
+        try:
+            c = np.asarray(pp._polynomials, float)  # (S, rows, cols, d + 1)
+            if c.ndim == 4 and c.shape[:3] == (S, rows, 1):
+                return np.ascontiguousarray(c[:, :, 0, :])
+        except (AttributeError, TypeError, ValueError):
+            pass
+        polys = [[np.asarray(pp.getPolynomial(i, r, 0).GetCoefficients(), float)
+                  for r in range(rows)] for i in range(S)]
+        width = max(1, max(p.size for row in polys for p in row))
+        out = np.zeros((S, rows, width))
+        for i, row in enumerate(polys):
+            for r, p in enumerate(row):
+                out[i, r, :p.size] = p
+        return out
+
+    def __call__(self, u, orders) -> list:
+        """The derivatives of the given ``orders`` with respect to u at ``u`` (K,), each of
+        shape (K, rows)."""
+        brk = self.breaks
+        u = np.clip(np.asarray(u, float), brk[0], brk[-1])
+        seg = np.searchsorted(brk, u, side="right") - 1
+        np.clip(seg, 0, self._last, out=seg)
+        x = u - brk[seg]
+        powers = {1: x}
+        out = []
+        for order in orders:
+            if order >= len(self._by_power):
+                out.append(np.zeros((u.size, self.coefficients[0].shape[1])))
+                continue
+            c = self._by_power[order]
+            value = 0.0 + c[0][seg]  # Drake's sum starts from 0
+            for k in range(1, len(c)):
+                if k not in powers:
+                    powers[k] = _power(x, k)
+                value += c[k][seg] * powers[k][:, None]
+            out.append(value)
+        return out
+
+
+def _power(x: np.ndarray, k: int) -> np.ndarray:
+    """x^k as C's ``pow`` rounds it (Drake's polynomials use it for k >= 2): ``float_power``
+    calls it (numpy's ``power``, and even x * x against ``pow(x, 2)``, can differ in the last
+    bit)."""
+    return x if k == 1 else np.float_power(x, float(k))
+
+
 class PathSamples:
     """h, h', h'' of a path on a grid of s.
 
@@ -125,6 +204,8 @@ class JointPath:
         # set by from_waypoints (None for a path made from a trajectory)
         self._waypoints = self._waypoint_s = self._interpolation = self._end_slopes = None
         self._pp_derivatives = None  # h, h', h'', ... of a PiecewisePolynomial (by _check_c1)
+        self._pp_values = None  # its numpy evaluator (_PiecewiseValues), made on first use
+        self._extremes = None  # position_extremes(), made on first use
         if isinstance(trajectory, PiecewisePolynomial):
             self._curvature_breaks = self._check_c1(trajectory)
 
@@ -312,11 +393,16 @@ class JointPath:
             raise ValueError("s must be a 1-D array of values in [0, 1]")
         u = self.to_parameter(s)
         L = self._u1 - self._u0
-        h = self._values(self._traj, u)
-        if self._d1 is not None:
+        values = self._numpy_values()
+        if values is not None:  # a PiecewisePolynomial: numpy, as Drake evaluates it
+            h, dh, ddh = values(u, (0, 1, 2))
+            dh, ddh = dh * L, ddh * L**2
+        elif self._d1 is not None:
+            h = self._values(self._traj, u)
             dh = self._values(self._d1, u) * L
             ddh = self._values(self._d2, u) * L**2
         else:
+            h = self._values(self._traj, u)
             dh = np.array([self._traj.EvalDerivative(x, 1)[:, 0] for x in u]) * L
             ddh = np.array([self._traj.EvalDerivative(x, 2)[:, 0] for x in u]) * L**2
         for name, arr in (("h", h), ("h'", dh), ("h''", ddh)):
@@ -326,6 +412,47 @@ class JointPath:
                 j = int(np.flatnonzero(~np.isfinite(arr[k]))[0])
                 raise ValueError(f"the path's {name} is not finite at s = {s[k]:.6g} (joint index {j})")
         return PathSamples(s, h, dh, ddh)
+
+    def _numpy_values(self):
+        """The numpy evaluator of a ``PiecewisePolynomial`` path (made once), else ``None``."""
+        if self._pp_derivatives is None:
+            return None
+        if self._pp_values is None:
+            self._pp_values = _PiecewiseValues(self._traj)
+        return self._pp_values
+
+    def position_extremes(self):
+        """The exact extremes of every joint on every piece of a ``PiecewisePolynomial`` path of
+        degree 3 or less: ``(s_min, h_min, s_max, h_max)``, each of shape (S, n), the path
+        positions and values of each piece's smallest and largest h (at an end of the piece or
+        where h' = 0 inside it; made once, read-only); ``None`` for other trajectories."""
+        if self._extremes is not None:
+            return self._extremes
+        values = self._numpy_values()
+        if values is None or values.coefficients[0].shape[2] > 4:
+            return None
+        brk = values.breaks
+        c = values.coefficients[0]
+        if c.shape[2] < 4:
+            c = np.concatenate([c, np.zeros(c.shape[:2] + (4 - c.shape[2],))], axis=2)
+        S, n = c.shape[:2]
+        width = np.diff(brk)[:, None]
+        # candidates: both ends of the piece and the roots of h' = c1 + 2 c2 x + 3 c3 x^2 in it
+        p, q, r = 3.0 * c[:, :, 3], 2.0 * c[:, :, 2], c[:, :, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = np.sqrt(np.maximum(q * q - 4.0 * p * r, 0.0))
+            sq = -0.5 * (q + np.where(q >= 0.0, disc, -disc))  # the stable quadratic formula
+            x1 = np.where(p != 0.0, sq / p, np.where(q != 0.0, -r / q, np.nan))
+            x2 = np.where(p != 0.0, r / sq, np.nan)
+        x = np.stack([np.zeros((S, n)), np.broadcast_to(width, (S, n)), x1, x2], axis=-1)
+        x = np.where((x >= 0.0) & (x <= width[:, :, None]), x, 0.0)  # outside the piece: an end
+        h = c[:, :, :1] + x * (c[:, :, 1:2] + x * (c[:, :, 2:3] + x * c[:, :, 3:4]))
+        u = brk[:-1, None, None] + x
+        s = (u - self._u0) / (self._u1 - self._u0)
+        lo, hi = np.argmin(h, axis=-1)[..., None], np.argmax(h, axis=-1)[..., None]
+        take = lambda a, i: np.take_along_axis(a, i, axis=-1)[..., 0]  # noqa: E731
+        self._extremes = tuple(_frozen(take(a, i)) for a, i in ((s, lo), (h, lo), (s, hi), (h, hi)))
+        return self._extremes
 
     @staticmethod
     def _values(traj, u) -> np.ndarray:

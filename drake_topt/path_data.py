@@ -76,30 +76,42 @@ def path_data(problem, grid: Grid) -> PathData:
 
 
 def _check_position_limits(robot, path, grid) -> None:
-    """The path must stay within the joint position limits (rad), between grid points too: it is
-    checked at 8 points per grid segment (at least 4001 in all) and at every break of the path
-    (a spline can overshoot its waypoints between them). For a path from
-    :meth:`~drake_topt.path.JointPath.from_waypoints` the message says whether a waypoint is
-    outside the limits or the interpolant swings past one between two waypoints inside them (and
-    the remedy)."""
-    N = grid.s.size
-    breaks = path.breaks()
-    s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(8 * (N - 1), 4000) + 1),
-                                  [] if breaks is None else breaks]))
-    h = np.asarray(path.trajectory.vector_values(path.to_parameter(s))).T
+    """The path must stay within the joint position limits (rad), between grid points too (a
+    spline can overshoot its waypoints between them). A piecewise-cubic path is checked exactly,
+    on every piece's extremes (:meth:`~drake_topt.path.JointPath.position_extremes`, made once
+    per path); any other at 8 points per grid segment (at least 4001 in all) and at every break.
+    For a path from :meth:`~drake_topt.path.JointPath.from_waypoints` the message says whether a
+    waypoint is outside the limits or the interpolant swings past one between two waypoints
+    inside them (and the remedy)."""
+    lower, upper = robot.position_lower, robot.position_upper
     # a path that ends exactly on a limit evaluates a few ulps beyond it
-    slack = 1e-12 * np.maximum(1.0, np.maximum(np.abs(robot.position_lower),
-                                               np.abs(robot.position_upper)))
-    low = h < robot.position_lower - slack
-    high = h > robot.position_upper + slack
+    slack = 1e-12 * np.maximum(1.0, np.maximum(np.abs(lower), np.abs(upper)))
+    extremes = path.position_extremes()
+    if extremes is not None:
+        s_min, h_min, s_max, h_max = extremes
+        # the candidates: each joint's smallest and largest value over the path, and where
+        k_lo, k_hi, cols = np.argmin(h_min, axis=0), np.argmax(h_max, axis=0), np.arange(lower.size)
+        s_lo, q_lo = s_min[k_lo, cols], h_min[k_lo, cols]
+        s_hi, q_hi = s_max[k_hi, cols], h_max[k_hi, cols]
+    else:
+        N = grid.s.size
+        breaks = path.breaks()
+        s = np.unique(np.concatenate([grid.s, np.linspace(0.0, 1.0, max(8 * (N - 1), 4000) + 1),
+                                      [] if breaks is None else breaks]))
+        h = np.asarray(path.trajectory.vector_values(path.to_parameter(s))).T
+        k_lo, k_hi = np.argmin(h, axis=0), np.argmax(h, axis=0)
+        cols = np.arange(h.shape[1])
+        s_lo, q_lo, s_hi, q_hi = s[k_lo], h[k_lo, cols], s[k_hi], h[k_hi, cols]
+    low, high = q_lo < lower - slack, q_hi > upper + slack
     if np.any(low | high):
-        excess = np.maximum(robot.position_lower - h, h - robot.position_upper)
-        k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
-        bound = robot.position_lower[i] if low[k, i] else robot.position_upper[i]
+        excess = np.where(low, lower - q_lo, -np.inf), np.where(high, q_hi - upper, -np.inf)
+        side, i = np.unravel_index(int(np.argmax(np.stack(excess))), (2, lower.size))
+        s_out, q, bound = ((s_lo[i], q_lo[i], lower[i]) if side == 0 else
+                           (s_hi[i], q_hi[i], upper[i]))
         message = (f"the path leaves the position limits of joint {robot.joint_names[i]!r} "
-                   f"at s = {s[k]:.6g}: q = {h[k, i]:.6g} rad, limit {bound:.6g} rad")
+                   f"at s = {s_out:.6g}: q = {q:.6g} rad, limit {bound:.6g} rad")
         if path.waypoints is not None:
-            message += _waypoint_diagnosis(robot, path, s[k], i, slack)
+            message += _waypoint_diagnosis(robot, path, s_out, i, slack)
         raise ValueError(message)
 
 

@@ -169,9 +169,12 @@ def transcribe(problem: Problem, data: PathData, *, bound: float | None = None,
     with ``time_optimal``, as the time-optimal problem of the same limits."""
     opts = problem.options
     stationary, free_start, free_end = free_ends(problem, data)
-    tp = TranscriptionProgram(data.grid, s_dot_start=problem.s_dot_start,
-                              s_dot_end=problem.s_dot_end, stationary=stationary,
-                              free_start=free_start, free_end=free_end)
+    # The collocation, the boundary, the time slacks and the s'' regularization: the same for
+    # every program of this grid (built once, then copied: TranscriptionProgram.start).
+    tp = TranscriptionProgram.start(
+        data.grid, s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
+        stationary=stationary, free_start=free_start, free_end=free_end,
+        time_slacks=opts.objective != "paper", regularization=opts.s_ddot_regularization)
     for fam in problem.families:
         fam.check_boundary_speeds(data)
     # The objective first: families may use its time slacks (the torque rate does).
@@ -187,7 +190,6 @@ def transcribe(problem: Problem, data: PathData, *, bound: float | None = None,
         JerkPenalty(problem.robot, 1.0, jerk_normalization(problem)).add_to(tp, data)
     for fam in problem.families:
         fam.add_to(tp, data)
-    tp.add_s_ddot_regularization(opts.s_ddot_regularization)
     # Now that the speed limits and the cones c^2 <= b are known, the pointwise rows leave out the
     # sides that the other rows of their point imply (the feasible set is unchanged).
     tp.finalize()

@@ -187,19 +187,19 @@ class TorqueLimits(ConstraintFamily):
             hi.append((gm - moff).ravel())
             rows += (N - 1) * n
             mid = (ma, mb, mc)
-            for j, resting_end in ((0, tp.rest_start), (N - 2, tp.rest_end)):
-                if not resting_end:
-                    continue
-                for dist in REST_ROW_DISTANCES:
-                    theta = dist if j == 0 else 1.0 - dist
-                    coef = lambda x: lerp(x, j, theta)  # noqa: E731
-                    r = rows + np.arange(n)
-                    entries += segment_entries(tp, r, j, theta, coef(ca), coef(cb), None)
-                    other, w = _rest_end_c(j, theta)
-                    entries.append((r, np.full(n, tp.col(tp.C, int(other))), w * coef(cc)))
-                    lo.append(-gm[j] - coef(offset))
-                    hi.append(gm[j] - coef(offset))
-                    rows += n
+            ends = [j for j, resting in ((0, tp.rest_start), (N - 2, tp.rest_end)) if resting]
+            if ends:  # every distance of every resting end at once (n rows per distance)
+                dist = np.asarray(REST_ROW_DISTANCES, float)
+                j = np.repeat(ends, dist.size)[:, None]
+                theta = np.concatenate([dist if e == 0 else 1.0 - dist for e in ends])[:, None]
+                r = rows + np.arange(j.size * n).reshape(j.size, n)
+                coef = lambda x: lerp(x, j[:, 0], theta)  # noqa: E731  (J, n) each
+                entries += segment_entries(tp, r, j, theta, coef(ca), coef(cb), None)
+                other, w = _rest_end_c(j, theta)
+                entries.append((r, tp.col(tp.C, other), w * coef(cc)))
+                lo.append((-gm[j[:, 0]] - coef(offset)).ravel())
+                hi.append((gm[j[:, 0]] - coef(offset)).ravel())
+                rows += j.size * n
         knots = knot_rows = None
         if data.midpoint_rows and data.knots is not None:
             kseg, kth = data.knots.seg, data.knots.theta

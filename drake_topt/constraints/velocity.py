@@ -49,10 +49,12 @@ def add_b_rows(tp, w_grid, w_mid, extra=()):
     if w_mid is not None:
         w_mid = np.max(w_mid, axis=1, keepdims=True)
         inside.insert(0, (0.5, np.arange(N - 1), w_mid))
-    for theta, seg, w in inside:
-        seg = np.asarray(seg)[:, None]
+    if inside:  # all the points inside segments at once, in this order
+        seg = np.concatenate([np.asarray(sg) for _, sg, _ in inside])[:, None]
+        theta = np.concatenate([np.full(np.size(sg), float(th)) for th, sg, _ in inside])[:, None]
+        w = np.concatenate([np.max(w, axis=1, keepdims=True) for _, _, w in inside])
         entries += segment_entries(tp, rows + np.arange(seg.shape[0])[:, None], seg, theta, None,
-                                   np.max(w, axis=1, keepdims=True), None)
+                                   w, None)
         rows += seg.shape[0]
     tp.add_linear(tp.sparse_rows(rows, entries), np.full(rows, -np.inf), np.ones(rows))
     with np.errstate(divide="ignore"):
@@ -124,15 +126,17 @@ class VelocityLimits(ConstraintFamily):
             s = data.grid.s
             seg = np.flatnonzero((s[:-1] < QUARTER_ROWS_NEAR_ENDS)
                                  | (s[1:] > 1.0 - QUARTER_ROWS_NEAR_ENDS))
-            for theta in QUARTER_POINTS:
-                dh = data.path.evaluate(s[seg] + theta * (s[seg + 1] - s[seg])).dh
-                extra.append((theta, seg, self._weights(dh) / gm[seg] ** 2))
             ends = np.union1d(np.clip([0, 1, 2, s.size - 4, s.size - 3, s.size - 2], 0, s.size - 2),
                               np.flatnonzero((s[:-1] < END_ROWS_NEAR_ENDS)
                                              | (s[1:] > 1.0 - END_ROWS_NEAR_ENDS)))
-            for theta in END_POINTS:
-                dh = data.path.evaluate(s[ends] + theta * (s[ends + 1] - s[ends])).dh
-                extra.append((theta, ends, self._weights(dh) / gm[ends] ** 2))
+            sites = ([(theta, seg) for theta in QUARTER_POINTS]
+                     + [(theta, ends) for theta in END_POINTS])
+            dh = data.path.evaluate(np.concatenate(  # h' at all of them in one evaluation
+                [s[j] + theta * (s[j + 1] - s[j]) for theta, j in sites])).dh
+            start = 0
+            for theta, j in sites:
+                extra.append((theta, j, self._weights(dh[start:start + j.size]) / gm[j] ** 2))
+                start += j.size
         add_b_rows(tp, self._weights(data.dyn.dh) / g**2,
                    self._weights(data.mid.dh) / gm**2 if data.midpoint_rows else None, extra)
 

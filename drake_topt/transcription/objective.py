@@ -52,15 +52,9 @@ class SegmentObjective:
         tp.prog.AddLinearCost(tp.grid.ds, 0.0, tp.variables(self.block))
 
     def _add_slacks(self, tp) -> None:
-        """The slacks e_j and their cones (no cost)."""
-        N = tp.N
-        self.block = tp.new_block(N - 1, "e")
-        e = tp.variables(self.block)
-        tp.add_relaxation_cones(np.arange(N))
-        # z = (e_j, c_j + c_{j+1}, sqrt(2)):  e_j (c_j + c_{j+1}) >= 2.
-        A = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])  # over (e_j, c_j, c_j+1)
-        bvec = np.array([0.0, 0.0, np.sqrt(2.0)])
-        tp.add_rotated_cones(A, bvec, [[e[j], tp.c[j], tp.c[j + 1]] for j in range(N - 1)])
+        """The slacks e_j and their cones (no cost; the program's own when it has them,
+        :meth:`~drake_topt.transcription.program.TranscriptionProgram.add_time_slacks`)."""
+        self.block = tp.add_time_slacks()
         tp.objective_block = self.block
         tp.segment_time_block = self.block  # e_j ds_j bounds the segment time from above
 

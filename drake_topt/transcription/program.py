@@ -15,7 +15,9 @@ b at ``[N, 2N)``, c at ``[2N, 3N)``, then whatever the objective adds.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import threading
 
 import numpy as np
 import scipy.sparse as sp
@@ -24,6 +26,16 @@ __all__ = ["Grid", "TranscriptionProgram"]
 
 #: Segments per binding of the s'' regularization (see add_s_ddot_regularization).
 REGULARIZATION_CHUNK = 64
+#: Program starts kept, the most recently used (:meth:`TranscriptionProgram.start`; 0: none).
+SKELETONS_KEPT = 8
+_skeletons: collections.OrderedDict = collections.OrderedDict()
+_skeletons_lock = threading.Lock()  # plans may run in threads (a Dask worker's)
+
+
+def _flat(x, shape) -> np.ndarray:
+    """``x`` broadcast to ``shape``, flattened (without the broadcast where it has the shape)."""
+    x = np.asarray(x)
+    return x.ravel() if x.shape == shape else np.broadcast_to(x, shape).ravel()
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -87,12 +99,52 @@ class TranscriptionProgram:
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
         self.linear_bindings = []  # bindings of add_linear, over a prefix of x (in order)
+        self.time_slacks = None  # the block of add_time_slacks, once added
         # Column of the load fraction alpha of a torque-reserve plan (DurationObjective): the
         # torque families then bound alpha tau_lower <= tau <= alpha tau_upper; None: no alpha.
         self.load_fraction = None
         self._add_collocation()
         self._add_boundary(s_dot_start, s_dot_end)
         self._tie_stationary_points(self.stationary)
+
+    @classmethod
+    def start(cls, grid: Grid, *, s_dot_start: float, s_dot_end: float, stationary: np.ndarray,
+              free_start: bool = False, free_end: bool = False, time_slacks: bool = False,
+              regularization: float = 0.0) -> "TranscriptionProgram":
+        """A program with the collocation (8), the boundary, the time slacks of
+        :meth:`add_time_slacks` (with ``time_slacks``) and the s'' regularization: what every
+        program of one grid and boundary has before the families add their rows.
+
+        That part is built once per grid and kept (the :data:`SKELETONS_KEPT` most recently
+        used): a later program of the same grid and boundary (a repair's tightening, a duration's
+        calibration, the next plan of the same size) starts from a copy of it
+        (``MathematicalProgram.Clone``: about 0.1 ms per 100 grid points, against about 1 ms to
+        build it, Drake taking one call per cone). The copy shares its constraint and cost
+        objects with the kept one, and none of them is changed once built; its bounding boxes
+        are its own (the bounds on b, which :meth:`finalize` narrows), added again in the same
+        order (the order in which Drake hands bounds to the solver follows it)."""
+        stationary = np.asarray(stationary, dtype=bool)
+        key = (np.asarray(grid.s, float).tobytes(), float(s_dot_start), float(s_dot_end),
+               stationary.tobytes(), bool(free_start), bool(free_end), bool(time_slacks),
+               float(regularization))
+        with _skeletons_lock:
+            kept = _skeletons.get(key)
+            if kept is not None:
+                _skeletons.move_to_end(key)
+        if kept is not None:
+            return kept.program()
+        tp = cls(grid, s_dot_start=s_dot_start, s_dot_end=s_dot_end, stationary=stationary,
+                 free_start=free_start, free_end=free_end)
+        if time_slacks:
+            tp.add_time_slacks()
+        tp.add_s_ddot_regularization(regularization)
+        if SKELETONS_KEPT > 0:
+            skeleton = _Skeleton(tp)
+            with _skeletons_lock:
+                _skeletons[key] = skeleton
+                while len(_skeletons) > SKELETONS_KEPT:
+                    _skeletons.popitem(last=False)
+        return tp
 
     # ------------------------------------------------------------------ layout
     A, B, C = 0, 1, 2  # block numbers of a, b, c
@@ -141,10 +193,18 @@ class TranscriptionProgram:
     # ------------------------------------------------------------------ adders
     def sparse_rows(self, num_rows: int, entries) -> sp.csc_matrix:
         """A sparse (num_rows, num_vars) matrix from ``[(rows, cols, values), ...]`` arrays."""
-        r = np.concatenate([np.broadcast_to(e[0], np.shape(e[2])).ravel() for e in entries])
-        c = np.concatenate([np.broadcast_to(e[1], np.shape(e[2])).ravel() for e in entries])
-        v = np.concatenate([np.ravel(e[2]) for e in entries]).astype(float)
+        r, c, v = self.triplets(entries)
         return sp.csc_matrix((v, (r, c)), shape=(num_rows, self.num_vars))
+
+    @staticmethod
+    def triplets(entries):
+        """``(rows, cols, values)``, flat, of ``[(rows, cols, values), ...]`` arrays (rows and
+        columns broadcast to the shape of their values)."""
+        shapes = [np.shape(e[2]) for e in entries]
+        r = np.concatenate([_flat(e[0], sh) for e, sh in zip(entries, shapes)])
+        c = np.concatenate([_flat(e[1], sh) for e, sh in zip(entries, shapes)])
+        v = np.concatenate([np.ravel(e[2]) for e in entries]).astype(float, copy=False)
+        return r, c, v
 
     def prefix(self, A: sp.spmatrix) -> sp.csc_matrix:
         """``A`` over the shortest prefix of ``x`` that holds its nonzero columns.
@@ -172,10 +232,13 @@ class TranscriptionProgram:
                                                      self.x[:A.shape[1]])
 
     def add_rotated_cones(self, A_small: np.ndarray, b_small: np.ndarray, var_lists) -> None:
-        """Add one rotated Lorentz cone ``A_small z + b_small`` per row of ``var_lists``.
+        """Add one rotated Lorentz cone ``A_small z + b_small`` per row of ``var_lists`` (a 2-D
+        object array of variables, or a list of lists of them).
 
         All cones share one ``RotatedLorentzConeConstraint`` object (``z0 z1 >= |z2..|^2``);
-        only the variables differ, which keeps the build cheap.
+        only the variables differ, which keeps the build cheap. Drake has no binding of many
+        cones: one call per cone (about 2 us), the rows of an object array converting to Drake's
+        variables a little faster than lists do.
         """
         from pydrake.solvers import RotatedLorentzConeConstraint
 
@@ -239,7 +302,7 @@ class TranscriptionProgram:
     def finalize(self) -> None:
         """The pooled reduction of the pointwise rows (torque, acceleration, ...;
         :func:`~drake_topt.transcription.rows.reduce_pointwise`), which needs the speed limits and
-        the cones. The program is complete without it, only larger."""
+        the cones. Their bindings take their rows here: the program is complete only after it."""
         from drake_topt.transcription.rows import reduce_pointwise
 
         members, self._pointwise = self._pointwise, []
@@ -314,10 +377,72 @@ class TranscriptionProgram:
             Q[i, i + 1] = Q[i + 1, i] = -2.0 * wj
             self.prog.AddQuadraticCost(Q, np.zeros(L + 1), self.a[j0:j0 + L + 1], is_convex=True)
 
+    def add_time_slacks(self) -> int:
+        """The per-segment time slacks e_j with e_j (c_j + c_{j+1}) >= 2 and the cones
+        c_k^2 <= b_k at every grid point (no cost; see
+        :class:`~drake_topt.transcription.objective.SegmentObjective`); returns their block
+        (:attr:`time_slacks`, made once)."""
+        if self.time_slacks is not None:
+            return self.time_slacks
+        N = self.N
+        block = self.new_block(N - 1, "e")
+        e = self.variables(block)
+        self.add_relaxation_cones(np.arange(N))
+        # z = (e_j, c_j + c_{j+1}, sqrt(2)):  e_j (c_j + c_{j+1}) >= 2.
+        A = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])  # over (e_j, c_j, c_j+1)
+        bvec = np.array([0.0, 0.0, np.sqrt(2.0)])
+        self.add_rotated_cones(A, bvec, np.stack([e, self.c[:-1], self.c[1:]], axis=1))
+        self.time_slacks = block
+        return block
+
     def add_relaxation_cones(self, points: np.ndarray) -> None:
         """c_k^2 <= b_k (the convex relaxation of c = sqrt(b)) at grid indices ``points``."""
         # z = (b_k, 1, c_k):  b_k * 1 >= c_k^2.
         A = np.array([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])  # over (c_k, b_k)
         bvec = np.array([0.0, 1.0, 0.0])
-        self.add_rotated_cones(A, bvec, [[self.c[k], self.b[k]] for k in points])
-        self.cone_points[np.asarray(points, dtype=int)] = True
+        points = np.asarray(points, dtype=int)
+        self.add_rotated_cones(A, bvec, np.stack([self.c[points], self.b[points]], axis=1))
+        self.cone_points[points] = True
+
+
+class _Skeleton:
+    """A program's start (:meth:`TranscriptionProgram.start`), kept: its ``MathematicalProgram``
+    without its bounding boxes (kept as data, each copy adds its own), and its Python state."""
+
+    def __init__(self, tp: TranscriptionProgram):
+        self.prog = tp.prog.Clone()
+        # The bounds (_add_boundary's, the only ones so far) are every copy's own, added again
+        # in the same order: finalize() narrows those on b, and the solver sees the same rows.
+        self.boxes = []
+        for box in self.prog.bounding_box_constraints():
+            ev = box.evaluator()
+            self.boxes.append((np.asarray(ev.lower_bound()).copy(),
+                               np.asarray(ev.upper_bound()).copy(), box.variables()))
+            self.prog.RemoveConstraint(box)
+        self.state = _copied({k: v for k, v in vars(tp).items()
+                              if k not in ("prog", "collocation", "stationary_ties", "_b_bounds")})
+        self.ties = hasattr(tp, "stationary_ties")
+
+    def program(self) -> TranscriptionProgram:
+        tp = TranscriptionProgram.__new__(TranscriptionProgram)
+        tp.__dict__.update(_copied(self.state))
+        tp.prog = self.prog.Clone()
+        equalities = tp.prog.linear_equality_constraints()
+        tp.collocation = equalities[0]
+        if self.ties:
+            tp.stationary_ties = equalities[1]
+        boxes = [tp.prog.AddBoundingBoxConstraint(lo, hi, v) for lo, hi, v in self.boxes]
+        tp._b_bounds = boxes[0]
+        return tp
+
+
+def _copied(state: dict) -> dict:
+    """``state`` with its arrays, lists and dicts copied (the variables in them are shared)."""
+    out = {}
+    for k, v in state.items():
+        if isinstance(v, np.ndarray) and v.dtype != object:
+            v = v.copy()
+        elif isinstance(v, (list, dict)):
+            v = v.copy()
+        out[k] = v
+    return out

@@ -37,9 +37,12 @@ def segment_entries(tp, rows, seg, theta, coef_a, coef_b, coef_c):
     rows, seg, theta = np.broadcast_arrays(rows, seg, theta)
     ds = tp.grid.ds[seg]
     entries = []
+    shape = rows.shape
 
     def put(block, idx, coef):
-        entries.append((rows, tp.col(block, idx), np.broadcast_to(coef, rows.shape)))
+        coef = np.asarray(coef)
+        entries.append((rows, tp.col(block, idx),
+                        coef if coef.shape == shape else np.broadcast_to(coef, shape)))
 
     if coef_a is not None:
         put(tp.A, seg, (1.0 - theta) * coef_a)
@@ -83,8 +86,9 @@ def _test_vectors(b_lo, b_hi, c_lo, c_hi):
 def _sides(ca, cb, cc, lo, hi, tests):
     """Both sides of ``lo <= ca A + cb B + cc C <= hi`` as ``+-A <= f(B, C)``, by sign.
 
-    Returns (T_plus, T_minus, ok_plus, ok_minus, up_is_plus): T_* shape (K, m, T) is f . t at the
-    test vectors for the side bounding A from above (plus) and from below (minus); ok_* where that
+    Returns (T_plus, T_minus, ok_plus, ok_minus, up_is_plus): T_* shape (T, K, m) is f . t at the
+    test vectors (test vector first, so that the reductions over them run over contiguous (K, m)
+    slices) for the side bounding A from above (plus) and from below (minus); ok_* where that
     side is usable (ca != 0, finite bound); up_is_plus where the plus side is the ``hi`` side.
     """
     ca, cb, cc, lo, hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (ca, cb, cc, lo, hi)))
@@ -93,26 +97,26 @@ def _sides(ca, cb, cc, lo, hi, tests):
     nonzero = g > 1e-12 * np.maximum(1.0, np.abs(cb) + np.abs(cc))
     scale = np.where(nonzero, g, 1.0)
     # hi side: ca A <= hi - cb B - cc C;  lo side: -ca A <= -lo + cb B + cc C.
-    w, tb, tc = (tests[:, None, :, x] for x in range(3))  # (K, 1, 8)
+    w, tb, tc = (np.ascontiguousarray(tests[:, :, x].T)[:, :, None] for x in range(3))  # (T, K, 1)
     with np.errstate(invalid="ignore"):
-        sb, sc = (cb / scale)[..., None], (cc / scale)[..., None]
-        base = (tb * sb + tc * sc)
-        T_hi = (hi / scale)[..., None] * w - base
-        T_lo = (-lo / scale)[..., None] * w + base
+        sb, sc = cb / scale, cc / scale
+        base = tb * sb + tc * sc
+        T_hi = (hi / scale) * w - base
+        T_lo = (-lo / scale) * w + base
     ok_hi = nonzero & np.isfinite(hi)
     ok_lo = nonzero & np.isfinite(lo)
-    u = up_is_plus[..., None]
-    return (np.where(u, T_hi, T_lo), np.where(u, T_lo, T_hi), np.where(up_is_plus, ok_hi, ok_lo),
-            np.where(up_is_plus, ok_lo, ok_hi), up_is_plus)
+    return (np.where(up_is_plus, T_hi, T_lo), np.where(up_is_plus, T_lo, T_hi),
+            np.where(up_is_plus, ok_hi, ok_lo), np.where(up_is_plus, ok_lo, ok_hi), up_is_plus)
 
 
 def _dominated(T, ok):
-    """Sides (K, m) that another usable side of the same group lies below everywhere."""
-    K, m, _ = T.shape
+    """Sides (K, m) that another usable side of the same group lies below everywhere (T of
+    shape (T, K, m), :func:`_sides`)."""
+    m = T.shape[2]
     dom = ok[:, :, None] & ok[:, None, :] & ~np.eye(m, dtype=bool)[None]  # dom[k, j, i]: j below i
     with np.errstate(invalid="ignore"):
-        for t in range(T.shape[2]):
-            dom &= T[:, :, None, t] <= T[:, None, :, t]
+        for x in T:
+            dom &= x[:, :, None] <= x[:, None, :]
     equal = dom & dom.transpose(0, 2, 1)
     j_first = np.arange(m)[:, None] < np.arange(m)[None, :]
     return np.any(dom & (~equal | j_first[None]), axis=1)
@@ -154,9 +158,9 @@ def _implied_of(sides):
 
     def top(T, ok):
         with np.errstate(invalid="ignore"):
-            m = T[..., :4].max(axis=-1)
-            if T.shape[-1] > 4:
-                m = np.where(np.any(T[..., 4:] > 0, axis=-1), np.inf, m)
+            m = np.maximum(np.maximum(T[0], T[1]), np.maximum(T[2], T[3]))  # the vertices
+            if T.shape[0] > 4:  # a ray along which f grows: unbounded
+                m = np.where(np.any(T[4:] > 0, axis=0), np.inf, m)
         return np.min(np.where(ok & ~np.isnan(m), m, np.inf), axis=1)
 
     return -top(T_m, ok_m), top(T_p, ok_p)
@@ -173,13 +177,15 @@ class PointwiseRows:
     rows are kept as they are.
 
     Attributes:
-        binding: the ``LinearConstraint`` binding the rows were added with (its variables are
-            the columns of ``A``).
-        A, lo, hi: the rows and their bounds.
+        binding: the ``LinearConstraint`` binding that holds the rows kept after the reduction
+            (its variables are the columns of the rows).
+        A, lo, hi: the rows (sparse, or None when given as ``triplets``) and their bounds.
         grid: ``(ca, cb, cc)`` shape (N, m) each (``cc`` may be None) of the grid rows.
         mid: the same, shape (N - 1, m), of the midpoint rows, or None.
         knots: the rows at the path's breaks inside segments (:class:`KnotRows`), or None.
         done: called with the number of rows kept, after the binding is updated.
+        triplets: ``(rows, cols, values, num_rows, num_cols)`` of the rows when ``A`` is None
+            (:func:`add_pointwise_family_rows`).
     """
 
     binding: object
@@ -190,6 +196,7 @@ class PointwiseRows:
     mid: tuple | None = None
     done: object = None
     knots: "KnotRows | None" = None
+    triplets: tuple | None = None
 
 
 @dataclasses.dataclass(eq=False)
@@ -335,7 +342,14 @@ def reduce_pointwise(tp, members) -> None:
 
     for mem in members:
         keep = np.isfinite(mem.lo) | np.isfinite(mem.hi)
-        A = sp.csc_matrix(sp.csr_matrix(mem.A)[keep])
+        if mem.A is None:  # rows given as triplets: the kept ones, renumbered
+            r, c, v, num_rows, width = mem.triplets
+            take = keep[r]
+            row = np.cumsum(keep) - 1
+            A = sp.csc_matrix((v[take], (row[r[take]], c[take])),
+                              shape=(int(np.count_nonzero(keep)), width))
+        else:
+            A = sp.csc_matrix(sp.csr_matrix(mem.A)[keep])
         mem.binding.evaluator().UpdateCoefficients(A, mem.lo[keep], mem.hi[keep])
         if mem.done is not None:
             mem.done(int(keep.sum()))
@@ -346,12 +360,24 @@ def add_pointwise_family_rows(tp, family, num_rows, entries, lo, hi, grid, mid,
     """Add a family's rows ``lo <= A x <= hi`` (from ``entries``, blocks of ``lo`` / ``hi``) and
     register them for the pooled reduction; ``family.num_rows`` counts the rows kept.
 
+    The binding is added now, in its place among the program's constraints, and takes its rows
+    in :meth:`~drake_topt.transcription.program.TranscriptionProgram.finalize` (the reduced ones:
+    about a quarter; before, it holds none).
+
     ``grid`` / ``mid``: the (ca, cb, cc) coefficients of the grid and midpoint rows, ``knots`` the
     :class:`KnotRows` (see :class:`PointwiseRows`)."""
-    A = tp.prefix(tp.sparse_rows(num_rows, entries))  # over the binding's own variables
     lo, hi = np.concatenate(lo), np.concatenate(hi)
     family.num_rows = int(lo.size)
-    binding = tp.add_linear(A, lo, hi)
-    tp.add_pointwise_rows(PointwiseRows(binding, A, lo, hi, grid, mid,
-                                        done=lambda k: setattr(family, "num_rows", k),
-                                        knots=knots))
+    done = lambda k: setattr(family, "num_rows", k)  # noqa: E731
+    # The binding takes its rows in finalize(), after the reduction: Drake then converts only the
+    # rows kept (about a quarter), and the complete matrix is never assembled.
+    import scipy.sparse as sp
+
+    r, c, v = tp.triplets(entries)
+    width = int(c.max()) + 1 if c.size else 1  # the prefix of x the rows use
+    # (a placeholder row that holds nothing: without rows Drake would make it an equality)
+    binding = tp.prog.AddLinearConstraint(sp.csc_matrix((1, width)), np.full(1, -np.inf),
+                                          np.full(1, np.inf), tp.x[:width])
+    tp.linear_bindings.append(binding)
+    tp.add_pointwise_rows(PointwiseRows(binding, None, lo, hi, grid, mid, done=done, knots=knots,
+                                        triplets=(r, c, v, num_rows, width)))

@@ -152,9 +152,11 @@ def coarse_prediction(tp, idx, solve):
 
     N = tp.N
     s = tp.grid.s
-    ctp = TranscriptionProgram(Grid(s[idx]), s_dot_start=tp.s_dot_start, s_dot_end=tp.s_dot_end,
-                               stationary=tp.stationary[idx], free_start=tp.free_start,
-                               free_end=tp.free_end)
+    # (its start is kept per coarse grid, as the fine program's: TranscriptionProgram.start)
+    ctp = TranscriptionProgram.start(Grid(s[idx]), s_dot_start=tp.s_dot_start,
+                                     s_dot_end=tp.s_dot_end, stationary=tp.stationary[idx],
+                                     free_start=tp.free_start, free_end=tp.free_end,
+                                     time_slacks=True, regularization=tp.s_ddot_weight)
     SegmentObjective().add_to(ctp)
     b_hi = tp.b_upper[idx]
     finite = np.isfinite(b_hi)
@@ -171,7 +173,6 @@ def coarse_prediction(tp, idx, solve):
         rows = (np.isfinite(lo) | np.isfinite(hi)).ravel()
         if np.any(rows):
             ctp.add_linear(sp.csr_matrix(A)[rows], lo.ravel()[rows], hi.ravel()[rows])
-    ctp.add_s_ddot_regularization(tp.s_ddot_weight)
     result, stats = solve(ctp.prog)
     if not stats.outcome.usable:
         return None, stats
