@@ -38,6 +38,7 @@ import numpy as np
 from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "LimitCheck", "band_check",
+           "another_round",
            "band_ratios", "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
@@ -203,6 +204,29 @@ def positive_number(value, what: str, *, allow_zero: bool = False) -> float:
     :func:`drake_topt.validation.positive`, or :func:`~drake_topt.validation.nonnegative` for
     ``allow_zero=True``, which it calls."""
     return (nonnegative if allow_zero else positive)(value, what)
+
+
+def another_round(history, tolerance: float, *, improvement: float,
+                  optimistic_gap: float | None = None) -> bool:
+    """The stopping rule of a family met in convex rounds (an optimistic relaxation first, then
+    conservative linearizations): ``history`` holds ``(traversal time, worst ratio at the rows)``
+    of every round so far, the last one just solved. Another round while the limit is broken (by
+    more than ``tolerance``); none after an optimistic round that holds it (its optimum); after a
+    conservative round, none when it is within ``optimistic_gap`` (relative, if given) of the
+    optimistic round's time, another when the previous round was linearized at an infeasible
+    point, else another while the time still improves by more than ``improvement``."""
+    time, ratio = history[-1]
+    if ratio > 1.0 + tolerance:
+        return True
+    if len(history) == 1:
+        return False
+    optimistic = history[0][0]
+    if optimistic_gap is not None and time - optimistic <= optimistic_gap * optimistic:
+        return False
+    previous_time, previous_ratio = history[-2]
+    if previous_ratio > 1.0 + tolerance:
+        return True
+    return previous_time - time > improvement * previous_time
 
 
 # ---------------------------------------------------------------------------------------------

@@ -52,8 +52,8 @@ import functools
 
 import numpy as np
 
-from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_vector,
-                                         margin_factors)
+from drake_topt.constraints.base import (ConstraintFamily, another_round, band_check,
+                                         band_ratios, joint_vector, margin_factors)
 
 __all__ = ["JerkLimits", "rest_quintic_factors"]
 
@@ -419,21 +419,11 @@ class JerkLimits(ConstraintFamily):
         if self._rest:
             ratios[self._rest] = 0.0  # bounded by the rest rows in every round
         ratio = float(np.nanmax(ratios)) if ratios.size else 0.0
-        conservative = self.linearization is not None
         self.linearization = (a.copy(), b.copy())
         self._history.append((solution.traversal_time, ratio))
         self.rounds += 1
-        if ratio > 1.0 + tolerance:
-            return True
-        if not conservative:
-            return False  # the optimistic round already holds the limit: it is the optimum
-        optimistic = self._history[0][0]
-        if solution.traversal_time - optimistic <= OPTIMISTIC_GAP * optimistic:
-            return False  # close to the optimistic round (nearly a lower bound): done
-        previous_time, previous_ratio = self._history[-2]
-        if previous_ratio > 1.0 + tolerance:
-            return True  # the first conservative round: linearized at an infeasible point
-        return previous_time - solution.traversal_time > ROUND_IMPROVEMENT * previous_time
+        return another_round(self._history, tolerance, improvement=ROUND_IMPROVEMENT,
+                             optimistic_gap=OPTIMISTIC_GAP)
 
     # ------------------------------------------------------------------ checks
     def _jerk(self, motion):

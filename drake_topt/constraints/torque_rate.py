@@ -36,7 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import ConstraintFamily, LimitCheck, joint_vector, margin_factors
+from drake_topt.constraints.base import (ConstraintFamily, LimitCheck, another_round,
+                                         joint_vector, margin_factors)
 from drake_topt.transcription.rows import segment_entries
 
 __all__ = ["TorqueRateLimits"]
@@ -261,18 +262,10 @@ class TorqueRateLimits(ConstraintFamily):
         traversal time by more than 1e-4 relative."""
         b = solution.b
         ratio = float(np.nanmax(self.grid_rates(data, solution.a, b) / self.rate))
-        conservative = self.linearization is not None
         self.linearization = np.array(b, float)
         self._history.append((solution.traversal_time, ratio))
         self.rounds += 1
-        if ratio > 1.0 + tolerance:
-            return True
-        if not conservative:
-            return False  # the optimistic round already holds the limit: it is the optimum
-        previous_time, previous_ratio = self._history[-2]
-        if previous_ratio > 1.0 + tolerance:
-            return True  # the first conservative round: linearized at an infeasible point
-        return previous_time - solution.traversal_time > 1e-4 * previous_time
+        return another_round(self._history, tolerance, improvement=1e-4)
 
     # ------------------------------------------------------------------ checks
     def ratios(self, motion):
