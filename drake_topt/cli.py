@@ -51,7 +51,7 @@ def _problem(args):
         problem.robot = args.robot
     if getattr(args, "waypoints", None) is not None:
         problem.path_file, problem.waypoints = str(Path(args.waypoints).resolve()), []
-    if uses_default_postures(problem):
+    if uses_default_postures(problem) and _resolves(problem.robot):
         print(f"path: none given for {robot_label(problem.robot)}; planning through "
               f"{len(DEFAULT_POSTURES)} postures in the middle of the joint ranges (give yours: "
               "--waypoints FILE.csv, one row of joint positions in rad per waypoint)",
@@ -78,6 +78,20 @@ def _problem(args):
         problem.acceleration_ramp = smooth.acceleration_ramp
         problem.jerk_weight = smooth.jerk_weight
     return problem
+
+
+def _resolves(robot) -> bool:
+    """Whether a problem's robot names a model that exists (else its error comes first)."""
+    from drake_topt.problem_file import robot_label
+    from drake_topt.robot import RobotSpec, resolve_model
+
+    try:
+        if isinstance(robot, RobotSpec) and robot.model.lstrip().startswith("<"):
+            return True
+        resolve_model(robot_label(robot), getattr(robot, "base_dir", "") or None)
+        return True
+    except ValueError:
+        return False
 
 
 def _label(problem) -> str:
