@@ -173,7 +173,7 @@ def choose_joints(plant, instances, options: BuildOptions, mimics: list, descrip
             return any(c in moving and not _GRIPPER.search(c.name())
                        for c in _chain_to(plant, all_joints, joint.parent_body()))
 
-        followers = {f: leader for f, leader in mimics}
+        followers = {f: leader for f, leader, *_ in mimics}
         changed = True
         while changed:
             changed = False
@@ -190,10 +190,11 @@ def choose_joints(plant, instances, options: BuildOptions, mimics: list, descrip
                                                    for o in downstream(j)):
                     reasons[name] = "an end effector's joint at the end of the chain"
                     changed = True
-        tool = options.tool_frame or ("tool0" if plant.HasFrameNamed("tool0") else None)
-        if tool and plant.HasFrameNamed(tool):
-            chain = {j.name() for j in _chain_to(plant, all_joints,
-                                                   plant.GetFrameByName(tool).body())}
+        tool = options.tool_frame or "tool0"
+        frames = [plant.GetFrameByName(tool, mi) for mi in instances
+                  if plant.HasFrameNamed(tool, mi)]
+        if len(frames) == 1:
+            chain = {j.name() for j in _chain_to(plant, all_joints, frames[0].body())}
             for name in names:
                 if name not in chain and name not in reasons:
                     reasons[name] = f"not on the chain to the tool frame {tool!r}"
@@ -260,7 +261,11 @@ def lock_joints(plant, instances, options: BuildOptions, mimics: list, couplings
     for name in reasons:
         value = given.get(name)
         locked[name] = float(default_position(joints[name]) if value is None else value)
-    dropped = [(f, leader) for f, leader in mimics if f in locked or leader in locked]
+    # A mimic follower locked with its leader sits where the coupling puts it.
+    for follower, leader, multiplier, offset in mimics:
+        if follower in locked and leader in locked and given.get(follower) is None:
+            locked[follower] = float(multiplier * locked[leader] + offset)
+    dropped = [(f, leader) for f, leader, *_ in mimics if f in locked or leader in locked]
     kept = [c for c in couplings
             if not any(f"joint {f!r} mimics joint {leader!r}" in c for f, leader in dropped)]
     if dropped and plant.num_constraints():
@@ -270,6 +275,11 @@ def lock_joints(plant, instances, options: BuildOptions, mimics: list, couplings
                              "cannot tell which to drop; remove the couplings from the model")
         for constraint in list(plant.GetConstraintIds()):
             plant.RemoveConstraint(constraint)
+    if plant.num_constraints():
+        raise ValueError(f"{description}: cannot lock the joints {sorted(locked)}: the plant has "
+                         f"{plant.num_constraints()} constraints (couplers, e.g. from <mimic>) "
+                         "that cannot be traced to the model file's joints (models added by "
+                         "add_model=); load the file with Robot.from_file, or remove the coupling")
     unit = {name: ("m" if joints[name].type_name() == "prismatic" else "rad") for name in locked}
     planned_names = [j.name() for j in planned]
     for name, value in locked.items():

@@ -52,7 +52,7 @@ class JointFileData:
         rotor_inertia: kg m^2, with ``gear_ratio`` (MJCF: armature and 1).
         gear_ratio: motor angle per joint angle.
         couplings: human-readable descriptions of joints the file couples (mimic, equality).
-        mimics: ``(follower, leader)`` joint names of each ``<mimic>`` (each also in
+        mimics: ``(follower, leader, multiplier, offset)`` of each ``<mimic>`` (each also in
             ``couplings``): a coupling the robot drops when it locks one of the two joints.
         reductions: ``{joint: r}`` from URDF ``<mechanicalReduction>`` (Drake ignores it) of
             transmissions without ``drake:gear_ratio``; applied as ``gear_ratio`` where no
@@ -115,9 +115,20 @@ def _urdf(root: ET.Element, where: str) -> JointFileData:
         mimic = joint.find("mimic")
         if mimic is not None:
             data.couplings.append(f"joint {name!r} mimics joint {mimic.get('joint')!r} (<mimic>)")
-            data.mimics.append((name, mimic.get("joint")))
+            data.mimics.append(_mimic(name, mimic, where))
     _urdf_reductions(root, where, data)
     return data
+
+
+def _mimic(name: str, element: ET.Element, where: str) -> tuple:
+    """``(follower, leader, multiplier, offset)`` of a ``<mimic>`` (URDF attributes; SDFormat
+    ``<multiplier>``, ``<offset>`` children), q_follower = multiplier q_leader + offset."""
+    values = []
+    for key, default in (("multiplier", 1.0), ("offset", 0.0)):
+        text = element.get(key, element.findtext(key))
+        values.append(default if text is None else _number(text, f"{where}: joint {name!r} "
+                                                                 f"<mimic {key}>"))
+    return (name, element.get("joint"), *values)
 
 
 def _local(tag: str) -> str:
@@ -164,7 +175,7 @@ def _sdf(root: ET.Element, where: str) -> JointFileData:
         for mimic in joint.iter("mimic"):
             data.couplings.append(f"joint {name!r} mimics joint {mimic.get('joint')!r} "
                                   "(<mimic>)")
-            data.mimics.append((name, mimic.get("joint")))
+            data.mimics.append(_mimic(name, mimic, where))
     return data
 
 

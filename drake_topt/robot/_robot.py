@@ -344,8 +344,9 @@ class Robot:
                                      for k in ("joints", "locked_joints")):
             raise ValueError("joints= and locked_joints= need a model to lock joints in: the "
                              "plant is finalized (weld them before Finalize), or pass add_model=")
-        overrides.pop("joints", None) if add_model is None else None
-        overrides.pop("locked_joints", None) if add_model is None else None
+        if add_model is None:
+            overrides.pop("joints", None)
+            overrides.pop("locked_joints", None)
         floating = [plant.get_body(b).name() for b in plant.GetFloatingBaseBodies()
                     if model_instance is None or plant.get_body(b).model_instance() == model_instance]
         if floating:
@@ -370,7 +371,7 @@ class Robot:
                                  description=f"add_model {getattr(add_model, '__name__', '')!s}")
             robot = cls._load(source, name=label, tool_frame=tool_frame,
                               allow_massless=allow_massless, **overrides)
-            expected = tuple(j.name() for j in joints)
+            expected = tuple(j.name() for j in joints if j.name() not in robot.locked_joints)
             if robot.joint_names != expected:
                 raise ValueError(f"add_model builds the joints {list(robot.joint_names)}, the "
                                  f"plant has {list(expected)}; they must be the same model")

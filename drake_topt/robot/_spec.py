@@ -94,8 +94,11 @@ class RobotSpec:
     def __post_init__(self):
         if isinstance(self.model, Path):
             self.model = str(self.model)
-        if isinstance(self.joints, tuple):
-            self.joints = list(self.joints)
+        if not isinstance(self.joints, list):
+            self.joints = [str(n) for n in self.joints]
+        if self.locked_joints:
+            self.locked_joints = {str(k): (None if v is None else float(v))
+                                  for k, v in dict(self.locked_joints).items()}
         if isinstance(self.model, str) and not self.model.strip():
             raise ValueError(f"RobotSpec.model must be a bundled name, a model file path or URDF "
                              f"text, got {self.model!r}")

@@ -38,8 +38,7 @@ _ENV_SWITCH = "DRAKE_TOPT_BACKGROUND_COMPILE"
 # there already, e.g. site-packages), compiling into this process's Numba cache.
 _CHILD_CODE = """import sys
 root = {root!r}
-if root not in sys.path:
-    sys.path.insert(0, root)
+sys.path.insert(0, root)
 from drake_topt.systems import arm_step
 arm_step.compile_all()
 """
@@ -106,4 +105,7 @@ def _start_background() -> bool:
     except OSError:
         return False
     _process, _owner = process, os.getpid()
+    import threading
+
+    threading.Thread(target=process.wait, daemon=True).start()  # reaped when it ends
     return True

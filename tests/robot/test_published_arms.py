@@ -277,3 +277,53 @@ def test_the_gear_ratio_read_agrees_with_an_independent_reading(relative):
     robot = Robot.from_file(_erd(relative))
     errors = cross_check(robot, IndependentModel(_erd(relative), robot.joint_names))
     assert errors["gear_ratio"] == 0.0 and errors["torque"] < 1e-9
+
+
+@needs_erd
+def test_a_mimic_follower_locked_with_its_leader_sits_where_the_coupling_puts_it():
+    robot = Robot.from_file(_erd("panda_description/urdf/panda.urdf"),
+                            locked_joints={"panda_finger_joint1": 0.03})
+    # panda_finger_joint2 mimics joint1 (multiplier 1, offset 0)
+    assert robot.locked_joints == {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03}
+    spec = RobotSpec(model=str(_erd("panda_description/urdf/panda.urdf")),
+                     joints=np.array(ARM7), locked_joints={"panda_finger_joint1": np.float32(0.02)})
+    assert spec.joints == ARM7 and isinstance(spec.locked_joints["panda_finger_joint1"], float)
+    assert len(spec.key) == 64
+
+
+@needs_erd
+def test_from_plant_with_add_model_locks_joints_as_from_file(tmp_path):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    path = str(_erd("panda_description/urdf/panda.urdf"))
+
+    def add_model(plant):
+        instances = Parser(plant).AddModels(path)
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("panda_link0"))
+        return instances
+
+    plant = MultibodyPlant(0.0)
+    add_model(plant)
+    plant.Finalize()  # the user's plant: 9 moving joints, fingers included
+    # the fingers' coupler constraint cannot be traced to the file from add_model=: said so
+    with pytest.raises(ValueError, match=r"cannot lock the joints .*Robot.from_file"):
+        Robot.from_plant(plant, add_model=add_model)
+
+    text_path = tmp_path / "panda_no_mimic.urdf"
+    text_path.write_text(Path(path).read_text().replace('<mimic joint="panda_finger_joint1"/>', ""))
+
+    def add_unmimicked(plant):
+        parser = Parser(plant)
+        parser.package_map().Add("example-robot-data", str(ERD.parent))
+        instances = parser.AddModels(str(text_path))
+        plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("panda_link0"))
+        return instances
+
+    user = MultibodyPlant(0.0)
+    add_unmimicked(user)
+    user.Finalize()
+    robot = Robot.from_plant(user, add_model=add_unmimicked,  # fingers locked by default
+                             torque_limits=87.0)  # (no transmissions: no actuator limits)
+    assert robot.joint_names == tuple(ARM7)
+    assert set(robot.locked_joints) == {"panda_finger_joint1", "panda_finger_joint2"}
