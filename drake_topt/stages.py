@@ -58,6 +58,8 @@ RESERVE_NEAR_MINIMUM = 1e-4
 #: Solves of the program of a given duration in one round, when its motion came out longer than
 #: the duration (the bound is then lowered by the excess).
 CALIBRATION_SOLVES = 3
+#: Largest relative excess over the duration that is scaled away (a faster motion by that much).
+CALIBRATION_SPEEDUP = 1e-4
 #: The bound aims this fraction below the duration, so that the motion comes out a little shorter
 #: and is slowed to it (the slacks' sum per second of the motion varies by about 2e-5 between the
 #: time-optimal plan, which gives the first ratio, and the plans of a duration: m16ib default
@@ -342,6 +344,12 @@ def duration_round(problem: Problem, data: PathData, timings: dict, tried: list)
         ratio = cal["ratio"] = bound / solution.traversal_time
         if solution.traversal_time <= T:
             break
+    if solution.traversal_time > T * (1.0 + CALIBRATION_SPEEDUP):
+        # Speeding the motion up onto T would raise its torque by about the square: say so.
+        raise SolverFailedError(
+            f"the motion for duration={T:.6g} s still takes {solution.traversal_time:.6g} s after "
+            f"{CALIBRATION_SOLVES} calibrated solves of its time bound", solver=stats.solver,
+            status=stats.status)
     return stats, exact_duration(problem, tp, solution, T, stats)
 
 
