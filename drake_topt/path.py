@@ -352,6 +352,24 @@ class JointPath:
         u = np.asarray(self._traj.get_segment_times())[1:-1]
         return (u - self._u0) / (self._u1 - self._u0)
 
+    def breaks_inside(self, s, margin: float = 1e-9):
+        """The interior breaks (:meth:`breaks`) that fall inside segments of positive length of
+        the grid ``s`` (N,), more than ``margin`` (a fraction of the segment) from both of its
+        ends: ``(seg, theta, s)``, the segment index j, the position theta (s = s_j + theta ds_j)
+        and the break s itself, each (K,); empty arrays for a path whose breaks are unknown or
+        that has none there."""
+        empty = (np.zeros(0, dtype=int), np.zeros(0), np.zeros(0))
+        breaks = self.breaks()
+        s = np.asarray(s, float)
+        if breaks is None or breaks.size == 0 or s.size < 2:
+            return empty
+        seg = np.clip(np.searchsorted(s, breaks, side="right") - 1, 0, s.size - 2)
+        ds = s[seg + 1] - s[seg]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            theta = (breaks - s[seg]) / ds
+        inside = (ds > 0) & (theta > margin) & (theta < 1.0 - margin)
+        return seg[inside], theta[inside], breaks[inside]
+
     def curvature_breaks(self) -> np.ndarray:
         """Path positions s of the interior breaks where h'' jumps (the path is C1 but not C2
         there), shape (K,), sorted; empty for a C2 path."""

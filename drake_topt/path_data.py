@@ -200,19 +200,11 @@ def _knot_dynamics(robot, path, grid, friction):
     positive length, more than 1e-9 of the segment from both of its ends, with the exact
     coefficients of (2) there (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when
     there is none, or for a path whose breaks are unknown."""
-    breaks = path.breaks()
-    if breaks is None or breaks.size == 0:
+    seg, theta, s = path.breaks_inside(grid.s, 1e-9)
+    if seg.size == 0:
         return None
-    s_grid = grid.s
-    seg = np.clip(np.searchsorted(s_grid, breaks, side="right") - 1, 0, s_grid.size - 2)
-    ds = grid.ds[seg]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        theta = (breaks - s_grid[seg]) / ds
-    inside = (ds > 0) & (theta > 1e-9) & (theta < 1.0 - 1e-9)
-    if not np.any(inside):
-        return None
-    dyn = compute_path_dynamics(robot, path.evaluate(breaks[inside]), friction=friction)
-    return KnotDynamics(seg=seg[inside], theta=theta[inside], dyn=dyn)
+    dyn = compute_path_dynamics(robot, path.evaluate(s), friction=friction)
+    return KnotDynamics(seg=seg, theta=theta, dyn=dyn)
 
 
 def free_ends(problem, data):

@@ -134,15 +134,16 @@ class JerkLimits(ConstraintFamily):
     # ------------------------------------------------------------------ path derivatives
     def _derivatives(self, path, s):
         """h', h'', h''' (d/ds) at path positions ``s`` (K,), each (K, n)."""
+        # h', h'' from the path itself (JointPath.evaluate), h''' from its derivative trajectory,
+        # made once per path
         if self._cache is None or self._cache[0] is not path:
-            traj = path.trajectory
-            self._cache = (path, [traj.MakeDerivative(k) for k in (1, 2, 3)])
-        _, ders = self._cache
+            self._cache = (path, path.trajectory.MakeDerivative(3))
+        s = np.clip(s, 0.0, 1.0)
+        samples = path.evaluate(s)
         u0, u1 = path.parameter_interval
-        u = path.to_parameter(np.clip(s, 0.0, 1.0))
-        L = u1 - u0
-        return [np.asarray(d.vector_values(u)).T.reshape(len(u), -1) * L**k
-                for k, d in zip((1, 2, 3), ders)]
+        u = path.to_parameter(s)
+        third = np.asarray(self._cache[1].vector_values(u)).T.reshape(len(u), -1) * (u1 - u0)**3
+        return [samples.dh, samples.ddh, third]
 
     def _points(self, data):
         """(seg, theta, h', h'', h''') of every row point: both ends and the middle of every
@@ -154,15 +155,10 @@ class JerkLimits(ConstraintFamily):
         seg = [segs, segs, segs]
         theta = [np.full(segs.size, _SIDE), np.full(segs.size, 0.5), np.full(segs.size, 1 - _SIDE)]
         path = data.path
-        breaks = None if path is None else path.breaks()
-        if breaks is not None and len(breaks):
-            j = np.clip(np.searchsorted(s, breaks, side="right") - 1, 0, s.size - 2)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                th = (breaks - s[j]) / ds[j]
-            inner = (ds[j] > 0) & (th > 2 * _SIDE) & (th < 1.0 - 2 * _SIDE)
-            for side in (-_SIDE, _SIDE):
-                seg.append(j[inner])
-                theta.append(th[inner] + side)
+        j, th, _ = path.breaks_inside(s, 2 * _SIDE)
+        for side in (-_SIDE, _SIDE):
+            seg.append(j)
+            theta.append(th + side)
         seg, theta = np.concatenate(seg), np.concatenate(theta)
         dh, ddh, dddh = self._derivatives(path, s[seg] + theta * ds[seg])
         return seg, theta, dh, ddh, dddh
