@@ -14,7 +14,7 @@ import typing
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.validation import integer, nonnegative, positive
 
-__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES"]
+__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "QUARTER_ROWS_AUTO_SEGMENTS"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
@@ -28,6 +28,15 @@ OBJECTIVE_NAMES = ("segment", "paper", "time", "jerk", "torque_reserve")
 #: needs about 50 ms per iteration at N = 4800 on a 2-core machine).
 MAX_NUM_POINTS = 1_000_000
 
+#: ``PlanOptions.quarter_rows="auto"``: the quarter rows are added on grids of at most this many
+#: segments. On coarse grids the limits bend between the rows at the grid points and midpoints
+#: by more than the verification's tolerance (the torque of a switch of s'' peaks near a quarter
+#: point), so that most first solves need a repair solve (on 48 random paths of the bundled arms:
+#: 35 at N = 400, 28 at 600, 15 at 800; with the quarter rows 9, 5 and 1); on fine grids few do,
+#: and the quarter rows (about 60 % more rows) cost more than those repairs (median whole call
+#: with / without them: 0.80 at N = 400, 0.79 at 600, 1.40 at 800; docs/benchmarks.md).
+QUARTER_ROWS_AUTO_SEGMENTS = 600
+
 
 @dataclasses.dataclass
 class PlanOptions:
@@ -37,6 +46,10 @@ class PlanOptions:
     # --- grid
     num_points: int = 1200  # N, grid points uniform in s in [0, 1] (refined by the repair), >= 4
     midpoint_rows: bool = True  # also enforce the limits at segment midpoints (and near rest)
+    # with midpoint_rows, also at the quarter points of every segment: True, False or "auto",
+    # which adds them on grids of at most QUARTER_ROWS_AUTO_SEGMENTS segments (where they spare
+    # the repair solve that a first solve needs more often than not; measured: docs/benchmarks.md)
+    quarter_rows: typing.Union[bool, str] = "auto"
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
     # --- objective
@@ -84,9 +97,10 @@ class PlanOptions:
         for name in ("midpoint_rows", "friction", "fallback", "repair"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        if not (isinstance(self.row_screening, bool) or self.row_screening == "auto"):
-            raise ValueError(f"row_screening must be True, False or 'auto', got "
-                             f"{self.row_screening!r}")
+        for name in ("row_screening", "quarter_rows"):
+            value = getattr(self, name)
+            if not (isinstance(value, bool) or value == "auto"):
+                raise ValueError(f"{name} must be True, False or 'auto', got {value!r}")
         if self.local_repair not in ("refine", "tighten"):
             raise ValueError(f"local_repair must be 'refine' or 'tighten', got "
                              f"{self.local_repair!r}")
@@ -119,7 +133,8 @@ class PlanOptions:
         if unknown:
             raise ValueError(f"unknown plan options {unknown}; PlanOptions has "
                              f"{list(self.field_names())}")
-        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening"):
+        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening",
+                     "quarter_rows"):
             if name in changes and type(changes[name]).__module__ == "numpy" \
                     and type(changes[name]).__name__ in ("bool_", "bool"):  # numpy 1 and 2
                 changes[name] = bool(changes[name])
@@ -129,6 +144,16 @@ class PlanOptions:
         """Whether a plan is solved with the row screen: ``row_screening``, where "auto" means
         exactly the plans with a total-jerk penalty (``jerk_penalty``)."""
         return jerk_penalty if self.row_screening == "auto" else self.row_screening
+
+    def quarter_rows_on(self, num_segments: int) -> bool:
+        """Whether a grid of ``num_segments`` segments gets the quarter rows: ``quarter_rows``
+        (with ``midpoint_rows``), where "auto" means at most
+        :data:`QUARTER_ROWS_AUTO_SEGMENTS` segments."""
+        if not self.midpoint_rows:
+            return False
+        if self.quarter_rows == "auto":
+            return num_segments <= QUARTER_ROWS_AUTO_SEGMENTS
+        return self.quarter_rows
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -69,10 +69,13 @@ def path_data(problem, grid: Grid) -> PathData:
                          f"at {np.round(samples.h[0], 6).tolist()}); there is nothing to plan")
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
     mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
-    knots = _knot_dynamics(robot, problem.path, grid, opts.friction) if opts.midpoint_rows else None
+    quarter = opts.quarter_rows_on(grid.s.size - 1)
+    knots = (_knot_dynamics(robot, problem.path, grid, opts.friction, quarter)
+             if opts.midpoint_rows else None)
     return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
-                    midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots)
+                    midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots,
+                    quarter_rows=quarter)
 
 
 def _check_position_limits(robot, path, grid) -> None:
@@ -195,12 +198,23 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction):
     return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=ddh, **values)
 
 
-def _knot_dynamics(robot, path, grid, friction):
+#: Where the quarter rows (``PlanOptions.quarter_rows``) hold, as fractions of each segment.
+QUARTER_POINTS = (0.25, 0.75)
+
+
+def _knot_dynamics(robot, path, grid, friction, quarter=False):
     """The path's breaks (:meth:`~drake_topt.path.JointPath.breaks`) inside grid segments of
-    positive length, more than 1e-9 of the segment from both of its ends, with the exact
-    coefficients of (2) there (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when
-    there is none, or for a path whose breaks are unknown."""
+    positive length, more than 1e-9 of the segment from both of its ends, and with ``quarter``
+    the :data:`QUARTER_POINTS` of every segment of positive length, with the exact coefficients
+    of (2) there (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when there is
+    none (a path whose breaks are unknown has none of its own)."""
     seg, theta, s = path.breaks_inside(grid.s, 1e-9)
+    if quarter:
+        j = np.flatnonzero(np.diff(grid.s) > 0.0)
+        qseg = np.tile(j, len(QUARTER_POINTS))
+        qth = np.repeat(QUARTER_POINTS, j.size)
+        seg, theta = np.concatenate([seg, qseg]), np.concatenate([theta, qth])
+        s = np.concatenate([s, grid.s[qseg] + qth * (grid.s[qseg + 1] - grid.s[qseg])])
     if seg.size == 0:
         return None
     dyn = compute_path_dynamics(robot, path.evaluate(s), friction=friction)

@@ -25,6 +25,11 @@ the planner can repair (with ``PlanOptions.repair``, the default):
   (``analysis/robustness.py``, 336 of them repaired) tightening needed 1.29 solves on average
   against 2.01 for refinement, for a traversal time 0.03 % longer (median; at most 0.68 %).
 
+Every round from :data:`~drake_topt.solve.PREDICTION_MIN_POINTS` grid points on is solved with
+the rows that bind at the previous solve, near it (its (a, b, c) as the row screen's prediction:
+:func:`drake_topt.solve.solve_transcription`); the screen is exact, so the round's plan is the
+complete program's, in a solve of about half its rows.
+
 What happened is recorded in a :class:`RepairRecord` (``PlanResult.repair``). The loop itself is
 :func:`repair_attempt`; its rounds are attempts of :mod:`drake_topt.stages` (below this module and
 the planner), and the one call back into the whole pipeline, the boundary-speed search, is handed
@@ -308,7 +313,7 @@ def repair_attempt(problem: Problem, first: Attempt, record: RepairRecord, timin
         previous_time = sol.traversal_time
         t0 = time.perf_counter()
         try:
-            current = attempt(problem, data, timings)
+            current = attempt(problem, data, timings, prediction=_prediction(sol, data.grid.s))
         except InfeasiblePathError as e:
             if kind == "tightening":
                 break  # narrowed too far: what is left is reported as unverified
@@ -336,6 +341,15 @@ def repair_attempt(problem: Problem, first: Attempt, record: RepairRecord, timin
                 or not best.verification.passed):
             best = current
     return best if best is not None else current
+
+
+def _prediction(sol, s_new) -> np.ndarray:
+    """The previous solve's (a, b, c), stacked, on the grid ``s_new`` of the next round (the same
+    grid, or a refined one: interpolated): the rows that bind there are the ones the next solve
+    keeps (:func:`drake_topt.solve.solve_transcription`)."""
+    if sol.s.size == s_new.size and np.array_equal(sol.s, s_new):
+        return np.concatenate([sol.a, sol.b, sol.c])
+    return np.concatenate([np.interp(s_new, sol.s, x) for x in (sol.a, sol.b, sol.c)])
 
 
 def _gap_explains(current: Attempt, failing, points, tolerance: float) -> bool:

@@ -13,8 +13,11 @@ import enum
 import math
 import time
 
+import numpy as np
+
 __all__ = ["SolveStatus", "SolverStats", "SolveAttempt", "SOLVERS", "solve_program",
-           "attempts_for", "solve_with_attempts", "solve_transcription"]
+           "attempts_for", "solve_with_attempts", "solve_transcription",
+           "PREDICTION_MIN_POINTS"]
 
 
 class SolveStatus(enum.Enum):
@@ -250,7 +253,15 @@ def predictor_points(num_points: int) -> int:
     return int(min(max(num_points // 8, 100), 400))
 
 
-def solve_transcription(tp, attempts, *, screening: bool = False):
+#: Fewest grid points at which a repair round is solved with its previous solution's rows
+#: (``prediction`` of :func:`solve_transcription`): below, the whole program costs little more.
+PREDICTION_MIN_POINTS = 200
+#: A prediction's rows are kept where they are close to binding at it or at it moved by this many
+#: grid points either way (a repair moves the switching points a little).
+PREDICTION_SHIFT = 1
+
+
+def solve_transcription(tp, attempts, *, screening: bool = False, prediction=None):
     """Solve a finalized :class:`~drake_topt.transcription.program.TranscriptionProgram`.
 
     With ``screening`` (and at least :data:`SCREENING_MIN_POINTS` grid points), the inequality rows
@@ -261,14 +272,27 @@ def solve_transcription(tp, attempts, *, screening: bool = False):
     program is solved. A screened program that is infeasible proves the complete one infeasible
     (it has fewer rows). The program's rows are the complete ones again on return.
 
+    ``prediction``: stacked (a, b, c), shape (3N,), of an earlier solution of nearly the same
+    program on the same grid (a repair round's previous solve): with at least
+    :data:`PREDICTION_MIN_POINTS` grid points the rows are screened by it, ``screening`` or not,
+    instead of by the coarse predictor (the same exact screen, with a better prediction).
+
     Returns:
         (result, stats, tried) as :func:`solve_with_attempts`.
     """
-    if not screening or tp.N < SCREENING_MIN_POINTS or not attempts:
+    if not attempts:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     from drake_topt.transcription import screening as scr
 
-    complete_rows = _num_rows(tp.prog)
+    if prediction is not None and tp.N >= PREDICTION_MIN_POINTS:
+        prediction = np.asarray(prediction, float)
+        if prediction.shape != (3 * tp.N,):
+            raise ValueError(f"prediction has shape {prediction.shape}, the program needs "
+                             f"({3 * tp.N},): a, b, c on its grid")
+        return _screened(tp, attempts, scr.screenable_bindings(tp), prediction, PREDICTION_SHIFT,
+                         None, 0.0)
+    if not screening or tp.N < SCREENING_MIN_POINTS:
+        return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     screened = scr.screenable_bindings(tp)
     idx = scr.coarse_indices(tp, predictor_points(tp.N))
     t0 = time.perf_counter()
@@ -278,9 +302,19 @@ def solve_transcription(tp, attempts, *, screening: bool = False):
         result, stats, tried = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
         return result, dataclasses.replace(stats, predictor_iterations=pred.iterations,
                                            predictor_wall_time=pred_wall), tried
+    return _screened(tp, attempts, screened, abc, math.ceil(tp.N / idx.size), pred, pred_wall)
+
+
+def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float):
+    """The screened solves of :func:`solve_transcription` from the prediction ``abc`` (stacked
+    a, b, c on the grid), its rows kept within ``shift`` points; ``pred``: the coarse
+    predictor's stats (``None`` for a given prediction)."""
+    from drake_topt.transcription import screening as scr
+
+    complete_rows = _num_rows(tp.prog)
     tried, rounds, complete = [], 0, False
     try:
-        scr.select_rows(screened, abc, tp.N, math.ceil(tp.N / idx.size))
+        scr.select_rows(screened, abc, tp.N, shift)
         while True:
             rounds += 1
             result, stats, att = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
@@ -306,5 +340,6 @@ def solve_transcription(tp, attempts, *, screening: bool = False):
         stats, iterations=sum(t.iterations for t in fine),
         solve_time=sum(t.solve_time for t in fine), wall_time=sum(t.wall_time for t in fine),
         screening_rounds=0 if complete else rounds, complete_rows=complete_rows,
-        predictor_iterations=pred.iterations, predictor_wall_time=pred_wall)
+        predictor_iterations=0 if pred is None else pred.iterations,
+        predictor_wall_time=pred_wall)
     return result, stats, tried

@@ -120,13 +120,19 @@ class Attempt:
     verification: object
 
 
-def attempt(problem: Problem, data: PathData, timings: dict) -> Attempt:
-    """The rounds that the families ask for, then the result and its dense verification."""
+def attempt(problem: Problem, data: PathData, timings: dict, *,
+            prediction: np.ndarray | None = None) -> Attempt:
+    """The rounds that the families ask for, then the result and its dense verification.
+
+    ``prediction``: stacked (a, b, c), shape (3N,), of an earlier solution on ``data``'s grid
+    (the repair's), from which the solver keeps only the rows that can bind
+    (:func:`~drake_topt.solve.solve_transcription`); the optimum is the complete program's."""
     opts = problem.options
     rounds, tried = 0, []
     while True:
         if problem.duration is None:
-            _, _, stats, _, solution = _round(problem, data, timings, tried)
+            _, _, stats, _, solution = _round(problem, data, timings, tried,
+                                              prediction=prediction)
         else:
             stats, solution = duration_round(problem, data, timings, tried)
         rounds += 1
@@ -144,7 +150,8 @@ def attempt(problem: Problem, data: PathData, timings: dict) -> Attempt:
 
 
 def _round(problem: Problem, data: PathData, timings: dict, tried: list, *,
-           bound: float | None = None, time_optimal: bool = False):
+           bound: float | None = None, time_optimal: bool = False,
+           prediction: np.ndarray | None = None):
     """Transcribe, solve and time one program: ``(tp, result, stats, attempts, solution)``; the
     solve's attempts are appended to ``tried`` and its times to ``timings``."""
     t0 = time.perf_counter()
@@ -152,7 +159,7 @@ def _round(problem: Problem, data: PathData, timings: dict, tried: list, *,
     t1 = time.perf_counter()
     timings["build"] += t1 - t0
     try:
-        result, stats, attempts = solve(problem, data, tp)
+        result, stats, attempts = solve(problem, data, tp, prediction=prediction)
         tried.extend(attempts)
         solution = grid_time_law(problem, tp, result, stats)
     finally:
@@ -198,15 +205,16 @@ def transcribe(problem: Problem, data: PathData, *, bound: float | None = None,
     return tp
 
 
-def solve(problem: Problem, data: PathData, tp):
-    """Run the attempt chain (:mod:`drake_topt.solve`) on the program ``tp``: returns ``(result,
-    stats, tried)``; raises ``InfeasiblePathError`` (located by the families) or
-    ``SolverFailedError`` where no usable solution comes out."""
+def solve(problem: Problem, data: PathData, tp, *, prediction: np.ndarray | None = None):
+    """Run the attempt chain (:mod:`drake_topt.solve`) on the program ``tp`` (screened by
+    ``prediction``, see :func:`attempt`): returns ``(result, stats, tried)``; raises
+    ``InfeasiblePathError`` (located by the families) or ``SolverFailedError`` where no usable
+    solution comes out."""
     opts = problem.options
     jerk = any(f.adds_jerk_cost for f in problem.families)
     result, stats, tried = solve_transcription(
         tp, attempts_for(opts.solver, fallback=opts.fallback),
-        screening=opts.screens(jerk_penalty=jerk))
+        screening=opts.screens(jerk_penalty=jerk), prediction=prediction)
     if stats.outcome is SolveStatus.INFEASIBLE:
         raise locate_infeasibility(problem, data, stats)
     if not stats.outcome.usable:

@@ -3,6 +3,7 @@ numpy exactly as Drake evaluates it, the exact position check of a piecewise cub
 started from a kept skeleton, and the rows built at once where they were built one point at a
 time (issue 27)."""
 
+import dataclasses
 import re
 
 import numpy as np
@@ -229,14 +230,18 @@ def test_rest_rows_of_the_torque_hold_where_they_say(m16ib, m16ib_path, monkeypa
             row += n
 
 
-def test_velocity_rows_inside_segments_hold_where_they_say(m16ib, m16ib_path, monkeypatch):
-    # One row w b <= 1 per point: the grid, the midpoints, the quarter points near the ends and
-    # the eighths in the end segments, with the collocation's b and the exact h' there.
+@pytest.mark.parametrize("quarter", [False, True])
+def test_velocity_rows_inside_segments_hold_where_they_say(m16ib, m16ib_path, monkeypatch,
+                                                           quarter):
+    # One row w b <= 1 per point: the grid, the midpoints, the quarter points near the ends (of
+    # every segment with PlanOptions.quarter_rows) and the eighths in the end segments, with the
+    # collocation's b and the exact h' there.
     from drake_topt.constraints.velocity import (END_POINTS, END_ROWS_NEAR_ENDS, QUARTER_POINTS,
                                                  QUARTER_ROWS_NEAR_ENDS, VelocityLimits)
     from drake_topt.transcription import Grid, TranscriptionProgram
 
     problem, data = _problem_and_data(m16ib, m16ib_path, 60, monkeypatch)
+    data = dataclasses.replace(data, quarter_rows=quarter)
     N = data.grid.num_points
     tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
                               stationary=np.zeros(N, bool))
@@ -247,6 +252,8 @@ def test_velocity_rows_inside_segments_hold_where_they_say(m16ib, m16ib_path, mo
     a, b = x[:N], x[N:2 * N]
     s, ds = data.grid.s, data.grid.ds
     seg = np.flatnonzero((s[:-1] < QUARTER_ROWS_NEAR_ENDS) | (s[1:] > 1 - QUARTER_ROWS_NEAR_ENDS))
+    if quarter:
+        seg = np.arange(N - 1)
     ends = np.union1d(np.clip([0, 1, 2, N - 4, N - 3, N - 2], 0, N - 2),
                       np.flatnonzero((s[:-1] < END_ROWS_NEAR_ENDS)
                                      | (s[1:] > 1 - END_ROWS_NEAR_ENDS)))

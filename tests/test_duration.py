@@ -145,7 +145,8 @@ def test_a_repair_keeps_the_duration(cases):
     T = 1.25 * plan(robot, path, num_points=N).traversal_time
     # a tolerance the first solve misses between grid points: the repair re-solves the program of
     # that duration (its bound and objective) and the result still takes exactly T
-    r = plan(robot, path, num_points=N, duration=T, objective="jerk", verify_tolerance=1e-5)
+    r = plan(robot, path, num_points=N, duration=T, objective="jerk", verify_tolerance=1e-5,
+             quarter_rows=False)
     assert r.repair.rounds >= 1 and not r.repair.first_passed
     assert r.verification.passed and abs(r.traversal_time / T - 1.0) <= 1e-9
 

@@ -49,7 +49,9 @@ class KnotDynamics:
     There the torque and the joint acceleration of the motion have a kink, and their peak between
     two grid points can sit on the knot itself, where neither the grid nor the midpoint rows look
     (bundled m16ib default path, N = 600: 1.0013 of a torque limit at a knot while every row held).
-    Families enforce their limits at these points too.
+    Families enforce their limits at these points too; with ``PlanOptions.quarter_rows`` the
+    quarter points of every segment are among them (after the breaks), where the torque of a
+    switch of s'' inside a segment peaks between the grid and midpoint rows.
 
     Attributes:
         seg: shape (K,), the grid segment j of each knot.
@@ -85,7 +87,11 @@ class PathData:
             :class:`~drake_topt.repair.RelaxationTangent` (the previous solution's a, b at the grid
             and the points where families with a c term bound s' = sqrt(b) by its tangent).
         knots: ``None``, or the :class:`KnotDynamics` of the path's breaks that fall inside grid
-            segments (with ``midpoint_rows``, families also enforce their limits there).
+            segments and, with ``quarter_rows``, of the quarter points of every segment (with
+            ``midpoint_rows``, families also enforce their limits there).
+        quarter_rows: whether the limits also hold at the quarter points of every segment
+            (``PlanOptions.quarter_rows``: the torque and acceleration families through
+            ``knots``, the velocity family by itself).
     """
 
     robot: object
@@ -100,6 +106,7 @@ class PathData:
     path: object = None
     margins: dict | None = None
     knots: object = None
+    quarter_rows: bool = False
 
     def boundaries(self):
         """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""

@@ -17,7 +17,8 @@ slack ones makes every iteration cheaper. The screen is exact by construction:
    relaxation of it, hence optimal for the complete program.
 
 The bindings are restored to their complete rows at the end, so the program is unchanged for its
-caller.
+caller. A repair round (:mod:`drake_topt.repair`) skips step 1: its prediction is the previous
+solve's solution on the same grid.
 
 When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which screens the plans
 with a total-jerk penalty and no others (True and False force it). Measured with

@@ -1,0 +1,173 @@
+"""The quarter rows (``PlanOptions.quarter_rows``): the limits also at s_j + ds_j / 4 and
+s_j + 3 ds_j / 4 of every segment, on coarse grids by default (issue 27)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from drake_topt import JointPath, plan
+from drake_topt.options import QUARTER_ROWS_AUTO_SEGMENTS, PlanOptions
+
+from independent import drake_torque
+
+
+def test_the_option_is_validated_and_auto_follows_the_segment_count():
+    with pytest.raises(ValueError, match="quarter_rows must be True, False or 'auto'"):
+        PlanOptions(quarter_rows="yes")
+    auto = PlanOptions()
+    assert auto.quarter_rows == "auto"
+    assert auto.quarter_rows_on(QUARTER_ROWS_AUTO_SEGMENTS)
+    assert not auto.quarter_rows_on(QUARTER_ROWS_AUTO_SEGMENTS + 1)
+    assert PlanOptions(quarter_rows=True).quarter_rows_on(10**5)
+    assert not PlanOptions(quarter_rows=False).quarter_rows_on(10)
+    assert not PlanOptions(midpoint_rows=False, quarter_rows=True).quarter_rows_on(10)
+    assert PlanOptions().replace(quarter_rows=np.bool_(False)).quarter_rows is False
+
+
+def _first_data(robot, path, N, monkeypatch, **kw):
+    """The path data of the first program of ``plan(robot, path, num_points=N, **kw)``."""
+    from drake_topt import stages
+
+    seen, real = [], stages.transcribe
+
+    def transcribe(problem, data, **k):
+        seen.append(data)
+        return real(problem, data, **k)
+
+    with monkeypatch.context() as m:
+        m.setattr(stages, "transcribe", transcribe)
+        plan(robot, path, num_points=N, **kw)
+    return seen[0]
+
+
+@pytest.mark.parametrize("quarter", [True, False])
+def test_the_inner_points_are_the_breaks_then_the_quarter_points(m16ib, m16ib_default_path,
+                                                                 monkeypatch, quarter):
+    data = _first_data(m16ib, m16ib_default_path, 80, monkeypatch, quarter_rows=quarter)
+    assert data.quarter_rows is quarter
+    seg, theta, _ = m16ib_default_path.breaks_inside(data.grid.s, 1e-9)
+    assert seg.size > 0  # the Cartesian path's joint splines have breaks inside segments
+    np.testing.assert_array_equal(data.knots.seg[:seg.size], seg)
+    np.testing.assert_array_equal(data.knots.theta[:seg.size], theta)
+    rest_seg, rest_theta = data.knots.seg[seg.size:], data.knots.theta[seg.size:]
+    if not quarter:
+        assert rest_seg.size == 0
+        return
+    j = np.arange(data.grid.s.size - 1)
+    np.testing.assert_array_equal(rest_seg, np.concatenate([j, j]))
+    np.testing.assert_array_equal(rest_theta, np.repeat([0.25, 0.75], j.size))
+    # the coefficients there are the path's own: h(s) of the quarter points
+    s = data.grid.s[rest_seg] + rest_theta * data.grid.ds[rest_seg]
+    np.testing.assert_allclose(data.knots.dyn.h[seg.size:], m16ib_default_path.evaluate(s).h,
+                               rtol=0, atol=1e-12)
+
+
+def test_torque_rows_at_quarter_points_are_the_torque_of_model_1(m16ib, m16ib_path, monkeypatch):
+    # Each quarter row, at a random (a, b, c), is the link-side torque of model (1) from Drake's
+    # own inverse dynamics at q = h(s), q' = h' sqrt(B), q'' = h'' B + h' A, with the viscous term
+    # at the interpolated C and Coulomb friction by the sign of h': A, B, C the collocation's
+    # interpolants at s_j + theta ds_j (A linear, B quadratic with B' = 2 A, C linear).
+    from drake_topt.constraints.torque import TorqueLimits
+    from drake_topt.transcription import Grid, TranscriptionProgram
+
+    data = _first_data(m16ib, m16ib_path, 40, monkeypatch)
+    assert data.quarter_rows
+    N, n = data.dyn.dh.shape
+    tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
+                              stationary=np.zeros(N, bool))
+    family = TorqueLimits(m16ib)
+    family.add_to(tp, data)
+    mem = tp._pointwise[0]
+    r, c, v, num_rows, _ = mem.triplets
+    A = sp.csr_matrix((v, (r, c)), shape=(num_rows, tp.num_vars))
+    x = np.random.default_rng(7).uniform(0.2, 1.0, tp.num_vars)
+    a, b, cv = x[:N], x[N:2 * N], x[2 * N:3 * N]
+    kn = data.knots
+    quarter = (kn.theta == 0.25) | (kn.theta == 0.75)
+    inside = (kn.seg > 0) & (kn.seg < N - 2)  # the rest ends' segments weight C differently
+    pick = np.flatnonzero(quarter & inside)
+    j, th = kn.seg[pick], kn.theta[pick]
+    ds = data.grid.ds[j]
+    A_ = (1 - th) * a[j] + th * a[j + 1]
+    B_ = b[j] + ds * ((2 * th - th**2) * a[j] + th**2 * a[j + 1])
+    C_ = (1 - th) * cv[j] + th * cv[j + 1]
+    path = m16ib_path.evaluate(data.grid.s[j] + th * ds)
+    speed = np.sqrt(B_)[:, None]
+    tau = (drake_torque(m16ib, path.h, path.dh * speed, path.ddh * B_[:, None] + path.dh * A_[:, None])
+           + m16ib.viscous * path.dh * (C_[:, None] - speed)
+           + m16ib.coulomb * np.sign(path.dh))
+    rows = mem.knots.row0 + pick[:, None] * n + np.arange(n)[None, :]
+    centre = 0.5 * (family.upper + family.lower)
+    half = 0.5 * (family.upper - family.lower)
+    offset = 1.0 - mem.hi[rows]  # hi = 1 - (a4 - centre) / half (no margins)
+    planned = half * ((A @ x)[rows] + offset) + centre
+    np.testing.assert_allclose(planned, tau, rtol=1e-9, atol=1e-9 * np.abs(tau).max())
+
+
+def _random_path(robot, seed):
+    """5 waypoints drawn in the middle half of the joint ranges (as analysis/bench_planner.py)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.maximum(robot.position_lower, -np.pi), np.minimum(robot.position_upper, np.pi)
+    mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    return JointPath.from_waypoints(mid + half * rng.uniform(-1, 1, (5, robot.num_joints)))
+
+
+def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_quarter_rows(m16ib):
+    # bench_planner's "m16ib random 0" at N = 100: without the quarter rows the first solve is
+    # 0.44 % over a torque limit near a quarter point, and one tightening solve repairs it.
+    path = _random_path(m16ib, 0)
+    without = plan(m16ib, path, num_points=100, quarter_rows=False)
+    with_rows = plan(m16ib, path, num_points=100)  # "auto": on at 99 segments
+    assert not without.repair.first_passed
+    assert without.repair.history[0]["worst_ratio"] > 1.003
+    assert with_rows.repair.first_passed and with_rows.verification.passed
+    assert with_rows.repair.rounds == 0
+    # the same limits, held by rows instead of a tightening: the traversal times agree closely
+    assert abs(with_rows.traversal_time / without.traversal_time - 1.0) < 2e-3
+    assert with_rows.solver.num_constraint_rows > without.solver.num_constraint_rows
+
+
+def test_quarter_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):
+    auto = plan(m16ib, m16ib_path, num_points=QUARTER_ROWS_AUTO_SEGMENTS + 2)
+    forced = plan(m16ib, m16ib_path, num_points=QUARTER_ROWS_AUTO_SEGMENTS + 2, quarter_rows=True)
+    assert forced.solver.num_constraint_rows > auto.solver.num_constraint_rows
+    assert forced.verification.passed and auto.verification.passed
+    assert abs(forced.traversal_time / auto.traversal_time - 1.0) < 1e-3
+
+
+def test_a_repair_round_keeps_the_rows_of_the_previous_solve_and_finds_the_same_plan(
+        m16ib, monkeypatch):
+    # bench_planner's "m16ib random 0" at N = 400 without the quarter rows: the first solve
+    # exceeds a torque limit between grid points and the tightening round is solved with the
+    # rows that bind at the first solve (the exact screen: violated rows are put back), giving
+    # the plan of the complete program.
+    from drake_topt import solve
+
+    path = _random_path(m16ib, 0)
+    screened = plan(m16ib, path, num_points=400, quarter_rows=False)
+    assert not screened.repair.first_passed and screened.repair.tightening_rounds == 1
+    assert screened.verification.passed
+    st = screened.solver
+    assert st.screening_rounds >= 1 and st.num_constraint_rows < 0.7 * st.complete_rows
+    monkeypatch.setattr(solve, "PREDICTION_MIN_POINTS", 10**9)
+    complete = plan(m16ib, path, num_points=400, quarter_rows=False)
+    assert complete.solver.screening_rounds == 0
+    assert complete.solver.num_constraint_rows == st.complete_rows
+    assert abs(screened.traversal_time / complete.traversal_time - 1.0) < 1e-6
+    assert complete.repair.history[-1]["passed"] and screened.repair.history[-1]["passed"]
+
+
+def test_a_prediction_of_the_wrong_size_is_refused(m16ib, m16ib_path, monkeypatch):
+    from drake_topt import stages
+    from drake_topt.solve import attempts_for, solve_transcription
+
+    seen = []
+    real = stages.transcribe
+    monkeypatch.setattr(stages, "transcribe",
+                        lambda problem, data, **k: seen.append(real(problem, data, **k)) or seen[-1])
+    plan(m16ib, m16ib_path, num_points=300)
+    with pytest.raises(ValueError, match=r"prediction has shape \(10,\), the program needs \(900,\)"):
+        solve_transcription(seen[0], attempts_for("clarabel", fallback=False),
+                            prediction=np.zeros(10))
