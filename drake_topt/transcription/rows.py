@@ -4,6 +4,7 @@ segments, and the pooled reduction of the rows that other rows of the same point
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -63,63 +64,190 @@ def lerp(x, seg, theta):
     return (1.0 - theta) * x[seg] + theta * x[seg + 1]
 
 
-def _test_vectors(b_lo, b_hi, c_lo, c_hi):
-    """(w, B, C) test vectors of the box [b_lo, b_hi] x [c_lo, c_hi] (shape (K,) each, possibly
-    infinite), shape (K, 4 + r, 3): its vertices (w = 1, repeated where fewer than 4) and r <= 4
-    rays (w = 0, zero where a point has fewer), so that an affine f0 + fB B + fC C is <= 0 on the
-    box iff (f0, fB, fC) . t <= 0 for every test vector t."""
-    def one(lo, hi):
-        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        v1 = np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0))
-        v2 = np.where(np.isfinite(hi), hi, v1)
-        return v1, v2, np.where(np.isfinite(hi), 0.0, 1.0), np.where(np.isfinite(lo), 0.0, -1.0)
+def _reduce_points(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi, drop_lo, drop_hi, top_lo, top_hi,
+                   a_lo, a_hi, mixed, implied):
+    """The pointwise reduction, point by point (compiled by :func:`_kernel`).
 
-    b1, b2, rb1, rb2 = one(b_lo, b_hi)
-    c1, c2, rc1, rc2 = one(c_lo, c_hi)
-    one_, zero = np.ones_like(b1), np.zeros_like(b1)
-    t = [(one_, b1, c1), (one_, b1, c2), (one_, b2, c1), (one_, b2, c2),
-         (zero, rb1, zero), (zero, rb2, zero), (zero, zero, rc1), (zero, zero, rc2)]
-    t = t[:4] + [v for v in t[4:] if np.any(v[1]) or np.any(v[2])]  # rays that are not all zero
-    return np.stack([np.stack(v, axis=-1) for v in t], axis=1)
-
-
-def _sides(ca, cb, cc, lo, hi, tests):
-    """Both sides of ``lo <= ca A + cb B + cc C <= hi`` as ``+-A <= f(B, C)``, by sign.
-
-    Returns (T_plus, T_minus, ok_plus, ok_minus, up_is_plus): T_* shape (T, K, m) is f . t at the
-    test vectors (test vector first, so that the reductions over them run over contiguous (K, m)
-    slices) for the side bounding A from above (plus) and from below (minus); ok_* where that
-    side is usable (ca != 0, finite bound); up_is_plus where the plus side is the ``hi`` side.
+    Rows ``lo <= ca A + cb B + cc C <= hi`` (K, m) on the boxes ``[b_lo, b_hi] x [c_lo, c_hi]``
+    (K,). Each side with ca != 0 (relative to |cb| + |cc|) and a finite bound is ``+-A <= f(B, C)``,
+    f affine, known by f . t at the test vectors t = (w, B, C) of the box (an affine g is <= 0
+    on the box iff g . t <= 0 at every t): its 4 vertices (w = 1; B, C at the finite ends,
+    0 where both are infinite) and the rays (w = 0) along the infinite ends, a ray present at
+    every point (zero where that end is finite) when any point has it. A side is dropped
+    (``drop_lo`` / ``drop_hi``) where another usable side of the same kind (``+A`` or ``-A``) is
+    <= at every test vector and is not itself dominated back by it, or is and comes first. With
+    ``implied``, ``top_hi`` / ``top_lo`` (K, m) get each usable side's maximum of f over the box
+    for +A / -A (inf along a growing ray, for an unusable side and for NaN), ``a_hi`` /
+    ``-a_lo`` (K,) their row minimum, and ``mixed[0]`` / ``mixed[1]`` is set where a row minimum
+    is a zero that the row holds with both signs (whose sign numpy's reduction decides).
     """
-    ca, cb, cc, lo, hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (ca, cb, cc, lo, hi)))
-    up_is_plus = ca > 0
-    g = np.abs(ca)
-    nonzero = g > 1e-12 * np.maximum(1.0, np.abs(cb) + np.abs(cc))
-    scale = np.where(nonzero, g, 1.0)
-    # hi side: ca A <= hi - cb B - cc C;  lo side: -ca A <= -lo + cb B + cc C.
-    w, tb, tc = (np.ascontiguousarray(tests[:, :, x].T)[:, :, None] for x in range(3))  # (T, K, 1)
-    with np.errstate(invalid="ignore"):
-        sb, sc = cb / scale, cc / scale
-        base = tb * sb + tc * sc
-        T_hi = (hi / scale) * w - base
-        T_lo = (-lo / scale) * w + base
-    ok_hi = nonzero & np.isfinite(hi)
-    ok_lo = nonzero & np.isfinite(lo)
-    return (np.where(up_is_plus, T_hi, T_lo), np.where(up_is_plus, T_lo, T_hi),
-            np.where(up_is_plus, ok_hi, ok_lo), np.where(up_is_plus, ok_lo, ok_hi), up_is_plus)
+    K, m = ca.shape
+    inf = np.inf
+    # the rays that some point has: B up, B down, C up, C down
+    ray = np.zeros(4, np.bool_)
+    for k in range(K):
+        ray[0] |= not np.isfinite(b_hi[k])
+        ray[1] |= not np.isfinite(b_lo[k])
+        ray[2] |= not np.isfinite(c_hi[k])
+        ray[3] |= not np.isfinite(c_lo[k])
+    nt = 4
+    for r in range(4):
+        nt += ray[r]
+    w = np.zeros(nt)
+    tb = np.zeros(nt)
+    tc = np.zeros(nt)
+    w[:4] = 1.0
+    Tp = np.empty((m, nt))  # f . t of the side bounding +A (plus) and -A (minus)
+    Tm = np.empty((m, nt))
+    okp = np.empty(m, np.bool_)
+    okm = np.empty(m, np.bool_)
+    up = np.empty(m, np.bool_)  # the plus side is the hi side
+    drop = np.empty((2, m), np.bool_)
+    for k in range(K):
+        bl, bh, cl, ch = b_lo[k], b_hi[k], c_lo[k], c_hi[k]
+        b1 = bl if np.isfinite(bl) else (bh if np.isfinite(bh) else 0.0)
+        b2 = bh if np.isfinite(bh) else b1
+        c1 = cl if np.isfinite(cl) else (ch if np.isfinite(ch) else 0.0)
+        c2 = ch if np.isfinite(ch) else c1
+        tb[0], tc[0], tb[1], tc[1], tb[2], tc[2], tb[3], tc[3] = b1, c1, b1, c2, b2, c1, b2, c2
+        t = 4
+        if ray[0]:
+            tb[t] = 0.0 if np.isfinite(bh) else 1.0
+            t += 1
+        if ray[1]:
+            tb[t] = 0.0 if np.isfinite(bl) else -1.0
+            t += 1
+        if ray[2]:
+            tc[t] = 0.0 if np.isfinite(ch) else 1.0
+            t += 1
+        if ray[3]:
+            tc[t] = 0.0 if np.isfinite(cl) else -1.0
+        for i in range(m):
+            a, b, c, low, high = ca[k, i], cb[k, i], cc[k, i], lo[k, i], hi[k, i]
+            g = abs(a)
+            s = abs(b) + abs(c)
+            nonzero = g > 1e-12 * (1.0 if 1.0 > s else s)
+            ok_hi = nonzero and np.isfinite(high)
+            ok_lo = nonzero and np.isfinite(low)
+            up[i] = a > 0
+            okp[i], okm[i] = (ok_hi, ok_lo) if up[i] else (ok_lo, ok_hi)
+            if nonzero:
+                # hi side: ca A <= hi - cb B - cc C;  lo side: -ca A <= -lo + cb B + cc C
+                sb, sc, fh, fl = b / g, c / g, high / g, -low / g
+                for t in range(nt):
+                    base = tb[t] * sb + tc[t] * sc
+                    T_hi = fh * w[t] - base
+                    T_lo = fl * w[t] + base
+                    if up[i]:
+                        Tp[i, t], Tm[i, t] = T_hi, T_lo
+                    else:
+                        Tp[i, t], Tm[i, t] = T_lo, T_hi
+        for side in range(2):
+            T, ok = (Tp, okp) if side == 0 else (Tm, okm)
+            for i in range(m):
+                dropped = False
+                if ok[i]:
+                    for j in range(m):
+                        if j == i or not ok[j]:
+                            continue
+                        below = True  # j <= i everywhere
+                        for t in range(nt):
+                            if not T[j, t] <= T[i, t]:
+                                below = False
+                                break
+                        if not below:
+                            continue
+                        if j < i:
+                            dropped = True
+                            break
+                        above = True  # i <= j everywhere too: i, the first, is kept
+                        for t in range(nt):
+                            if not T[i, t] <= T[j, t]:
+                                above = False
+                                break
+                        if not above:
+                            dropped = True
+                            break
+                drop[side, i] = dropped
+            if implied:
+                top = top_hi if side == 0 else top_lo
+                best = inf
+                zero_pos = zero_neg = False
+                for i in range(m):
+                    v = inf
+                    if ok[i]:
+                        # np.maximum: NaN if either is, else the larger, the second if equal
+                        x, y = T[i, 0], T[i, 1]
+                        v01 = x if (x > y or x != x) else y
+                        x, y = T[i, 2], T[i, 3]
+                        v23 = x if (x > y or x != x) else y
+                        v = v01 if (v01 > v23 or v01 != v01) else v23
+                        for t in range(4, nt):
+                            if T[i, t] > 0:  # a ray along which f grows: unbounded
+                                v = inf
+                        if v != v:
+                            v = inf
+                    top[k, i] = v
+                    if v < best:
+                        best = v
+                    if v == 0.0:
+                        if math.copysign(1.0, v) < 0.0:
+                            zero_neg = True
+                        else:
+                            zero_pos = True
+                if best == 0.0 and zero_pos and zero_neg:
+                    mixed[side] = True
+                if side == 0:
+                    a_hi[k] = best
+                else:
+                    a_lo[k] = -best
+        for i in range(m):
+            drop_hi[k, i] = drop[0, i] if up[i] else drop[1, i]
+            drop_lo[k, i] = drop[1, i] if up[i] else drop[0, i]
 
 
-def _dominated(T, ok):
-    """Sides (K, m) that another usable side of the same group lies below everywhere (T of
-    shape (T, K, m), :func:`_sides`)."""
-    m = T.shape[2]
-    dom = ok[:, :, None] & ok[:, None, :] & ~np.eye(m, dtype=bool)[None]  # dom[k, j, i]: j below i
-    with np.errstate(invalid="ignore"):
-        for x in T:
-            dom &= x[:, :, None] <= x[:, None, :]
-    equal = dom & dom.transpose(0, 2, 1)
-    j_first = np.arange(m)[:, None] < np.arange(m)[None, :]
-    return np.any(dom & (~equal | j_first[None]), axis=1)
+_KERNEL = []
+
+
+def _kernel():
+    """:func:`_reduce_points` compiled by Numba with one signature, cached next to this file
+    (or in Numba's user cache) like :mod:`drake_topt._rnea_kernel`."""
+    if not _KERNEL:
+        from numba import njit, types
+
+        f8 = types.float64
+        rows, box = (types.Array(f8, d, "C", readonly=True) for d in (2, 1))
+        flags = types.Array(types.boolean, 2, "C")
+        jit = dict(cache=True, error_model="numpy")
+        _KERNEL.append(njit(types.void(rows, rows, rows, rows, rows, box, box, box, box, flags,
+                                       flags, f8[:, ::1], f8[:, ::1], f8[::1], f8[::1],
+                                       types.boolean[::1], types.boolean),
+                            **jit)(_reduce_points))
+    return _KERNEL[0]
+
+
+def _reduce(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi, implied):
+    """(drop_lo, drop_hi, a_lo, a_hi) of :func:`dominated_sides` and :func:`implied_a_bounds`
+    (a_lo, a_hi None without ``implied``)."""
+    ca, cb, cc, lo, hi = (np.ascontiguousarray(x) for x in np.broadcast_arrays(
+        *(np.asarray(x, float) for x in (ca, cb, cc, lo, hi))))
+    K, m = ca.shape
+    box = [np.ascontiguousarray(np.broadcast_to(np.asarray(x, float), (K,)))
+           for x in (b_lo, b_hi, c_lo, c_hi)]
+    drop_lo, drop_hi = np.empty((K, m), bool), np.empty((K, m), bool)
+    n = K if implied else 0
+    top_lo, top_hi, a_lo, a_hi = np.empty((n, m)), np.empty((n, m)), np.empty(n), np.empty(n)
+    mixed = np.zeros(2, bool)
+    _kernel()(ca, cb, cc, lo, hi, *box, drop_lo, drop_hi, top_lo, top_hi, a_lo, a_hi, mixed,
+              implied)
+    if not implied:
+        return drop_lo, drop_hi, None, None
+    # a zero minimum held with both signs: the sign numpy's reduction gives
+    if mixed[0]:
+        a_hi = np.min(top_hi, axis=1)
+    if mixed[1]:
+        a_lo = -np.min(top_lo, axis=1)
+    return drop_lo, drop_hi, a_lo, a_hi
 
 
 def dominated_sides(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
@@ -138,32 +266,13 @@ def dominated_sides(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
     Returns:
         (drop_lo, drop_hi): shape (K, m) bool.
     """
-    return _dominated_of(_sides(ca, cb, cc, lo, hi, _test_vectors(b_lo, b_hi, c_lo, c_hi)))
-
-
-def _dominated_of(sides):
-    T_p, T_m, ok_p, ok_m, up_is_plus = sides
-    drop_p, drop_m = _dominated(T_p, ok_p), _dominated(T_m, ok_m)
-    return np.where(up_is_plus, drop_m, drop_p), np.where(up_is_plus, drop_p, drop_m)
+    return _reduce(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi, False)[:2]
 
 
 def implied_a_bounds(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi):
     """Bounds (a_lo, a_hi), shape (K,), on A that rows ``lo <= ca A + cb B + cc C <= hi`` imply on
     the (B, C) box (infinite where none)."""
-    return _implied_of(_sides(ca, cb, cc, lo, hi, _test_vectors(b_lo, b_hi, c_lo, c_hi)))
-
-
-def _implied_of(sides):
-    T_p, T_m, ok_p, ok_m, _ = sides
-
-    def top(T, ok):
-        with np.errstate(invalid="ignore"):
-            m = np.maximum(np.maximum(T[0], T[1]), np.maximum(T[2], T[3]))  # the vertices
-            if T.shape[0] > 4:  # a ray along which f grows: unbounded
-                m = np.where(np.any(T[4:] > 0, axis=0), np.inf, m)
-        return np.min(np.where(ok & ~np.isnan(m), m, np.inf), axis=1)
-
-    return -top(T_m, ok_m), top(T_p, ok_p)
+    return _reduce(ca, cb, cc, lo, hi, b_lo, b_hi, c_lo, c_hi, True)[2:]
 
 
 @dataclasses.dataclass(eq=False)
@@ -274,9 +383,7 @@ def reduce_pointwise(tp, members) -> None:
     lo_g = [block(m, N, True)[0] for m in members]
     hi_g = [block(m, N, True)[1] for m in members]
     LO, HI = np.concatenate(lo_g, axis=1), np.concatenate(hi_g, axis=1)
-    sides = _sides(ca, cb, cc, LO, HI, _test_vectors(b_lo, b_hi, c_lo, c_hi))  # computed once
-    a_lo, a_hi = _implied_of(sides)
-    d_lo, d_hi = _dominated_of(sides)
+    d_lo, d_hi, a_lo, a_hi = _reduce(ca, cb, cc, LO, HI, b_lo, b_hi, c_lo, c_hi, True)
     _split_apply(members, "grid", lambda mem, K, m: (0, K * m), d_lo, d_hi, lo_g, hi_g)
 
     # midpoints
@@ -344,9 +451,9 @@ def reduce_pointwise(tp, members) -> None:
         keep = np.isfinite(mem.lo) | np.isfinite(mem.hi)
         if mem.A is None:  # rows given as triplets: the kept ones, renumbered
             r, c, v, num_rows, width = mem.triplets
-            take = keep[r]
+            take = np.flatnonzero(keep[r])
             row = np.cumsum(keep) - 1
-            A = sp.csc_matrix((v[take], (row[r[take]], c[take])),
+            A = sp.csc_matrix((v.take(take), (row.take(r.take(take)), c.take(take))),
                               shape=(int(np.count_nonzero(keep)), width))
         else:
             A = sp.csc_matrix(sp.csr_matrix(mem.A)[keep])
