@@ -14,7 +14,8 @@ import dataclasses
 import numpy as np
 
 from drake_topt.constraints import PathData
-from drake_topt.constraints.base import KnotDynamics
+from drake_topt.constraints.base import KnotDynamics, ReversalDynamics
+from drake_topt.constraints.torque import coulomb_reversal_rows
 from drake_topt.path import JointPath, PathSamples
 from drake_topt.path_dynamics import compute_path_dynamics
 from drake_topt.transcription import Grid
@@ -68,14 +69,15 @@ def path_data(problem, grid: Grid) -> PathData:
         raise ValueError("the path does not move: h'(s) = 0 at every grid point (the joints stay "
                          f"at {np.round(samples.h[0], 6).tolist()}); there is nothing to plan")
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
-    mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction)
     quarter = opts.quarter_rows_on(grid.s.size - 1)
+    mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction, exact=quarter)
     knots = (_knot_dynamics(robot, problem.path, grid, opts.friction, quarter)
              if opts.midpoint_rows else None)
+    reversals = _reversal_dynamics(robot, problem.path, grid, dyn) if opts.friction else None
     return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
                     midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots,
-                    quarter_rows=quarter)
+                    quarter_rows=quarter, reversals=reversals)
 
 
 def _check_position_limits(robot, path, grid) -> None:
@@ -162,20 +164,24 @@ def _waypoint_diagnosis(robot, path, s_out, i, slack) -> str:
     return f": the cubic spline swings past the limit {where}: {remedy}"
 
 
-def _midpoint_dynamics(robot, path, grid, dyn, friction):
+def _midpoint_dynamics(robot, path, grid, dyn, friction, exact=False):
     """The coefficients of (2) at the segment midpoints.
 
     Where the path is smooth inside a segment, the linear interpolation of the grid values is
     accurate to O(ds^2); in a segment that contains a break of a piecewise-polynomial path (where
     the third derivative jumps, e.g. a knot of a joint spline) it is off by O(ds), and the torque
     between grid points would exceed the limits by as much. There the dynamics are evaluated
-    exactly (for a path of unknown structure, everywhere). h, h', h'' are always exact.
+    exactly (for a path of unknown structure, everywhere; with ``exact``, on the coarse grids of
+    the quarter rows, everywhere too: there the O(ds^2) of the interpolation put a PUMA 560
+    torque 0.2 % over its limit at a midpoint, N = 100). h, h', h'' are always exact.
     """
     mid = path.evaluate(grid.midpoints)
     breaks = path.breaks()
     if breaks is None:
         return compute_path_dynamics(robot, mid, friction=friction)
     seg = np.unique(np.clip(np.searchsorted(grid.s, breaks, side="right") - 1, 0, grid.s.size - 2))
+    if exact:
+        seg = np.flatnonzero(grid.ds > 0.0)
     values = {name: 0.5 * (getattr(dyn, name)[:-1] + getattr(dyn, name)[1:])
               for name in ("a1", "a2", "a3", "a4", "gravity")}
     if seg.size:
@@ -219,6 +225,37 @@ def _knot_dynamics(robot, path, grid, friction, quarter=False):
         return None
     dyn = compute_path_dynamics(robot, path.evaluate(s), friction=friction)
     return KnotDynamics(seg=seg, theta=theta, dyn=dyn)
+
+
+#: Newton steps on h'_i(s) = 0 that place a Coulomb reversal inside its segment.
+REVERSAL_NEWTON_STEPS = 4
+
+
+def _reversal_dynamics(robot, path, grid, dyn):
+    """The :class:`~drake_topt.constraints.base.ReversalDynamics` of the grid's Coulomb reversals
+    (``None`` where there is none): the crossings of
+    :func:`~drake_topt.constraints.torque.coulomb_reversal_rows`, moved onto the root of h'_i
+    inside their segments by :data:`REVERSAL_NEWTON_STEPS` Newton steps kept inside the segment,
+    and the coefficients of (2) evaluated exactly there."""
+    seg, joint, theta, sign = coulomb_reversal_rows(dyn.dh)
+    if seg.size == 0:
+        return None
+    s0, ds = grid.s[seg], grid.s[np.minimum(seg + 1, grid.s.size - 1)] - grid.s[seg]
+    inside = (theta > 0.0) & (ds > 0.0)
+    x = theta.copy()
+    rows = np.flatnonzero(inside)
+    for _ in range(REVERSAL_NEWTON_STEPS):
+        if rows.size == 0:
+            break
+        at = path.evaluate(s0[rows] + x[rows] * ds[rows])
+        f = at.dh[np.arange(rows.size), joint[rows]]
+        fp = at.ddh[np.arange(rows.size), joint[rows]] * ds[rows]  # d h'_i / d theta
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(fp != 0.0, f / fp, 0.0)
+        x[rows] = np.clip(x[rows] - step, 1e-9, 1.0 - 1e-9)
+    s = s0 + x * ds
+    return ReversalDynamics(seg=seg, joint=joint, theta=x, sign=sign,
+                            dyn=compute_path_dynamics(robot, path.evaluate(s), friction=True))
 
 
 def free_ends(problem, data):

@@ -132,8 +132,12 @@ def attempts_for(solver: str, *, fallback: bool) -> list:
 #:   1.8e-6) of such solves, which themselves stop at "AlmostSolved" and differ from each other by
 #:   up to 5.7e-6; a gap tolerance of 1e-7 moved them by about 1e-6 (iterative refinement
 #:   brought one from 1.2e-5 to 3.7e-6, at 40 % more time).
+#: - Duality gap tolerance 1e-5 since 2026-12-20 (issue 27): on 24 paths (the benchmark's 8 and 16
+#:   random ones of the bundled arms) 8 % fewer iterations at N = 100, 400 and 1200 (484 -> 443,
+#:   510 -> 466, 500 -> 460) and 6-9 % less solver time, with the same verification outcomes and
+#:   the same repair solves on every path, traversal times within 2.6e-6 of those at 1e-6.
 CLARABEL_FAST = {"iterative_refinement_enable": False, "max_step_fraction": 0.95,
-                 "tol_gap_abs": 1e-6, "tol_gap_rel": 1e-6, "tol_feas": 1e-7}
+                 "tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-7}
 
 
 def _clarabel(settings=CLARABEL_FAST):

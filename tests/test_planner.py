@@ -314,7 +314,9 @@ def test_failed_fast_solve_is_retried_carefully(m16ib, m16ib_default_path, monke
                         lambda: solve._clarabel({**solve.CLARABEL_FAST, "max_iter": 3}))
     retried = plan(m16ib, path, **kw)
     assert retried.solver.settings == "careful" and retried.solver.status == "Solved"
-    assert retried.traversal_time == pytest.approx(reference.traversal_time, rel=1e-6)
+    # within the fast attempt's duality gap tolerance (the careful one's is tighter)
+    assert retried.traversal_time == pytest.approx(reference.traversal_time,
+                                                   rel=solve.CLARABEL_FAST["tol_gap_rel"])
 
 
 def test_s_ddot_regularization_removes_spikes_at_negligible_cost(m16ib, m16ib_default_path):

@@ -37,7 +37,7 @@ import numpy as np
 
 from drake_topt.validation import nonnegative, positive
 
-__all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "LimitCheck", "band_check",
+__all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck", "band_check",
            "another_round",
            "band_ratios", "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
@@ -66,6 +66,34 @@ class KnotDynamics:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
+class ReversalDynamics:
+    """Where a joint's path speed h'_i changes sign (a Coulomb reversal, where its torque jumps by
+    2 Fc_i), with the exact coefficients of (2) there: the rows of the torque families on either
+    side of the jump (:func:`~drake_topt.constraints.torque.coulomb_reversal_rows`).
+
+    Inside a segment the crossing is the root of h'_i itself (Newton's method inside the segment
+    from the linear interpolation of the grid's h'_i); at an interior grid point where h'_i is
+    exactly 0, that point (theta = 0). The coefficients are exact there, not interpolated between
+    the grid points: on coarse grids the interpolation of a2 alone put the torque beside a
+    reversal 0.7 % over its limit (PUMA 560, N = 100).
+
+    Attributes:
+        seg, joint: shape (R,), the grid segment j and the joint i of each row.
+        theta: shape (R,), the position s_j + theta ds_j, 0 <= theta < 1.
+        sign: shape (R,), the Coulomb sign of that side (+1, -1).
+        dyn: :class:`~drake_topt.path_dynamics.PathDynamics` at those points (all joints; the
+            families take the column of ``joint`` and the gravity term, with ``sign`` for the
+            Coulomb term).
+    """
+
+    seg: np.ndarray
+    joint: np.ndarray
+    theta: np.ndarray
+    sign: np.ndarray
+    dyn: object
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
 class PathData:
     """What a family sees of the problem when it adds, checks or locates its rows.
 
@@ -89,6 +117,8 @@ class PathData:
         knots: ``None``, or the :class:`KnotDynamics` of the path's breaks that fall inside grid
             segments and, with ``quarter_rows``, of the quarter points of every segment (with
             ``midpoint_rows``, families also enforce their limits there).
+        reversals: ``None``, or the :class:`ReversalDynamics` of the path's Coulomb reversals
+            on this grid (with friction).
         quarter_rows: whether the limits also hold at the quarter points of every segment
             (``PlanOptions.quarter_rows``: the torque and acceleration families through
             ``knots``, the velocity family by itself).
@@ -107,6 +137,7 @@ class PathData:
     margins: dict | None = None
     knots: object = None
     quarter_rows: bool = False
+    reversals: object = None
 
     def boundaries(self):
         """``(index, speed, name)`` of the two path ends with a nonzero boundary speed."""

@@ -225,19 +225,26 @@ class TorqueLimits(ConstraintFamily):
             rows += kseg.size * n
             knots = (kseg, kth, ka, kb, kc, koff)
         coulomb = self.coulomb if data.friction else np.zeros_like(self.coulomb)
-        seg, joint, theta, side = coulomb_reversal_rows(dyn.dh)
+        rev = data.reversals
+        if rev is not None:  # the exact crossings and coefficients (path_data)
+            seg, joint, theta, side = rev.seg, rev.joint, rev.theta, rev.sign
+            ra, rb, rc, _ = self._coefficients(rev.dyn)
+            rg = rev.dyn.gravity
+        else:
+            seg, joint, theta, side = coulomb_reversal_rows(dyn.dh)
+            ra, rb, rc, rg = (lerp(x, seg, theta[:, None]) for x in (ca, cb, cc, dyn.gravity))
         keep = coulomb[joint] > 0
         seg, joint, theta, side = seg[keep], joint[keep], theta[keep], side[keep]
+        ra, rb, rc, rg = ra[keep], rb[keep], rc[keep], rg[keep]
         if seg.size:
             centre = 0.5 * (self.upper + self.lower)
             half = 0.5 * (self.upper - self.lower)
-            # Each side of the jump: gravity interpolated, the Coulomb term with that side's sign.
-            gravity = (lerp(dyn.gravity, seg, theta[:, None])[np.arange(seg.size), joint]
-                       - centre[joint]) / half[joint]
+            # Each side of the jump: gravity there, the Coulomb term with that side's sign.
+            gravity = (rg[np.arange(seg.size), joint] - centre[joint]) / half[joint]
             fc = coulomb[joint] / half[joint]
-            pick = lambda x: lerp(x, seg, theta[:, None])[np.arange(seg.size), joint]  # noqa: E731
+            pa, pb, pc = (x[np.arange(seg.size), joint] for x in (ra, rb, rc))
             r = rows + np.arange(seg.size)
-            entries += segment_entries(tp, r, seg, theta, pick(ca), pick(cb), pick(cc))
+            entries += segment_entries(tp, r, seg, theta, pa, pb, pc)
             lo.append(-gm[seg, 0] - gravity - side * fc)
             hi.append(gm[seg, 0] - gravity - side * fc)
             rows += seg.size
@@ -258,8 +265,8 @@ class TorqueLimits(ConstraintFamily):
                 near = data.tangent.points[seg] | data.tangent.points[seg + 1]
                 full = lambda x: np.where(np.arange(n)[None, :] == joint[near, None],  # noqa
                                           x[near, None], 0.0)
-                tangent_sites.append((seg[near], theta[near], full(pick(ca)), full(pick(cb)),
-                                      full(pick(cc)), full(gravity + side * fc)))
+                tangent_sites.append((seg[near], theta[near], full(pa), full(pb), full(pc),
+                                      full(gravity + side * fc)))
             self._add_tangent_rows(tp, data, tangent_sites)
         if tp.load_fraction is not None:
             # A torque-reserve plan: every row with the load fraction alpha. The rows of a grid

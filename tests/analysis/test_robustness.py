@@ -178,12 +178,14 @@ def test_repair_options_are_validated():
 
 # ------------------------------------------------------------------------ kind 2: between points
 def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
-    """N = 12 on the bundled arm: the single solve exceeds the torque limit between grid points by
-    several percent; the repair splits the failing segments (a non-uniform grid) until it holds."""
+    """N = 12 on the bundled arm (the paper's rows, no quarter rows): the single solve exceeds the
+    torque limit between grid points by several percent; the repair splits the failing segments
+    (a non-uniform grid) until it holds."""
     with pytest.warns(PlanVerificationWarning):
-        single = plan(m16ib, m16ib_path, num_points=12, repair=False)
+        single = plan(m16ib, m16ib_path, num_points=12, repair=False, quarter_rows=False)
     assert single.verification.worst.max_ratio > 1.01
-    result = plan(m16ib, m16ib_path, options=PlanOptions(num_points=12, local_repair="refine"))
+    result = plan(m16ib, m16ib_path, options=PlanOptions(num_points=12, local_repair="refine",
+                                                         quarter_rows=False))
     assert result.verification.passed
     assert result.repair.refinement_rounds >= 1 and result.repair.points_added > 0
     ds = np.diff(result.s)
@@ -198,8 +200,9 @@ def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
 
 def test_local_tightening_repairs_on_the_same_grid(m16ib, m16ib_path):
     """local_repair="tighten" (the default): the failing bands are narrowed by the measured
-    excess where the dense check fails, the grid stays as it is."""
-    result = plan(m16ib, m16ib_path, num_points=40)
+    excess where the dense check fails, the grid stays as it is (the paper's rows: with the
+    quarter rows of a coarse grid the first solve passes)."""
+    result = plan(m16ib, m16ib_path, num_points=40, quarter_rows=False)
     assert result.verification.passed
     assert result.repair.tightening_rounds >= 1 and result.repair.refinement_rounds == 0
     assert result.num_points == 40 and result.repair.points_added == 0

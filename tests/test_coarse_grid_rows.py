@@ -1,5 +1,7 @@
-"""The quarter rows (``PlanOptions.quarter_rows``): the limits also at s_j + ds_j / 4 and
-s_j + 3 ds_j / 4 of every segment, on coarse grids by default (issue 27)."""
+"""Rows that hold where the motion peaks on coarse grids (issue 27): the quarter rows
+(``PlanOptions.quarter_rows``: the limits also at s_j + ds_j / 4 and s_j + 3 ds_j / 4 of every
+segment, on coarse grids by default), the exact coefficients at the midpoints of such grids and
+at every Coulomb reversal, and the repair rounds solved with the rows of their previous solve."""
 
 import dataclasses
 
@@ -64,26 +66,33 @@ def test_the_inner_points_are_the_breaks_then_the_quarter_points(m16ib, m16ib_de
                                rtol=0, atol=1e-12)
 
 
+def _torque_rows(robot, data, seed):
+    """The torque family's rows on ``data`` before the pooled reduction (sparse over the stacked
+    x), the family, its pointwise member and a random x > 0 split into (x, a, b, c)."""
+    from drake_topt.constraints.torque import TorqueLimits
+    from drake_topt.transcription import Grid, TranscriptionProgram
+
+    N = data.grid.num_points
+    tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
+                              stationary=np.zeros(N, bool))
+    family = TorqueLimits(robot)
+    family.add_to(tp, data)
+    mem = tp._pointwise[0]
+    r, c, v, num_rows, _ = mem.triplets
+    A = sp.csr_matrix((v, (r, c)), shape=(num_rows, tp.num_vars))
+    x = np.random.default_rng(seed).uniform(0.2, 1.0, tp.num_vars)
+    return family, mem, A, (x, x[:N], x[N:2 * N], x[2 * N:3 * N])
+
+
 def test_torque_rows_at_quarter_points_are_the_torque_of_model_1(m16ib, m16ib_path, monkeypatch):
     # Each quarter row, at a random (a, b, c), is the link-side torque of model (1) from Drake's
     # own inverse dynamics at q = h(s), q' = h' sqrt(B), q'' = h'' B + h' A, with the viscous term
     # at the interpolated C and Coulomb friction by the sign of h': A, B, C the collocation's
     # interpolants at s_j + theta ds_j (A linear, B quadratic with B' = 2 A, C linear).
-    from drake_topt.constraints.torque import TorqueLimits
-    from drake_topt.transcription import Grid, TranscriptionProgram
-
     data = _first_data(m16ib, m16ib_path, 40, monkeypatch)
     assert data.quarter_rows
     N, n = data.dyn.dh.shape
-    tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
-                              stationary=np.zeros(N, bool))
-    family = TorqueLimits(m16ib)
-    family.add_to(tp, data)
-    mem = tp._pointwise[0]
-    r, c, v, num_rows, _ = mem.triplets
-    A = sp.csr_matrix((v, (r, c)), shape=(num_rows, tp.num_vars))
-    x = np.random.default_rng(7).uniform(0.2, 1.0, tp.num_vars)
-    a, b, cv = x[:N], x[N:2 * N], x[2 * N:3 * N]
+    family, mem, A, (x, a, b, cv) = _torque_rows(m16ib, data, 7)
     kn = data.knots
     quarter = (kn.theta == 0.25) | (kn.theta == 0.75)
     inside = (kn.seg > 0) & (kn.seg < N - 2)  # the rest ends' segments weight C differently
@@ -155,7 +164,7 @@ def test_a_repair_round_keeps_the_rows_of_the_previous_solve_and_finds_the_same_
     complete = plan(m16ib, path, num_points=400, quarter_rows=False)
     assert complete.solver.screening_rounds == 0
     assert complete.solver.num_constraint_rows == st.complete_rows
-    assert abs(screened.traversal_time / complete.traversal_time - 1.0) < 1e-6
+    assert abs(screened.traversal_time / complete.traversal_time - 1.0) < 1e-5  # the gap tolerance
     assert complete.repair.history[-1]["passed"] and screened.repair.history[-1]["passed"]
 
 
@@ -171,3 +180,55 @@ def test_a_prediction_of_the_wrong_size_is_refused(m16ib, m16ib_path, monkeypatc
     with pytest.raises(ValueError, match=r"prediction has shape \(10,\), the program needs \(900,\)"):
         solve_transcription(seen[0], attempts_for("clarabel", fallback=False),
                             prediction=np.zeros(10))
+
+
+def test_reversal_rows_sit_on_the_roots_of_h_prime_with_the_torque_of_model_1(
+        m16ib, m16ib_path, monkeypatch):
+    # Both rows at each reversal inside a segment, at a random (a, b, c), are the torque of
+    # model (1) on either side of the jump: at the root of h'_i, from Drake's inverse dynamics
+    # and Coulomb friction with that side's sign.
+    data = _first_data(m16ib, m16ib_path, 60, monkeypatch)
+    rev = data.reversals
+    inside = np.flatnonzero(rev.theta > 0)
+    assert inside.size >= 2  # this path reverses joints inside segments
+    s_c = data.grid.s[rev.seg] + rev.theta * data.grid.ds[rev.seg]
+    dh = m16ib_path.evaluate(s_c[inside]).dh[np.arange(inside.size), rev.joint[inside]]
+    assert np.max(np.abs(dh)) < 1e-12 * np.max(np.abs(data.dyn.dh))
+    # the linear interpolation of the grid's h' puts them elsewhere
+    from drake_topt.constraints.torque import coulomb_crossings
+    _, _, lerp_theta = coulomb_crossings(data.dyn.dh)
+    assert np.max(np.abs(np.sort(lerp_theta) - np.sort(rev.theta[inside][::2]))) > 1e-4
+
+    family, mem, A, (x, a, b, cv) = _torque_rows(m16ib, data, 3)
+    num_rows = A.shape[0]
+    keep = m16ib.coulomb[rev.joint] > 0
+    rows = num_rows - int(keep.sum()) + np.arange(int(keep.sum()))  # the reversal rows come last
+    j, th, i, side = rev.seg[keep], rev.theta[keep], rev.joint[keep], rev.sign[keep]
+    ds = data.grid.ds[j]
+    A_ = (1 - th) * a[j] + th * a[j + 1]
+    B_ = b[j] + ds * ((2 * th - th**2) * a[j] + th**2 * a[j + 1])
+    C_ = (1 - th) * cv[j] + th * cv[j + 1]
+    at = m16ib_path.evaluate(data.grid.s[j] + th * ds)
+    speed = np.sqrt(B_)[:, None]
+    tau = (drake_torque(m16ib, at.h, at.dh * speed, at.ddh * B_[:, None] + at.dh * A_[:, None])
+           + m16ib.viscous * at.dh * (C_[:, None] - speed))[np.arange(i.size), i]
+    tau = tau + m16ib.coulomb[i] * side
+    centre = 0.5 * (family.upper + family.lower)[i]
+    half = 0.5 * (family.upper - family.lower)[i]
+    offset = 1.0 - mem.hi[rows]  # hi = 1 - (gravity + side Fc - centre) / half
+    planned = half * ((A @ x)[rows] + offset) + centre
+    np.testing.assert_allclose(planned, tau, rtol=1e-9, atol=1e-9 * np.abs(tau).max())
+
+
+@pytest.mark.parametrize("num_points, exact", [(100, True), (QUARTER_ROWS_AUTO_SEGMENTS + 2, False)])
+def test_midpoint_coefficients_are_exact_on_coarse_grids(m16ib, m16ib_path, monkeypatch,
+                                                         num_points, exact):
+    from drake_topt.path_dynamics import compute_path_dynamics
+
+    data = _first_data(m16ib, m16ib_path, num_points, monkeypatch)
+    true = compute_path_dynamics(m16ib, m16ib_path.evaluate(data.grid.midpoints))
+    error = np.max(np.abs(data.mid.a2 - true.a2)) / np.max(np.abs(true.a2))
+    if exact:
+        assert error < 1e-12
+    else:  # interpolated, to O(ds^2)
+        assert 1e-12 < error < 1e-4
