@@ -181,13 +181,15 @@ class LimitCheck:
 def band_ratios(values, lower, upper) -> np.ndarray:
     """|value - centre| / half-width of the band, shape (K, m), for ``values`` (K, m) against
     per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit)."""
-    lower = np.broadcast_to(np.asarray(lower, float), values.shape)
-    upper = np.broadcast_to(np.asarray(upper, float), values.shape)
-    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)  # broadcast in the arithmetic
+    deviation = np.abs(values - centre)
+    if np.all(half > 0):
+        return deviation / half
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.abs(values - centre) / half
+        ratio = deviation / half
     # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
-    return np.where(half > 0, ratio, np.where(np.abs(values - centre) > 0, np.inf, 0.0))
+    return np.where(half > 0, ratio, np.where(deviation > 0, np.inf, 0.0))
 
 
 def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> LimitCheck:
