@@ -14,7 +14,8 @@ import typing
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.validation import integer, nonnegative, positive
 
-__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "QUARTER_ROWS_AUTO_SEGMENTS"]
+__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_EIGHTHS_SEGMENTS",
+           "INNER_ROWS_QUARTERS_SEGMENTS"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
@@ -28,14 +29,19 @@ OBJECTIVE_NAMES = ("segment", "paper", "time", "jerk", "torque_reserve")
 #: needs about 50 ms per iteration at N = 4800 on a 2-core machine).
 MAX_NUM_POINTS = 1_000_000
 
-#: ``PlanOptions.quarter_rows="auto"``: the quarter rows are added on grids of at most this many
-#: segments. On coarse grids the limits bend between the rows at the grid points and midpoints
-#: by more than the verification's tolerance (the torque of a switch of s'' peaks near a quarter
-#: point), so that most first solves need a repair solve (on 48 random paths of the bundled arms:
-#: 35 at N = 400, 28 at 600, 15 at 800; with the quarter rows 9, 5 and 1); on fine grids few do,
-#: and the quarter rows (about 60 % more rows) cost more than those repairs (median whole call
-#: with / without them: 0.80 at N = 400, 0.79 at 600, 1.40 at 800; docs/benchmarks.md).
-QUARTER_ROWS_AUTO_SEGMENTS = 600
+#: ``PlanOptions.inner_rows="auto"``: eighths on grids of at most this many segments ...
+INNER_ROWS_EIGHTHS_SEGMENTS = 150
+#: ... quarters on grids of at most this many, else none (the midpoints only).
+#:
+#: On coarse grids the limits bend between the rows at the grid points and midpoints by more
+#: than the verification's tolerance (the torque of a switch of s'' peaks between them), so that
+#: most first solves need a repair solve (on 48 random paths of the bundled arms: 35 at N = 400,
+#: 28 at 600, 15 at 800; with the quarter rows 9, 5 and 1; at N = 100 on 24 paths 11 with the
+#: quarter rows, 4 with the eighths). On fine grids few do, and the rows (quarters: about 60 %
+#: more rows, eighths: 180 %) cost more than those repairs. Median whole call with / without
+#: the quarter rows: 0.80 at N = 400, 0.79 at 600, 1.40 at 800; with the eighths / the quarters:
+#: 0.60 at N = 100, 1.35 at 200 (docs/benchmarks.md, section 14).
+INNER_ROWS_QUARTERS_SEGMENTS = 600
 
 
 @dataclasses.dataclass
@@ -46,10 +52,12 @@ class PlanOptions:
     # --- grid
     num_points: int = 1200  # N, grid points uniform in s in [0, 1] (refined by the repair), >= 4
     midpoint_rows: bool = True  # also enforce the limits at segment midpoints (and near rest)
-    # with midpoint_rows, also at the quarter points of every segment: True, False or "auto",
-    # which adds them on grids of at most QUARTER_ROWS_AUTO_SEGMENTS segments (where they spare
-    # the repair solve that a first solve needs more often than not; measured: docs/benchmarks.md)
-    quarter_rows: typing.Union[bool, str] = "auto"
+    # with midpoint_rows, the limits also at s_j + (k / m) ds_j, k = 1 .. m - 1, of every segment:
+    # m = inner_rows, an even number (2: the midpoints only, 4: quarters, 8: eighths) or "auto":
+    # 8 on grids of at most INNER_ROWS_EIGHTHS_SEGMENTS segments, 4 up to
+    # INNER_ROWS_QUARTERS_SEGMENTS, else 2 (where they spare the repair solve that a first solve
+    # on a coarse grid needs more often than not)
+    inner_rows: typing.Union[int, str] = "auto"
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
     # --- objective
@@ -97,10 +105,15 @@ class PlanOptions:
         for name in ("midpoint_rows", "friction", "fallback", "repair"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        for name in ("row_screening", "quarter_rows"):
-            value = getattr(self, name)
-            if not (isinstance(value, bool) or value == "auto"):
-                raise ValueError(f"{name} must be True, False or 'auto', got {value!r}")
+        if not (isinstance(self.row_screening, bool) or self.row_screening == "auto"):
+            raise ValueError(f"row_screening must be True, False or 'auto', got "
+                             f"{self.row_screening!r}")
+        if self.inner_rows != "auto":
+            m = integer(self.inner_rows, "inner_rows (or 'auto')", minimum=2, maximum=16)
+            if m % 2:
+                raise ValueError(f"inner_rows must be even (the midpoint is one of its points), "
+                                 f"got {m}")
+            self.inner_rows = m
         if self.local_repair not in ("refine", "tighten"):
             raise ValueError(f"local_repair must be 'refine' or 'tighten', got "
                              f"{self.local_repair!r}")
@@ -133,8 +146,7 @@ class PlanOptions:
         if unknown:
             raise ValueError(f"unknown plan options {unknown}; PlanOptions has "
                              f"{list(self.field_names())}")
-        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening",
-                     "quarter_rows"):
+        for name in ("midpoint_rows", "friction", "fallback", "repair", "row_screening"):
             if name in changes and type(changes[name]).__module__ == "numpy" \
                     and type(changes[name]).__name__ in ("bool_", "bool"):  # numpy 1 and 2
                 changes[name] = bool(changes[name])
@@ -145,15 +157,18 @@ class PlanOptions:
         exactly the plans with a total-jerk penalty (``jerk_penalty``)."""
         return jerk_penalty if self.row_screening == "auto" else self.row_screening
 
-    def quarter_rows_on(self, num_segments: int) -> bool:
-        """Whether a grid of ``num_segments`` segments gets the quarter rows: ``quarter_rows``
-        (with ``midpoint_rows``), where "auto" means at most
-        :data:`QUARTER_ROWS_AUTO_SEGMENTS` segments."""
+    def inner_points(self, num_segments: int) -> tuple:
+        """The fractions theta of each segment, besides its midpoint, where a grid of
+        ``num_segments`` segments has rows (:data:`INNER_ROWS_EIGHTHS_SEGMENTS`,
+        :data:`INNER_ROWS_QUARTERS_SEGMENTS` for ``inner_rows="auto"``); none without
+        ``midpoint_rows``."""
         if not self.midpoint_rows:
-            return False
-        if self.quarter_rows == "auto":
-            return num_segments <= QUARTER_ROWS_AUTO_SEGMENTS
-        return self.quarter_rows
+            return ()
+        m = self.inner_rows
+        if m == "auto":
+            m = (8 if num_segments <= INNER_ROWS_EIGHTHS_SEGMENTS else
+                 4 if num_segments <= INNER_ROWS_QUARTERS_SEGMENTS else 2)
+        return tuple(k / m for k in range(1, m) if 2 * k != m)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

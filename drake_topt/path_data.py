@@ -69,15 +69,15 @@ def path_data(problem, grid: Grid) -> PathData:
         raise ValueError("the path does not move: h'(s) = 0 at every grid point (the joints stay "
                          f"at {np.round(samples.h[0], 6).tolist()}); there is nothing to plan")
     dyn = compute_path_dynamics(robot, samples, friction=opts.friction)
-    quarter = opts.quarter_rows_on(grid.s.size - 1)
-    mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction, exact=quarter)
-    knots = (_knot_dynamics(robot, problem.path, grid, opts.friction, quarter)
+    inner = opts.inner_points(grid.s.size - 1)
+    mid = _midpoint_dynamics(robot, problem.path, grid, dyn, opts.friction, exact=bool(inner))
+    knots = (_knot_dynamics(robot, problem.path, grid, opts.friction, inner)
              if opts.midpoint_rows else None)
     reversals = _reversal_dynamics(robot, problem.path, grid, dyn) if opts.friction else None
     return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
                     midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots,
-                    quarter_rows=quarter, reversals=reversals)
+                    inner_points=inner, reversals=reversals)
 
 
 def _check_position_limits(robot, path, grid) -> None:
@@ -172,7 +172,7 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction, exact=False):
     the third derivative jumps, e.g. a knot of a joint spline) it is off by O(ds), and the torque
     between grid points would exceed the limits by as much. There the dynamics are evaluated
     exactly (for a path of unknown structure, everywhere; with ``exact``, on the coarse grids of
-    the quarter rows, everywhere too: there the O(ds^2) of the interpolation put a PUMA 560
+    the inner rows, everywhere too: there the O(ds^2) of the interpolation put a PUMA 560
     torque 0.2 % over its limit at a midpoint, N = 100). h, h', h'' are always exact.
     """
     mid = path.evaluate(grid.midpoints)
@@ -204,21 +204,18 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction, exact=False):
     return dataclasses.replace(dyn, s=mid.s, h=mid.h, dh=mid.dh, ddh=ddh, **values)
 
 
-#: Where the quarter rows (``PlanOptions.quarter_rows``) hold, as fractions of each segment.
-QUARTER_POINTS = (0.25, 0.75)
-
-
-def _knot_dynamics(robot, path, grid, friction, quarter=False):
+def _knot_dynamics(robot, path, grid, friction, inner=()):
     """The path's breaks (:meth:`~drake_topt.path.JointPath.breaks`) inside grid segments of
-    positive length, more than 1e-9 of the segment from both of its ends, and with ``quarter``
-    the :data:`QUARTER_POINTS` of every segment of positive length, with the exact coefficients
-    of (2) there (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when there is
-    none (a path whose breaks are unknown has none of its own)."""
+    positive length, more than 1e-9 of the segment from both of its ends, and the ``inner``
+    points (fractions of a segment: ``PlanOptions.inner_points``) of every segment of positive
+    length, with the exact coefficients of (2) there
+    (:class:`~drake_topt.constraints.base.KnotDynamics`); ``None`` when there is none (a path
+    whose breaks are unknown has none of its own)."""
     seg, theta, s = path.breaks_inside(grid.s, 1e-9)
-    if quarter:
+    if inner:
         j = np.flatnonzero(np.diff(grid.s) > 0.0)
-        qseg = np.tile(j, len(QUARTER_POINTS))
-        qth = np.repeat(QUARTER_POINTS, j.size)
+        qseg = np.tile(j, len(inner))
+        qth = np.repeat(np.asarray(inner, float), j.size)
         seg, theta = np.concatenate([seg, qseg]), np.concatenate([theta, qth])
         s = np.concatenate([s, grid.s[qseg] + qth * (grid.s[qseg + 1] - grid.s[qseg])])
     if seg.size == 0:

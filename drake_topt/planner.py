@@ -78,7 +78,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          cartesian_frame=None, motor_torque_limits=None, torque_rate_limits=None, jerk_limits=None,
          num_points: int | None = None, solver: str | None = None, objective: str | None = None,
          alpha: float | None = None, friction: bool | None = None,
-         midpoint_rows: bool | None = None, quarter_rows: bool | str | None = None,
+         midpoint_rows: bool | None = None, inner_rows: int | str | None = None,
          s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
          verify_tolerance: float | None = None, control_period: float | None = None,
@@ -128,9 +128,9 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     Option keywords (fields of :class:`~drake_topt.options.PlanOptions`): ``num_points``,
     ``solver``, ``objective`` (``"segment"``, the default, or its synonym ``"time"``: the
     time-optimal plan; ``"paper"``: the same with the paper's (9); with ``duration``: ``"jerk"``
-    or ``"torque_reserve"``), ``alpha``, ``friction``, ``midpoint_rows``, ``quarter_rows``
-    (the limits also at the quarter points of each segment: True, False or "auto", on coarse
-    grids), ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
+    or ``"torque_reserve"``), ``alpha``, ``friction``, ``midpoint_rows``, ``inner_rows`` (the
+    limits also at s_j + (k / m) ds_j inside each segment: m = 2, 4, 8, ... or "auto", finer on
+    coarse grids), ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
     ``control_period`` (s: the dense verification samples at least this densely, the rate at
     which a controller receives the motion; default 1e-3), ``max_rounds``, ``repair``,
     ``row_screening``. ``torque_midpoints`` is the deprecated name
@@ -168,7 +168,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         midpoint_rows = torque_midpoints_as_midpoint_rows(torque_midpoints, midpoint_rows)
     opts = (options or PlanOptions()).replace(
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
-        midpoint_rows=midpoint_rows, quarter_rows=quarter_rows,
+        midpoint_rows=midpoint_rows, inner_rows=inner_rows,
         s_ddot_regularization=s_ddot_regularization, fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
         control_period=control_period, max_rounds=max_rounds, repair=repair,
         row_screening=row_screening)

@@ -230,18 +230,18 @@ def test_rest_rows_of_the_torque_hold_where_they_say(m16ib, m16ib_path, monkeypa
             row += n
 
 
-@pytest.mark.parametrize("quarter", [False, True])
+@pytest.mark.parametrize("inner", [(), (0.25, 0.75), (0.125, 0.25, 0.375, 0.625, 0.75, 0.875)])
 def test_velocity_rows_inside_segments_hold_where_they_say(m16ib, m16ib_path, monkeypatch,
-                                                           quarter):
-    # One row w b <= 1 per point: the grid, the midpoints, the quarter points near the ends (of
-    # every segment with PlanOptions.quarter_rows) and the eighths in the end segments, with the
-    # collocation's b and the exact h' there.
+                                                           inner):
+    # One row w b <= 1 per point: the grid, the midpoints, the quarter points near the ends (the
+    # inner points of every segment with PlanOptions.inner_rows) and the eighths in the end
+    # segments, with the collocation's b and the exact h' there.
     from drake_topt.constraints.velocity import (END_POINTS, END_ROWS_NEAR_ENDS, QUARTER_POINTS,
                                                  QUARTER_ROWS_NEAR_ENDS, VelocityLimits)
     from drake_topt.transcription import Grid, TranscriptionProgram
 
     problem, data = _problem_and_data(m16ib, m16ib_path, 60, monkeypatch)
-    data = dataclasses.replace(data, quarter_rows=quarter)
+    data = dataclasses.replace(data, inner_points=inner)
     N = data.grid.num_points
     tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
                               stationary=np.zeros(N, bool))
@@ -252,13 +252,12 @@ def test_velocity_rows_inside_segments_hold_where_they_say(m16ib, m16ib_path, mo
     a, b = x[:N], x[N:2 * N]
     s, ds = data.grid.s, data.grid.ds
     seg = np.flatnonzero((s[:-1] < QUARTER_ROWS_NEAR_ENDS) | (s[1:] > 1 - QUARTER_ROWS_NEAR_ENDS))
-    if quarter:
-        seg = np.arange(N - 1)
     ends = np.union1d(np.clip([0, 1, 2, N - 4, N - 3, N - 2], 0, N - 2),
                       np.flatnonzero((s[:-1] < END_ROWS_NEAR_ENDS)
                                      | (s[1:] > 1 - END_ROWS_NEAR_ENDS)))
-    sites = ([(0.5, np.arange(N - 1))] + [(t, seg) for t in QUARTER_POINTS]
-             + [(t, ends) for t in END_POINTS])
+    inside = [(t, np.arange(N - 1)) for t in inner] or [(t, seg) for t in QUARTER_POINTS]
+    sites = ([(0.5, np.arange(N - 1))] + inside
+             + [(t, ends) for t in END_POINTS if t not in inner])
     want = [np.max(family._weights(data.dyn.dh), axis=1) * b]
     for theta, j in sites:
         w = np.max(family._weights(data.path.evaluate(s[j] + theta * ds[j]).dh), axis=1)

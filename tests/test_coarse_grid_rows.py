@@ -1,6 +1,6 @@
-"""Rows that hold where the motion peaks on coarse grids (issue 27): the quarter rows
-(``PlanOptions.quarter_rows``: the limits also at s_j + ds_j / 4 and s_j + 3 ds_j / 4 of every
-segment, on coarse grids by default), the exact coefficients at the midpoints of such grids and
+"""Rows that hold where the motion peaks on coarse grids (issue 27): the inner rows
+(``PlanOptions.inner_rows``: the limits also at s_j + (k / m) ds_j of every segment, quarters or
+eighths on coarse grids by default), the exact coefficients at the midpoints of such grids and
 at every Coulomb reversal, and the repair rounds solved with the rows of their previous solve."""
 
 import dataclasses
@@ -10,22 +10,31 @@ import pytest
 import scipy.sparse as sp
 
 from drake_topt import JointPath, plan
-from drake_topt.options import QUARTER_ROWS_AUTO_SEGMENTS, PlanOptions
+from drake_topt.options import (INNER_ROWS_EIGHTHS_SEGMENTS, INNER_ROWS_QUARTERS_SEGMENTS,
+                                PlanOptions)
 
 from independent import drake_torque
 
 
+QUARTERS, EIGHTHS = (0.25, 0.75), (0.125, 0.25, 0.375, 0.625, 0.75, 0.875)
+
+
 def test_the_option_is_validated_and_auto_follows_the_segment_count():
-    with pytest.raises(ValueError, match="quarter_rows must be True, False or 'auto'"):
-        PlanOptions(quarter_rows="yes")
+    for bad, message in (("yes", "inner_rows .or 'auto'. must be an integer >= 2"),
+                         (True, "inner_rows .or 'auto'. must be an integer"),
+                         (3, "inner_rows must be even"), (32, "inner_rows .or 'auto'. must be at most 16")):
+        with pytest.raises(ValueError, match=message):
+            PlanOptions(inner_rows=bad)
     auto = PlanOptions()
-    assert auto.quarter_rows == "auto"
-    assert auto.quarter_rows_on(QUARTER_ROWS_AUTO_SEGMENTS)
-    assert not auto.quarter_rows_on(QUARTER_ROWS_AUTO_SEGMENTS + 1)
-    assert PlanOptions(quarter_rows=True).quarter_rows_on(10**5)
-    assert not PlanOptions(quarter_rows=False).quarter_rows_on(10)
-    assert not PlanOptions(midpoint_rows=False, quarter_rows=True).quarter_rows_on(10)
-    assert PlanOptions().replace(quarter_rows=np.bool_(False)).quarter_rows is False
+    assert auto.inner_rows == "auto"
+    assert auto.inner_points(INNER_ROWS_EIGHTHS_SEGMENTS) == EIGHTHS
+    assert auto.inner_points(INNER_ROWS_EIGHTHS_SEGMENTS + 1) == QUARTERS
+    assert auto.inner_points(INNER_ROWS_QUARTERS_SEGMENTS) == QUARTERS
+    assert auto.inner_points(INNER_ROWS_QUARTERS_SEGMENTS + 1) == ()
+    assert PlanOptions(inner_rows=4).inner_points(10**5) == QUARTERS
+    assert PlanOptions(inner_rows=2).inner_points(10) == ()
+    assert PlanOptions(midpoint_rows=False, inner_rows=8).inner_points(10) == ()
+    assert PlanOptions().replace(inner_rows=np.int64(4)).inner_rows == 4
 
 
 def _first_data(robot, path, N, monkeypatch, **kw):
@@ -44,23 +53,23 @@ def _first_data(robot, path, N, monkeypatch, **kw):
     return seen[0]
 
 
-@pytest.mark.parametrize("quarter", [True, False])
-def test_the_inner_points_are_the_breaks_then_the_quarter_points(m16ib, m16ib_default_path,
-                                                                 monkeypatch, quarter):
-    data = _first_data(m16ib, m16ib_default_path, 80, monkeypatch, quarter_rows=quarter)
-    assert data.quarter_rows is quarter
+@pytest.mark.parametrize("m, inner", [(4, QUARTERS), (8, EIGHTHS), (2, ())])
+def test_the_knots_are_the_breaks_then_the_inner_points(m16ib, m16ib_default_path, monkeypatch,
+                                                        m, inner):
+    data = _first_data(m16ib, m16ib_default_path, 80, monkeypatch, inner_rows=m)
+    assert data.inner_points == inner
     seg, theta, _ = m16ib_default_path.breaks_inside(data.grid.s, 1e-9)
     assert seg.size > 0  # the Cartesian path's joint splines have breaks inside segments
     np.testing.assert_array_equal(data.knots.seg[:seg.size], seg)
     np.testing.assert_array_equal(data.knots.theta[:seg.size], theta)
     rest_seg, rest_theta = data.knots.seg[seg.size:], data.knots.theta[seg.size:]
-    if not quarter:
+    if not inner:
         assert rest_seg.size == 0
         return
     j = np.arange(data.grid.s.size - 1)
-    np.testing.assert_array_equal(rest_seg, np.concatenate([j, j]))
-    np.testing.assert_array_equal(rest_theta, np.repeat([0.25, 0.75], j.size))
-    # the coefficients there are the path's own: h(s) of the quarter points
+    np.testing.assert_array_equal(rest_seg, np.tile(j, len(inner)))
+    np.testing.assert_array_equal(rest_theta, np.repeat(inner, j.size))
+    # the coefficients there are the path's own: h(s) of the inner points
     s = data.grid.s[rest_seg] + rest_theta * data.grid.ds[rest_seg]
     np.testing.assert_allclose(data.knots.dyn.h[seg.size:], m16ib_default_path.evaluate(s).h,
                                rtol=0, atol=1e-12)
@@ -89,8 +98,8 @@ def test_torque_rows_at_quarter_points_are_the_torque_of_model_1(m16ib, m16ib_pa
     # own inverse dynamics at q = h(s), q' = h' sqrt(B), q'' = h'' B + h' A, with the viscous term
     # at the interpolated C and Coulomb friction by the sign of h': A, B, C the collocation's
     # interpolants at s_j + theta ds_j (A linear, B quadratic with B' = 2 A, C linear).
-    data = _first_data(m16ib, m16ib_path, 40, monkeypatch)
-    assert data.quarter_rows
+    data = _first_data(m16ib, m16ib_path, 40, monkeypatch, inner_rows=4)
+    assert data.inner_points == QUARTERS
     N, n = data.dyn.dh.shape
     family, mem, A, (x, a, b, cv) = _torque_rows(m16ib, data, 7)
     kn = data.knots
@@ -123,12 +132,12 @@ def _random_path(robot, seed):
     return JointPath.from_waypoints(mid + half * rng.uniform(-1, 1, (5, robot.num_joints)))
 
 
-def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_quarter_rows(m16ib):
-    # bench_planner's "m16ib random 0" at N = 100: without the quarter rows the first solve is
+def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_inner_rows(m16ib):
+    # bench_planner's "m16ib random 0" at N = 100: with the midpoints only the first solve is
     # 0.44 % over a torque limit near a quarter point, and one tightening solve repairs it.
     path = _random_path(m16ib, 0)
-    without = plan(m16ib, path, num_points=100, quarter_rows=False)
-    with_rows = plan(m16ib, path, num_points=100)  # "auto": on at 99 segments
+    without = plan(m16ib, path, num_points=100, inner_rows=2)
+    with_rows = plan(m16ib, path, num_points=100)  # "auto": eighths at 99 segments
     assert not without.repair.first_passed
     assert without.repair.history[0]["worst_ratio"] > 1.003
     assert with_rows.repair.first_passed and with_rows.verification.passed
@@ -138,9 +147,10 @@ def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_quarter_rows(m1
     assert with_rows.solver.num_constraint_rows > without.solver.num_constraint_rows
 
 
-def test_quarter_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):
-    auto = plan(m16ib, m16ib_path, num_points=QUARTER_ROWS_AUTO_SEGMENTS + 2)
-    forced = plan(m16ib, m16ib_path, num_points=QUARTER_ROWS_AUTO_SEGMENTS + 2, quarter_rows=True)
+def test_inner_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):
+    N = INNER_ROWS_QUARTERS_SEGMENTS + 2
+    auto = plan(m16ib, m16ib_path, num_points=N)
+    forced = plan(m16ib, m16ib_path, num_points=N, inner_rows=4)
     assert forced.solver.num_constraint_rows > auto.solver.num_constraint_rows
     assert forced.verification.passed and auto.verification.passed
     assert abs(forced.traversal_time / auto.traversal_time - 1.0) < 1e-3
@@ -148,20 +158,20 @@ def test_quarter_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):
 
 def test_a_repair_round_keeps_the_rows_of_the_previous_solve_and_finds_the_same_plan(
         m16ib, monkeypatch):
-    # bench_planner's "m16ib random 0" at N = 400 without the quarter rows: the first solve
+    # bench_planner's "m16ib random 0" at N = 400 without the inner rows: the first solve
     # exceeds a torque limit between grid points and the tightening round is solved with the
     # rows that bind at the first solve (the exact screen: violated rows are put back), giving
     # the plan of the complete program.
     from drake_topt import solve
 
     path = _random_path(m16ib, 0)
-    screened = plan(m16ib, path, num_points=400, quarter_rows=False)
+    screened = plan(m16ib, path, num_points=400, inner_rows=2)
     assert not screened.repair.first_passed and screened.repair.tightening_rounds == 1
     assert screened.verification.passed
     st = screened.solver
     assert st.screening_rounds >= 1 and st.num_constraint_rows < 0.7 * st.complete_rows
     monkeypatch.setattr(solve, "PREDICTION_MIN_POINTS", 10**9)
-    complete = plan(m16ib, path, num_points=400, quarter_rows=False)
+    complete = plan(m16ib, path, num_points=400, inner_rows=2)
     assert complete.solver.screening_rounds == 0
     assert complete.solver.num_constraint_rows == st.complete_rows
     assert abs(screened.traversal_time / complete.traversal_time - 1.0) < 1e-5  # the gap tolerance
@@ -220,7 +230,8 @@ def test_reversal_rows_sit_on_the_roots_of_h_prime_with_the_torque_of_model_1(
     np.testing.assert_allclose(planned, tau, rtol=1e-9, atol=1e-9 * np.abs(tau).max())
 
 
-@pytest.mark.parametrize("num_points, exact", [(100, True), (QUARTER_ROWS_AUTO_SEGMENTS + 2, False)])
+@pytest.mark.parametrize("num_points, exact", [(100, True), (400, True),
+                                               (INNER_ROWS_QUARTERS_SEGMENTS + 2, False)])
 def test_midpoint_coefficients_are_exact_on_coarse_grids(m16ib, m16ib_path, monkeypatch,
                                                          num_points, exact):
     from drake_topt.path_dynamics import compute_path_dynamics

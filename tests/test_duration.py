@@ -146,7 +146,7 @@ def test_a_repair_keeps_the_duration(cases):
     # a tolerance the first solve misses between grid points: the repair re-solves the program of
     # that duration (its bound and objective) and the result still takes exactly T
     r = plan(robot, path, num_points=N, duration=T, objective="jerk", verify_tolerance=1e-5,
-             quarter_rows=False)
+             inner_rows=2)
     assert r.repair.rounds >= 1 and not r.repair.first_passed
     assert r.verification.passed and abs(r.traversal_time / T - 1.0) <= 1e-9
 

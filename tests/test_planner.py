@@ -60,14 +60,16 @@ def test_closed_form_traversal_time_converges_with_n(one_joint):
 def test_closed_form_on_both_solvers(one_joint, solver):
     robot, path, exact = one_joint
     # SCS (first order) needs ~30k iterations here already: a small grid keeps it fast. Both
-    # solvers see the same single solve (repair off: N = 40 leaves the torque 0.3 % above its
-    # limit between grid points, which the repair would refine away on different grids).
+    # solvers see the same single solve (repair off and the midpoints only: N = 40 then leaves
+    # the torque 0.3 % above its limit between grid points, which the repair would refine away
+    # on different grids).
     with pytest.warns(PlanVerificationWarning):
-        result = plan(robot, path, num_points=40, solver=solver, fallback=False, repair=False)
+        result = plan(robot, path, num_points=40, solver=solver, fallback=False, repair=False,
+                      inner_rows=2)
     assert result.solver.solver == solver
     assert result.traversal_time == pytest.approx(exact, rel=5e-3)
     with pytest.warns(PlanVerificationWarning):
-        reference = plan(robot, path, num_points=40, repair=False)
+        reference = plan(robot, path, num_points=40, repair=False, inner_rows=2)
     assert result.traversal_time == pytest.approx(reference.traversal_time, rel=1e-5)
     assert result.verification.relaxation_gap < 1e-3
 
@@ -574,8 +576,10 @@ def test_the_knot_reduction_does_not_depend_on_the_order_of_the_families(m16ib):
         torque_first = plan(m16ib, path, **kw)
         acceleration_first = plan(m16ib, path, constraints=[TorqueLimits(m16ib)], **kw)
     assert acceleration_first.solver.num_constraint_rows == torque_first.solver.num_constraint_rows
-    assert acceleration_first.traversal_time == pytest.approx(torque_first.traversal_time,
-                                                              rel=1e-9)
+    # the same rows in another order: the same optimum, to the solver's duality gap tolerance
+    from drake_topt.solve import CLARABEL_FAST
+    assert acceleration_first.traversal_time == pytest.approx(
+        torque_first.traversal_time, rel=CLARABEL_FAST["tol_gap_rel"])
 
 
 # ---------------------------------------------------------------------------- public names

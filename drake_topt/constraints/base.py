@@ -49,9 +49,9 @@ class KnotDynamics:
     There the torque and the joint acceleration of the motion have a kink, and their peak between
     two grid points can sit on the knot itself, where neither the grid nor the midpoint rows look
     (bundled m16ib default path, N = 600: 1.0013 of a torque limit at a knot while every row held).
-    Families enforce their limits at these points too; with ``PlanOptions.quarter_rows`` the
-    quarter points of every segment are among them (after the breaks), where the torque of a
-    switch of s'' inside a segment peaks between the grid and midpoint rows.
+    Families enforce their limits at these points too; with ``PlanOptions.inner_rows`` the inner
+    points of every segment (quarters, eighths) are among them (after the breaks), where the
+    torque of a switch of s'' inside a segment peaks between the grid and midpoint rows.
 
     Attributes:
         seg: shape (K,), the grid segment j of each knot.
@@ -115,13 +115,13 @@ class PathData:
             :class:`~drake_topt.repair.RelaxationTangent` (the previous solution's a, b at the grid
             and the points where families with a c term bound s' = sqrt(b) by its tangent).
         knots: ``None``, or the :class:`KnotDynamics` of the path's breaks that fall inside grid
-            segments and, with ``quarter_rows``, of the quarter points of every segment (with
-            ``midpoint_rows``, families also enforce their limits there).
+            segments and of the ``inner_points`` of every segment (with ``midpoint_rows``,
+            families also enforce their limits there).
         reversals: ``None``, or the :class:`ReversalDynamics` of the path's Coulomb reversals
             on this grid (with friction).
-        quarter_rows: whether the limits also hold at the quarter points of every segment
-            (``PlanOptions.quarter_rows``: the torque and acceleration families through
-            ``knots``, the velocity family by itself).
+        inner_points: the fractions theta of every segment, besides its midpoint, where the
+            limits also hold (``PlanOptions.inner_points``: the torque and acceleration families
+            through ``knots``, the velocity family by itself); empty: none.
     """
 
     robot: object
@@ -136,7 +136,7 @@ class PathData:
     path: object = None
     margins: dict | None = None
     knots: object = None
-    quarter_rows: bool = False
+    inner_points: tuple = ()
     reversals: object = None
 
     def boundaries(self):

@@ -19,7 +19,8 @@ trajectory. Without the quarter points the first solve of 4 of 12 benchmark path
 (``analysis/bench_planner.py``, N = 1200) exceeded a velocity limit between the rows by
 0.05-0.28 %, each time within 3 % of an end, where the path speed falls to rest and h'^2 b bends
 most, and needed a repair solve; on every segment they cost 20 % more solve time at N = 4800.
-With ``PlanOptions.quarter_rows`` (on coarse grids, by default) every segment has them.
+With ``PlanOptions.inner_rows`` (on coarse grids, by default) every segment has rows at its inner
+points (quarters or eighths) instead.
 """
 
 from __future__ import annotations
@@ -125,14 +126,15 @@ class VelocityLimits(ConstraintFamily):
         extra = []
         if data.midpoint_rows:  # quarter points near the ends too (see the module docstring)
             s = data.grid.s
-            seg = (np.arange(s.size - 1) if data.quarter_rows else  # PlanOptions.quarter_rows
-                   np.flatnonzero((s[:-1] < QUARTER_ROWS_NEAR_ENDS)
-                                  | (s[1:] > 1.0 - QUARTER_ROWS_NEAR_ENDS)))
+            seg = np.flatnonzero((s[:-1] < QUARTER_ROWS_NEAR_ENDS)
+                                 | (s[1:] > 1.0 - QUARTER_ROWS_NEAR_ENDS))
             ends = np.union1d(np.clip([0, 1, 2, s.size - 4, s.size - 3, s.size - 2], 0, s.size - 2),
                               np.flatnonzero((s[:-1] < END_ROWS_NEAR_ENDS)
                                              | (s[1:] > 1.0 - END_ROWS_NEAR_ENDS)))
-            sites = ([(theta, seg) for theta in QUARTER_POINTS]
-                     + [(theta, ends) for theta in END_POINTS])
+            # PlanOptions.inner_rows: rows at the inner points of every segment instead
+            sites = ([(theta, np.arange(s.size - 1)) for theta in data.inner_points]
+                     if data.inner_points else [(theta, seg) for theta in QUARTER_POINTS])
+            sites += [(theta, ends) for theta in END_POINTS if theta not in data.inner_points]
             dh = data.path.evaluate(np.concatenate(  # h' at all of them in one evaluation
                 [s[j] + theta * (s[j + 1] - s[j]) for theta, j in sites])).dh
             start = 0

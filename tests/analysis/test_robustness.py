@@ -135,7 +135,7 @@ def test_random_problem_ends_verified_or_justified(robots, name, seed):
 # ------------------------------------------------------------------------ the contract
 def test_repair_false_is_the_single_solve_with_the_warning(m16ib, m16ib_path):
     with pytest.warns(PlanVerificationWarning):
-        single = plan(m16ib, m16ib_path, num_points=12, repair=False)
+        single = plan(m16ib, m16ib_path, num_points=12, repair=False, inner_rows=2)
     assert not single.verification.passed
     assert single.repair.rounds == 0 and not single.repair.enabled
     assert single.num_points == 12
@@ -144,7 +144,8 @@ def test_repair_false_is_the_single_solve_with_the_warning(m16ib, m16ib_path):
 def test_a_plan_the_repair_cannot_fix_raises_with_the_best_result(m16ib, m16ib_path):
     # No repair rounds allowed: the coarse grid's excess between grid points stays.
     with pytest.raises(PlanVerificationError) as info:
-        plan(m16ib, m16ib_path, num_points=12, options=PlanOptions(max_repair_rounds=0))
+        plan(m16ib, m16ib_path, num_points=12,
+             options=PlanOptions(max_repair_rounds=0, inner_rows=2))
     err = info.value
     assert isinstance(err, ValueError)
     best = err.result
@@ -156,7 +157,8 @@ def test_a_plan_the_repair_cannot_fix_raises_with_the_best_result(m16ib, m16ib_p
 
 
 def test_repair_record_in_result_json(m16ib, m16ib_path, tmp_path):
-    result = plan(m16ib, m16ib_path, num_points=12, options=PlanOptions(local_repair="refine"))
+    result = plan(m16ib, m16ib_path, num_points=12,
+                  options=PlanOptions(local_repair="refine", inner_rows=2))
     import json
 
     data = json.loads(result.write_json(tmp_path / "r.json").read_text())["repair"]
@@ -178,14 +180,14 @@ def test_repair_options_are_validated():
 
 # ------------------------------------------------------------------------ kind 2: between points
 def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
-    """N = 12 on the bundled arm (the paper's rows, no quarter rows): the single solve exceeds the
+    """N = 12 on the bundled arm (the paper's rows and the midpoints, no inner rows): the single solve exceeds the
     torque limit between grid points by several percent; the repair splits the failing segments
     (a non-uniform grid) until it holds."""
     with pytest.warns(PlanVerificationWarning):
-        single = plan(m16ib, m16ib_path, num_points=12, repair=False, quarter_rows=False)
+        single = plan(m16ib, m16ib_path, num_points=12, repair=False, inner_rows=2)
     assert single.verification.worst.max_ratio > 1.01
     result = plan(m16ib, m16ib_path, options=PlanOptions(num_points=12, local_repair="refine",
-                                                         quarter_rows=False))
+                                                         inner_rows=2))
     assert result.verification.passed
     assert result.repair.refinement_rounds >= 1 and result.repair.points_added > 0
     ds = np.diff(result.s)
@@ -201,8 +203,8 @@ def test_coarse_grid_is_refined_locally_until_verified(m16ib, m16ib_path):
 def test_local_tightening_repairs_on_the_same_grid(m16ib, m16ib_path):
     """local_repair="tighten" (the default): the failing bands are narrowed by the measured
     excess where the dense check fails, the grid stays as it is (the paper's rows: with the
-    quarter rows of a coarse grid the first solve passes)."""
-    result = plan(m16ib, m16ib_path, num_points=40, quarter_rows=False)
+    inner rows of a coarse grid the first solve passes)."""
+    result = plan(m16ib, m16ib_path, num_points=40, inner_rows=2)
     assert result.verification.passed
     assert result.repair.tightening_rounds >= 1 and result.repair.refinement_rounds == 0
     assert result.num_points == 40 and result.repair.points_added == 0

@@ -69,7 +69,7 @@ def test_ramp_profile_holds_densely_and_is_active(sweep):
     for lam, r in sweep.items():
         v = r.verification
         assert v.passed, (lam, v)
-        # active: within 1.5 % (the quarter rows of this coarse grid keep q'' a little below the
+        # active: within 1.5 % (the inner rows of this coarse grid keep q'' a little below the
         # ramp between the rows, 0.9875 of it at its closest with lambda = 0.08)
         assert 0.985 < v.max_acceleration_ratio <= 1 + TOL, (lam, v.checks["acceleration"])
         assert v.relaxation_gap < 1e-5
