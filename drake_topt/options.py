@@ -14,8 +14,7 @@ import typing
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.validation import integer, nonnegative, positive
 
-__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_EIGHTHS_SEGMENTS",
-           "INNER_ROWS_QUARTERS_SEGMENTS"]
+__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_QUARTERS_SEGMENTS"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
@@ -29,18 +28,17 @@ OBJECTIVE_NAMES = ("segment", "paper", "time", "jerk", "torque_reserve")
 #: needs about 50 ms per iteration at N = 4800 on a 2-core machine).
 MAX_NUM_POINTS = 1_000_000
 
-#: ``PlanOptions.inner_rows="auto"``: eighths on grids of at most this many segments ...
-INNER_ROWS_EIGHTHS_SEGMENTS = 150
-#: ... quarters on grids of at most this many, else none (the midpoints only).
+#: ``PlanOptions.inner_rows="auto"``: quarters on grids of at most this many segments, else none
+#: (the midpoints only).
 #:
 #: On coarse grids the limits bend between the rows at the grid points and midpoints by more
 #: than the verification's tolerance (the torque of a switch of s'' peaks between them), so that
 #: most first solves need a repair solve (on 48 random paths of the bundled arms: 35 at N = 400,
-#: 28 at 600, 15 at 800; with the quarter rows 9, 5 and 1; at N = 100 on 24 paths 11 with the
-#: quarter rows, 4 with the eighths). On fine grids few do, and the rows (quarters: about 60 %
-#: more rows, eighths: 180 %) cost more than those repairs. Median whole call with / without
-#: the quarter rows: 0.80 at N = 400, 0.79 at 600, 1.40 at 800; with the eighths / the quarters:
-#: 0.60 at N = 100, 1.35 at 200 (docs/benchmarks.md, section 14).
+#: 28 at 600, 15 at 800; with the quarter rows 9, 5 and 1). On fine grids few do, and the quarter
+#: rows (about 60 % more rows) cost more than those repairs: median whole call with / without
+#: them 0.80 at N = 400, 0.79 at 600, 1.40 at 800. Eighths do not pay at N = 100 either (24 paths:
+#: 20 first solves verified against 13 with quarters, but 70 % more rows: median 33.3 against
+#: 28.9 ms, mean 38.3 against 35.6 ms; docs/benchmarks.md, section 14).
 INNER_ROWS_QUARTERS_SEGMENTS = 600
 
 
@@ -54,9 +52,8 @@ class PlanOptions:
     midpoint_rows: bool = True  # also enforce the limits at segment midpoints (and near rest)
     # with midpoint_rows, the limits also at s_j + (k / m) ds_j, k = 1 .. m - 1, of every segment:
     # m = inner_rows, an even number (2: the midpoints only, 4: quarters, 8: eighths) or "auto":
-    # 8 on grids of at most INNER_ROWS_EIGHTHS_SEGMENTS segments, 4 up to
-    # INNER_ROWS_QUARTERS_SEGMENTS, else 2 (where they spare the repair solve that a first solve
-    # on a coarse grid needs more often than not)
+    # 4 on grids of at most INNER_ROWS_QUARTERS_SEGMENTS segments, else 2 (where they spare the
+    # repair solve that a first solve on a coarse grid needs more often than not)
     inner_rows: typing.Union[int, str] = "auto"
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
@@ -159,15 +156,13 @@ class PlanOptions:
 
     def inner_points(self, num_segments: int) -> tuple:
         """The fractions theta of each segment, besides its midpoint, where a grid of
-        ``num_segments`` segments has rows (:data:`INNER_ROWS_EIGHTHS_SEGMENTS`,
-        :data:`INNER_ROWS_QUARTERS_SEGMENTS` for ``inner_rows="auto"``); none without
-        ``midpoint_rows``."""
+        ``num_segments`` segments has rows (:data:`INNER_ROWS_QUARTERS_SEGMENTS` for
+        ``inner_rows="auto"``); none without ``midpoint_rows``."""
         if not self.midpoint_rows:
             return ()
         m = self.inner_rows
         if m == "auto":
-            m = (8 if num_segments <= INNER_ROWS_EIGHTHS_SEGMENTS else
-                 4 if num_segments <= INNER_ROWS_QUARTERS_SEGMENTS else 2)
+            m = 4 if num_segments <= INNER_ROWS_QUARTERS_SEGMENTS else 2
         return tuple(k / m for k in range(1, m) if 2 * k != m)
 
     def as_dict(self) -> dict:

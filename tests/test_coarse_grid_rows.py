@@ -1,6 +1,6 @@
 """Rows that hold where the motion peaks on coarse grids (issue 27): the inner rows
-(``PlanOptions.inner_rows``: the limits also at s_j + (k / m) ds_j of every segment, quarters or
-eighths on coarse grids by default), the exact coefficients at the midpoints of such grids and
+(``PlanOptions.inner_rows``: the limits also at s_j + (k / m) ds_j of every segment, quarters on
+coarse grids by default), the exact coefficients at the midpoints of such grids and
 at every Coulomb reversal, and the repair rounds solved with the rows of their previous solve."""
 
 import dataclasses
@@ -10,8 +10,7 @@ import pytest
 import scipy.sparse as sp
 
 from drake_topt import JointPath, plan
-from drake_topt.options import (INNER_ROWS_EIGHTHS_SEGMENTS, INNER_ROWS_QUARTERS_SEGMENTS,
-                                PlanOptions)
+from drake_topt.options import INNER_ROWS_QUARTERS_SEGMENTS, PlanOptions
 
 from independent import drake_torque
 
@@ -27,11 +26,11 @@ def test_the_option_is_validated_and_auto_follows_the_segment_count():
             PlanOptions(inner_rows=bad)
     auto = PlanOptions()
     assert auto.inner_rows == "auto"
-    assert auto.inner_points(INNER_ROWS_EIGHTHS_SEGMENTS) == EIGHTHS
-    assert auto.inner_points(INNER_ROWS_EIGHTHS_SEGMENTS + 1) == QUARTERS
+    assert auto.inner_points(10) == QUARTERS
     assert auto.inner_points(INNER_ROWS_QUARTERS_SEGMENTS) == QUARTERS
     assert auto.inner_points(INNER_ROWS_QUARTERS_SEGMENTS + 1) == ()
     assert PlanOptions(inner_rows=4).inner_points(10**5) == QUARTERS
+    assert PlanOptions(inner_rows=8).inner_points(10) == EIGHTHS
     assert PlanOptions(inner_rows=2).inner_points(10) == ()
     assert PlanOptions(midpoint_rows=False, inner_rows=8).inner_points(10) == ()
     assert PlanOptions().replace(inner_rows=np.int64(4)).inner_rows == 4
@@ -137,7 +136,7 @@ def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_inner_rows(m16i
     # 0.44 % over a torque limit near a quarter point, and one tightening solve repairs it.
     path = _random_path(m16ib, 0)
     without = plan(m16ib, path, num_points=100, inner_rows=2)
-    with_rows = plan(m16ib, path, num_points=100)  # "auto": eighths at 99 segments
+    with_rows = plan(m16ib, path, num_points=100)  # "auto": quarters at 99 segments
     assert not without.repair.first_passed
     assert without.repair.history[0]["worst_ratio"] > 1.003
     assert with_rows.repair.first_passed and with_rows.verification.passed
