@@ -14,7 +14,8 @@ import typing
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.validation import integer, nonnegative, positive
 
-__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_QUARTERS_SEGMENTS"]
+__all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_QUARTERS_SEGMENTS",
+           "INNER_VELOCITY_ROWS_SEGMENTS"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
@@ -40,6 +41,11 @@ MAX_NUM_POINTS = 1_000_000
 #: 20 first solves verified against 13 with quarters, but 70 % more rows: median 33.3 against
 #: 28.9 ms, mean 38.3 against 35.6 ms; docs/benchmarks.md, section 14).
 INNER_ROWS_QUARTERS_SEGMENTS = 600
+#: ... and the velocity rows at the quarters on grids of at most this many (they bend less: on 24
+#: random paths of the bundled arms, with the torque rows at the quarters, first solves verified
+#: with / without the velocity quarter rows 13 / 5 at N = 100, 14 / 9 at 200, 16 / 13 at 300,
+#: 21 / 20 at 400, and the median whole call 0.61, 0.65, 1.00 and 1.09 of the one without).
+INNER_VELOCITY_ROWS_SEGMENTS = 300
 
 
 @dataclasses.dataclass
@@ -52,8 +58,9 @@ class PlanOptions:
     midpoint_rows: bool = True  # also enforce the limits at segment midpoints (and near rest)
     # with midpoint_rows, the limits also at s_j + (k / m) ds_j, k = 1 .. m - 1, of every segment:
     # m = inner_rows, an even number (2: the midpoints only, 4: quarters, 8: eighths) or "auto":
-    # 4 on grids of at most INNER_ROWS_QUARTERS_SEGMENTS segments, else 2 (where they spare the
-    # repair solve that a first solve on a coarse grid needs more often than not)
+    # 4 on grids of at most INNER_ROWS_QUARTERS_SEGMENTS segments (the velocity rows up to
+    # INNER_VELOCITY_ROWS_SEGMENTS), else 2 (where they spare the repair solve that a first
+    # solve on a coarse grid needs more often than not)
     inner_rows: typing.Union[int, str] = "auto"
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
@@ -154,15 +161,17 @@ class PlanOptions:
         exactly the plans with a total-jerk penalty (``jerk_penalty``)."""
         return jerk_penalty if self.row_screening == "auto" else self.row_screening
 
-    def inner_points(self, num_segments: int) -> tuple:
+    def inner_points(self, num_segments: int, *, velocity: bool = False) -> tuple:
         """The fractions theta of each segment, besides its midpoint, where a grid of
         ``num_segments`` segments has rows (:data:`INNER_ROWS_QUARTERS_SEGMENTS` for
-        ``inner_rows="auto"``); none without ``midpoint_rows``."""
+        ``inner_rows="auto"``; with ``velocity``, where the velocity rows are:
+        :data:`INNER_VELOCITY_ROWS_SEGMENTS`); none without ``midpoint_rows``."""
         if not self.midpoint_rows:
             return ()
         m = self.inner_rows
         if m == "auto":
-            m = 4 if num_segments <= INNER_ROWS_QUARTERS_SEGMENTS else 2
+            most = INNER_VELOCITY_ROWS_SEGMENTS if velocity else INNER_ROWS_QUARTERS_SEGMENTS
+            m = 4 if num_segments <= most else 2
         return tuple(k / m for k in range(1, m) if 2 * k != m)
 
     def as_dict(self) -> dict:

@@ -77,7 +77,8 @@ def path_data(problem, grid: Grid) -> PathData:
     return PathData(robot=robot, grid=grid, dyn=dyn, mid=mid, friction=opts.friction,
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
                     midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots,
-                    inner_points=inner, reversals=reversals)
+                    inner_points=inner, reversals=reversals,
+                    velocity_inner_points=opts.inner_points(grid.s.size - 1, velocity=True))
 
 
 def _check_position_limits(robot, path, grid) -> None:

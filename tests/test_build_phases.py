@@ -241,7 +241,7 @@ def test_velocity_rows_inside_segments_hold_where_they_say(m16ib, m16ib_path, mo
     from drake_topt.transcription import Grid, TranscriptionProgram
 
     problem, data = _problem_and_data(m16ib, m16ib_path, 60, monkeypatch)
-    data = dataclasses.replace(data, inner_points=inner)
+    data = dataclasses.replace(data, velocity_inner_points=inner)
     N = data.grid.num_points
     tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
                               stationary=np.zeros(N, bool))

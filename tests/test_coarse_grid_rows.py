@@ -34,6 +34,11 @@ def test_the_option_is_validated_and_auto_follows_the_segment_count():
     assert PlanOptions(inner_rows=2).inner_points(10) == ()
     assert PlanOptions(midpoint_rows=False, inner_rows=8).inner_points(10) == ()
     assert PlanOptions().replace(inner_rows=np.int64(4)).inner_rows == 4
+    # the velocity rows at the quarters on coarser grids only
+    from drake_topt.options import INNER_VELOCITY_ROWS_SEGMENTS
+    assert auto.inner_points(INNER_VELOCITY_ROWS_SEGMENTS, velocity=True) == QUARTERS
+    assert auto.inner_points(INNER_VELOCITY_ROWS_SEGMENTS + 1, velocity=True) == ()
+    assert PlanOptions(inner_rows=8).inner_points(10**4, velocity=True) == EIGHTHS
 
 
 def _first_data(robot, path, N, monkeypatch, **kw):

@@ -121,7 +121,9 @@ class PathData:
             on this grid (with friction).
         inner_points: the fractions theta of every segment, besides its midpoint, where the
             limits also hold (``PlanOptions.inner_points``: the torque and acceleration families
-            through ``knots``, the velocity family by itself); empty: none.
+            through ``knots``); empty: none.
+        velocity_inner_points: the same for the velocity family's rows (``PlanOptions.inner_points``
+            with ``velocity=True``).
     """
 
     robot: object
@@ -137,6 +139,7 @@ class PathData:
     margins: dict | None = None
     knots: object = None
     inner_points: tuple = ()
+    velocity_inner_points: tuple = ()
     reversals: object = None
 
     def boundaries(self):

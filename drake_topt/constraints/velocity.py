@@ -19,8 +19,8 @@ trajectory. Without the quarter points the first solve of 4 of 12 benchmark path
 (``analysis/bench_planner.py``, N = 1200) exceeded a velocity limit between the rows by
 0.05-0.28 %, each time within 3 % of an end, where the path speed falls to rest and h'^2 b bends
 most, and needed a repair solve; on every segment they cost 20 % more solve time at N = 4800.
-With ``PlanOptions.inner_rows`` (on coarse grids, by default) every segment has rows at its inner
-points (quarters or eighths) instead.
+With ``PlanOptions.inner_rows`` (on grids of at most ``INNER_VELOCITY_ROWS_SEGMENTS`` segments,
+by default) every segment has rows at its inner points (quarters, eighths) instead.
 """
 
 from __future__ import annotations
@@ -132,9 +132,10 @@ class VelocityLimits(ConstraintFamily):
                               np.flatnonzero((s[:-1] < END_ROWS_NEAR_ENDS)
                                              | (s[1:] > 1.0 - END_ROWS_NEAR_ENDS)))
             # PlanOptions.inner_rows: rows at the inner points of every segment instead
-            sites = ([(theta, np.arange(s.size - 1)) for theta in data.inner_points]
-                     if data.inner_points else [(theta, seg) for theta in QUARTER_POINTS])
-            sites += [(theta, ends) for theta in END_POINTS if theta not in data.inner_points]
+            inner = data.velocity_inner_points
+            sites = ([(theta, np.arange(s.size - 1)) for theta in inner]
+                     if inner else [(theta, seg) for theta in QUARTER_POINTS])
+            sites += [(theta, ends) for theta in END_POINTS if theta not in inner]
             dh = data.path.evaluate(np.concatenate(  # h' at all of them in one evaluation
                 [s[j] + theta * (s[j + 1] - s[j]) for theta, j in sites])).dh
             start = 0
