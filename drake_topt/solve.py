@@ -258,8 +258,10 @@ def predictor_points(num_points: int) -> int:
 
 
 #: Fewest grid points at which a repair round is solved with its previous solution's rows
-#: (``prediction`` of :func:`solve_transcription`): below, the whole program costs little more.
-PREDICTION_MIN_POINTS = 200
+#: (``prediction`` of :func:`solve_transcription`): below, the whole program costs little more
+#: (at N = 100 the screened repair rounds of 11 of 24 random paths took 0.93 of the whole call of
+#: the complete ones, at N = 400 and 1200 0.85-0.96).
+PREDICTION_MIN_POINTS = 50
 #: A prediction's rows are kept where they are close to binding at it or at it moved by this many
 #: grid points either way (a repair moves the switching points a little).
 PREDICTION_SHIFT = 1
