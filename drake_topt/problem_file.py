@@ -137,7 +137,7 @@ jerk_limits: null             # rad/s^3 per joint (|q'''| <= it, the whole motio
 options:
   num_points: 1200            # grid size N
   midpoint_rows: true         # limits also at segment midpoints (and near rest)
-  inner_rows: auto            # and at k/m of each segment: m = 2, 4, 8 or auto (finer on coarse grids)
+  inner_rows: auto            # and at k/m of each segment: m = 2, 4, 8 or auto (4 up to 600 segments)
   friction: true              # viscous and Coulomb friction in the plan (false: rigid body)
   objective: segment          # time-optimal: segment (or time) or paper (the paper's (9));
                               # with duration: jerk (total jerk) or torque_reserve
