@@ -97,6 +97,21 @@ def _torque_rows(robot, data, seed):
     return family, mem, A, (x, x[:N], x[N:2 * N], x[2 * N:3 * N])
 
 
+def _model_torque(robot, path, data, x, seg, theta):
+    """Link-side torque (K, n) of model (1) without Coulomb friction at s_j + theta ds_j for the
+    collocation's interpolants of x = (a, b, c): Drake's inverse dynamics at q = h(s),
+    q' = h' sqrt(B), q'' = h'' B + h' A, the viscous term at the interpolated C."""
+    _, a, b, c = x
+    ds = data.grid.ds[seg]
+    A_ = (1 - theta) * a[seg] + theta * a[seg + 1]
+    B_ = b[seg] + ds * ((2 * theta - theta**2) * a[seg] + theta**2 * a[seg + 1])
+    C_ = (1 - theta) * c[seg] + theta * c[seg + 1]
+    at = path.evaluate(data.grid.s[seg] + theta * ds)
+    speed = np.sqrt(B_)[:, None]
+    return (drake_torque(robot, at.h, at.dh * speed, at.ddh * B_[:, None] + at.dh * A_[:, None])
+            + robot.viscous * at.dh * (C_[:, None] - speed)), at
+
+
 def test_torque_rows_at_quarter_points_are_the_torque_of_model_1(m16ib, m16ib_path, monkeypatch):
     # Each quarter row, at a random (a, b, c), is the link-side torque of model (1) from Drake's
     # own inverse dynamics at q = h(s), q' = h' sqrt(B), q'' = h'' B + h' A, with the viscous term
@@ -105,21 +120,14 @@ def test_torque_rows_at_quarter_points_are_the_torque_of_model_1(m16ib, m16ib_pa
     data = _first_data(m16ib, m16ib_path, 40, monkeypatch, inner_rows=4)
     assert data.inner_points == QUARTERS
     N, n = data.dyn.dh.shape
-    family, mem, A, (x, a, b, cv) = _torque_rows(m16ib, data, 7)
+    family, mem, A, xs = _torque_rows(m16ib, data, 7)
+    x = xs[0]
     kn = data.knots
     quarter = (kn.theta == 0.25) | (kn.theta == 0.75)
     inside = (kn.seg > 0) & (kn.seg < N - 2)  # the rest ends' segments weight C differently
     pick = np.flatnonzero(quarter & inside)
-    j, th = kn.seg[pick], kn.theta[pick]
-    ds = data.grid.ds[j]
-    A_ = (1 - th) * a[j] + th * a[j + 1]
-    B_ = b[j] + ds * ((2 * th - th**2) * a[j] + th**2 * a[j + 1])
-    C_ = (1 - th) * cv[j] + th * cv[j + 1]
-    path = m16ib_path.evaluate(data.grid.s[j] + th * ds)
-    speed = np.sqrt(B_)[:, None]
-    tau = (drake_torque(m16ib, path.h, path.dh * speed, path.ddh * B_[:, None] + path.dh * A_[:, None])
-           + m16ib.viscous * path.dh * (C_[:, None] - speed)
-           + m16ib.coulomb * np.sign(path.dh))
+    tau, at = _model_torque(m16ib, m16ib_path, data, xs, kn.seg[pick], kn.theta[pick])
+    tau = tau + m16ib.coulomb * np.sign(at.dh)
     rows = mem.knots.row0 + pick[:, None] * n + np.arange(n)[None, :]
     centre = 0.5 * (family.upper + family.lower)
     half = 0.5 * (family.upper - family.lower)
@@ -213,20 +221,13 @@ def test_reversal_rows_sit_on_the_roots_of_h_prime_with_the_torque_of_model_1(
     _, _, lerp_theta = coulomb_crossings(data.dyn.dh)
     assert np.max(np.abs(np.sort(lerp_theta) - np.sort(rev.theta[inside][::2]))) > 1e-4
 
-    family, mem, A, (x, a, b, cv) = _torque_rows(m16ib, data, 3)
-    num_rows = A.shape[0]
+    family, mem, A, xs = _torque_rows(m16ib, data, 3)
+    x, num_rows = xs[0], A.shape[0]
     keep = m16ib.coulomb[rev.joint] > 0
     rows = num_rows - int(keep.sum()) + np.arange(int(keep.sum()))  # the reversal rows come last
-    j, th, i, side = rev.seg[keep], rev.theta[keep], rev.joint[keep], rev.sign[keep]
-    ds = data.grid.ds[j]
-    A_ = (1 - th) * a[j] + th * a[j + 1]
-    B_ = b[j] + ds * ((2 * th - th**2) * a[j] + th**2 * a[j + 1])
-    C_ = (1 - th) * cv[j] + th * cv[j + 1]
-    at = m16ib_path.evaluate(data.grid.s[j] + th * ds)
-    speed = np.sqrt(B_)[:, None]
-    tau = (drake_torque(m16ib, at.h, at.dh * speed, at.ddh * B_[:, None] + at.dh * A_[:, None])
-           + m16ib.viscous * at.dh * (C_[:, None] - speed))[np.arange(i.size), i]
-    tau = tau + m16ib.coulomb[i] * side
+    i, side = rev.joint[keep], rev.sign[keep]
+    tau, _ = _model_torque(m16ib, m16ib_path, data, xs, rev.seg[keep], rev.theta[keep])
+    tau = tau[np.arange(i.size), i] + m16ib.coulomb[i] * side
     centre = 0.5 * (family.upper + family.lower)[i]
     half = 0.5 * (family.upper - family.lower)[i]
     offset = 1.0 - mem.hi[rows]  # hi = 1 - (gravity + side Fc - centre) / half
