@@ -3,7 +3,6 @@
 coarse grids by default), the exact coefficients at the midpoints of such grids and
 at every Coulomb reversal, and the repair rounds solved with the rows of their previous solve."""
 
-import dataclasses
 
 import numpy as np
 import pytest
