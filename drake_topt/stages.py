@@ -377,7 +377,7 @@ def exact_duration(problem: Problem, tp, solution: GridSolution, duration: float
     toward the static torque; the dense verification checks every limit of the result). A fixed
     nonzero boundary speed keeps its value (the end segment's s'' follows from (8)), and l is
     then corrected until the time is exact."""
-    s, ds = solution.s, np.diff(solution.s)
+    ds = np.diff(solution.s)
     fixed = [k for k, free, speed in ((0, tp.free_start, problem.s_dot_start),
                                       (-1, tp.free_end, problem.s_dot_end))
              if not free and speed > 0.0]
