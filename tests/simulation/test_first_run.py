@@ -70,6 +70,9 @@ def test_each_compiled_function_has_one_signature_and_compiles_no_other():
 def test_nothing_is_started_in_the_background_when_the_step_is_cached(monkeypatch):
     arm_step.compile_all()
     started = []
+    # A compilation an earlier test started in this process (the CLI's and the study's start
+    # one) is not this test's: forget it.
+    monkeypatch.setattr(step_loader, "_process", None)
     monkeypatch.setattr(step_loader.subprocess, "Popen", lambda *a, **k: started.append(a))
     assert step_loader.compile_in_background() is False
     assert step_loader.arm_update_function() == (arm_step.compile_all(), True)
