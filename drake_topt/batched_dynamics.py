@@ -94,9 +94,60 @@ def _samples(*arrays):
     return tuple(np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=float))) for x in arrays)
 
 
+def _lumped(links):
+    """The links with every weld merged into the link it is rigidly attached to: the joint
+    torques of the Newton-Euler pass are the same (a weld carries no joint torque), for fewer
+    links (a base, flange, tool or fingers welded on: 8 -> 6 links on the bundled arms).
+
+    A welded body's spatial inertia is shifted into its host's frame B (about Bo); a body welded
+    to the world, and what is welded to it, is dropped (its forces go to the world); a moving
+    link whose parent was a weld gets the weld's constant pose folded into its joint's constants
+    (C, u, p_PF, axis_P: expressed in the host's frame instead of the weld's)."""
+    host = [-1] * len(links)                  # original index -> index in the lumped list
+    pose = [None] * len(links)                # (R_HB, p_HB): the body's pose in its host H
+    out = []
+    for i, L in enumerate(links):
+        if L.parent < 0:
+            H, R_HP, p_HP = -1, np.eye(3), np.zeros(3)
+        else:
+            H = host[L.parent]
+            R_HP, p_HP = pose[L.parent]
+        if L.kind == "weld":
+            R_PB, p_PB = L.C[0, ..., 0], L.p_PF[:, 0] + L.u[0, :, 0]
+            host[i], pose[i] = H, (R_HP @ R_PB, p_HP + R_HP @ p_PB)
+            if H >= 0 and L.mass > 0.0:
+                out[H] = _with_inertia_of(out[H], L, *pose[i])
+            continue
+        host[i], pose[i] = len(out), (np.eye(3), np.zeros(3))
+        if L.parent >= 0 and links[L.parent].kind != "weld":
+            out.append(dataclasses.replace(L, parent=H))
+        else:
+            out.append(dataclasses.replace(
+                L, parent=H, C=np.einsum("ab,kbc...->kac...", R_HP, L.C),
+                u=np.einsum("ab,kb...->ka...", R_HP, L.u), p_PF=p_HP[:, None] + R_HP @ L.p_PF,
+                axis_P=R_HP @ L.axis_P))
+    return out
+
+
+def _with_inertia_of(link, body, R_HB, p_HB):
+    """``link`` (frame H) with the mass of ``body`` (frame B, rigidly at pose R_HB, p_HB in H)
+    added: mass, center of mass in H and rotational inertia about Ho in H."""
+    m, c_B = body.mass, body.com_B[:, 0]
+    eye = np.eye(3)
+    I_Bcm_B = body.inertia_B - m * (c_B @ c_B * eye - np.outer(c_B, c_B))
+    c_H = p_HB + R_HB @ c_B
+    I_Ho_H = R_HB @ I_Bcm_B @ R_HB.T + m * (c_H @ c_H * eye - np.outer(c_H, c_H))
+    mass = link.mass + m
+    com = (link.mass * link.com_B[:, 0] + m * c_H) / mass
+    return dataclasses.replace(link, mass=mass, com_B=com[:, None],
+                               inertia_B=link.inertia_B + I_Ho_H)
+
+
 def _pack(links):
-    """The links' constants as the arrays of :func:`drake_topt._rnea_kernel.rnea` (kind, parent,
-    dof, C, u, p_PF, axis_P, axis_B, p_MoBo_B, com_B, mass, inertia_B)."""
+    """The links' constants, welds lumped (:func:`_lumped`), as the arrays of
+    :func:`drake_topt._rnea_kernel.rnea` (kind, parent, dof, C, u, p_PF, axis_P, axis_B,
+    p_MoBo_B, com_B, mass, inertia_B)."""
+    links = _lumped(links)
     kinds = {"revolute": 0, "prismatic": 1, "weld": 2}
     vec = lambda name: np.array([getattr(L, name)[:, 0] for L in links], float)  # noqa: E731
     return (np.array([kinds[L.kind] for L in links], np.int64),

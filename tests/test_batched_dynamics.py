@@ -76,6 +76,25 @@ def test_matches_drake_on_random_trees(seed):
                                atol=1e-9 * max(1.0, np.abs(expected).max()))
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_welds_are_lumped_into_their_hosts_with_the_same_torques(seed):
+    from drake_topt.batched_dynamics import _lumped
+
+    rng = np.random.default_rng(100 + seed)
+    # mostly welds: chains of them, on the world and between moving links
+    plant = _random_tree(rng, 12, kinds=("revolute", "weld", "weld", "prismatic", "weld"))
+    model = BatchedInverseDynamics.for_plant(plant)
+    assert model is not None
+    lumped = _lumped(model._links)
+    n = plant.num_velocities()
+    assert len(lumped) == n < len(model._links) and all(L.kind != "weld" for L in lumped)
+    q = rng.uniform(-3, 3, (40, n))
+    v, vdot = rng.uniform(-4, 4, (40, n)), rng.uniform(-10, 10, (40, n))
+    expected = _drake(plant, q, v, vdot)
+    np.testing.assert_allclose(model(q, v, vdot), expected,
+                               atol=1e-9 * max(1.0, np.abs(expected).max()))
+
+
 def test_declines_what_it_does_not_model():
     rng = np.random.default_rng(0)
 
