@@ -15,7 +15,7 @@ from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.validation import integer, nonnegative, positive
 
 __all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_QUARTERS_SEGMENTS",
-           "INNER_VELOCITY_ROWS_SEGMENTS"]
+           "INNER_VELOCITY_ROWS_SEGMENTS", "ROW_MARGIN_AT_100_SEGMENTS", "ROW_MARGIN_MAX"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
@@ -47,6 +47,22 @@ INNER_ROWS_QUARTERS_SEGMENTS = 600
 #: 21 / 20 at 400, and the median whole call 0.61, 0.65, 1.00 and 1.09 of the one without).
 INNER_VELOCITY_ROWS_SEGMENTS = 300
 
+#: ``PlanOptions.row_margin="auto"``: the torque rows (and the motor-torque rows) narrow the
+#: bands' half-widths by this fraction on a grid of 100 segments, by (100 / segments)^2 of it on
+#: others (the torque bends between the rows by O(ds^2)), at most :data:`ROW_MARGIN_MAX`, and not
+#: at all on grids without the inner rows (more than :data:`INNER_ROWS_QUARTERS_SEGMENTS`
+#: segments). The verification checks the limits themselves.
+#:
+#: Between the quarter rows the torque still peaks 0.1-0.4 % above its limit next to a switch of
+#: s'' or a rest end, so on coarse grids about half the first solves needed a repair solve (20
+#: paths on the bundled arms, random and default: 10 verified at N = 100, 11 at 200). With the
+#: margin 17 and 17, the median whole call 42.8 -> 28.0 ms and 67.0 -> 37.9 ms, at a traversal
+#: time 3.0e-4 (N = 100), 5.2e-5 (200) and 2.1e-5 (400) longer (medians; at most 1.3e-3, 3.2e-4,
+#: 7.9e-5). The same margin on the velocity rows cost 8e-4 of t_f at N = 100 for one more first
+#: solve verified (not kept). docs/benchmarks.md, section 15.
+ROW_MARGIN_AT_100_SEGMENTS = 2e-3
+ROW_MARGIN_MAX = 1e-2
+
 
 @dataclasses.dataclass
 class PlanOptions:
@@ -62,6 +78,11 @@ class PlanOptions:
     # INNER_VELOCITY_ROWS_SEGMENTS), else 2 (where they spare the repair solve that a first
     # solve on a coarse grid needs more often than not)
     inner_rows: typing.Union[int, str] = "auto"
+    # the torque (and motor-torque) rows narrow their bands' half-widths by this fraction, so
+    # that the torque between the rows stays inside the limits: a number in [0, 0.1) or "auto"
+    # (ROW_MARGIN_AT_100_SEGMENTS (100 / segments)^2 on the grids with inner rows, else 0);
+    # the verification checks the limits themselves
+    row_margin: typing.Union[float, str] = "auto"
     # --- model
     friction: bool = True  # plan with viscous and Coulomb friction (False: rigid body, as Toppra)
     # --- objective
@@ -118,6 +139,14 @@ class PlanOptions:
                 raise ValueError(f"inner_rows must be even (the midpoint is one of its points), "
                                  f"got {m}")
             self.inner_rows = m
+        if self.row_margin != "auto":
+            if isinstance(self.row_margin, bool) or not isinstance(self.row_margin, (int, float)):
+                raise ValueError(f"row_margin must be a number in [0, 0.1) or 'auto', got "
+                                 f"{self.row_margin!r}")
+            if not (0.0 <= float(self.row_margin) < 0.1):
+                raise ValueError(f"row_margin must be in [0, 0.1) (a fraction of each torque "
+                                 f"band's half-width), got {self.row_margin!r}")
+            self.row_margin = float(self.row_margin)
         if self.local_repair not in ("refine", "tighten"):
             raise ValueError(f"local_repair must be 'refine' or 'tighten', got "
                              f"{self.local_repair!r}")
@@ -173,6 +202,17 @@ class PlanOptions:
             most = INNER_VELOCITY_ROWS_SEGMENTS if velocity else INNER_ROWS_QUARTERS_SEGMENTS
             m = 4 if num_segments <= most else 2
         return tuple(k / m for k in range(1, m) if 2 * k != m)
+
+    def row_margin_for(self, num_segments: int) -> float:
+        """The fraction by which the torque rows of a grid of ``num_segments`` segments narrow
+        their bands' half-widths (``row_margin``; "auto": :data:`ROW_MARGIN_AT_100_SEGMENTS`
+        (100 / segments)^2, at most :data:`ROW_MARGIN_MAX`, on grids with inner rows, else 0)."""
+        if self.row_margin != "auto":
+            return float(self.row_margin)
+        if not self.inner_points(num_segments):
+            return 0.0
+        return min(ROW_MARGIN_AT_100_SEGMENTS * (100.0 / max(num_segments, 1)) ** 2,
+                   ROW_MARGIN_MAX)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

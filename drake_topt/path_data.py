@@ -78,6 +78,7 @@ def path_data(problem, grid: Grid) -> PathData:
                     s_dot_start=problem.s_dot_start, s_dot_end=problem.s_dot_end,
                     midpoint_rows=opts.midpoint_rows, path=problem.path, knots=knots,
                     inner_points=inner, reversals=reversals,
+                    row_margin=opts.row_margin_for(grid.s.size - 1),
                     velocity_inner_points=opts.inner_points(grid.s.size - 1, velocity=True))
 
 

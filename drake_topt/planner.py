@@ -79,6 +79,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
          num_points: int | None = None, solver: str | None = None, objective: str | None = None,
          alpha: float | None = None, friction: bool | None = None,
          midpoint_rows: bool | None = None, inner_rows: int | str | None = None,
+         row_margin: float | str | None = None,
          s_ddot_regularization: float | None = None,
          fallback: bool | None = None, verify_samples: int | None = None,
          verify_tolerance: float | None = None, control_period: float | None = None,
@@ -130,7 +131,10 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
     time-optimal plan; ``"paper"``: the same with the paper's (9); with ``duration``: ``"jerk"``
     or ``"torque_reserve"``), ``alpha``, ``friction``, ``midpoint_rows``, ``inner_rows`` (the
     limits also at s_j + (k / m) ds_j inside each segment: m = 2, 4, 8, ... or "auto", finer on
-    coarse grids), ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
+    coarse grids), ``row_margin`` (the fraction by which the torque rows narrow their bands,
+    so that the torque between the rows stays inside the limits: a number or "auto", 2e-3 at
+    N = 100 falling like 1 / N^2; the verification checks the limits themselves),
+    ``s_ddot_regularization``, ``fallback``, ``verify_samples``, ``verify_tolerance``,
     ``control_period`` (s: the dense verification samples at least this densely, the rate at
     which a controller receives the motion; default 1e-3), ``max_rounds``, ``repair``,
     ``row_screening``. ``torque_midpoints`` is the deprecated name
@@ -168,7 +172,7 @@ def plan(robot: Robot, path, *, s_dot_start: float = 0.0, s_dot_end: float = 0.0
         midpoint_rows = torque_midpoints_as_midpoint_rows(torque_midpoints, midpoint_rows)
     opts = (options or PlanOptions()).replace(
         num_points=num_points, solver=solver, objective=objective, alpha=alpha, friction=friction,
-        midpoint_rows=midpoint_rows, inner_rows=inner_rows,
+        midpoint_rows=midpoint_rows, inner_rows=inner_rows, row_margin=row_margin,
         s_ddot_regularization=s_ddot_regularization, fallback=fallback, verify_samples=verify_samples, verify_tolerance=verify_tolerance,
         control_period=control_period, max_rounds=max_rounds, repair=repair,
         row_screening=row_screening)

@@ -138,6 +138,8 @@ options:
   num_points: 1200            # grid size N
   midpoint_rows: true         # limits also at segment midpoints (and near rest)
   inner_rows: auto            # and at k/m of each segment: m = 2, 4, 8 or auto (4 up to 600 segments)
+  row_margin: auto            # torque rows narrowed by this fraction of each band, or auto
+                              # (2e-3 at N = 100, like 1/N^2; 0 above 600 segments)
   friction: true              # viscous and Coulomb friction in the plan (false: rigid body)
   objective: segment          # time-optimal: segment (or time) or paper (the paper's (9));
                               # with duration: jerk (total jerk) or torque_reserve

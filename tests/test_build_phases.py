@@ -204,7 +204,7 @@ def test_rest_rows_of_the_torque_hold_where_they_say(m16ib, m16ib_path, monkeypa
     from drake_topt.constraints.torque import REST_ROW_DISTANCES, TorqueLimits
     from drake_topt.transcription import Grid, TranscriptionProgram
 
-    problem, data = _problem_and_data(m16ib, m16ib_path, 60, monkeypatch)
+    problem, data = _problem_and_data(m16ib, m16ib_path, 60, monkeypatch, row_margin=0.0)
     N, n = data.dyn.dh.shape
     tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
                               stationary=np.zeros(N, bool))

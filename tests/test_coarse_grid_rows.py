@@ -116,7 +116,7 @@ def test_torque_rows_at_quarter_points_are_the_torque_of_model_1(m16ib, m16ib_pa
     # own inverse dynamics at q = h(s), q' = h' sqrt(B), q'' = h'' B + h' A, with the viscous term
     # at the interpolated C and Coulomb friction by the sign of h': A, B, C the collocation's
     # interpolants at s_j + theta ds_j (A linear, B quadratic with B' = 2 A, C linear).
-    data = _first_data(m16ib, m16ib_path, 40, monkeypatch, inner_rows=4)
+    data = _first_data(m16ib, m16ib_path, 40, monkeypatch, inner_rows=4, row_margin=0.0)
     assert data.inner_points == QUARTERS
     N, n = data.dyn.dh.shape
     family, mem, A, xs = _torque_rows(m16ib, data, 7)
@@ -208,7 +208,7 @@ def test_reversal_rows_sit_on_the_roots_of_h_prime_with_the_torque_of_model_1(
     # Both rows at each reversal inside a segment, at a random (a, b, c), are the torque of
     # model (1) on either side of the jump: at the root of h'_i, from Drake's inverse dynamics
     # and Coulomb friction with that side's sign.
-    data = _first_data(m16ib, m16ib_path, 60, monkeypatch)
+    data = _first_data(m16ib, m16ib_path, 60, monkeypatch, row_margin=0.0)
     rev = data.reversals
     inside = np.flatnonzero(rev.theta > 0)
     assert inside.size >= 2  # this path reverses joints inside segments
@@ -247,3 +247,64 @@ def test_midpoint_coefficients_are_exact_on_coarse_grids(m16ib, m16ib_path, monk
         assert error < 1e-12
     else:  # interpolated, to O(ds^2)
         assert 1e-12 < error < 1e-4
+
+
+def test_the_row_margin_is_validated_and_auto_falls_with_the_square_of_the_segments():
+    from drake_topt.options import ROW_MARGIN_AT_100_SEGMENTS, ROW_MARGIN_MAX
+
+    for bad, message in (("yes", "row_margin must be a number"), (True, "row_margin must be a"),
+                         (-1e-3, r"row_margin must be in \[0, 0.1\)"),
+                         (0.1, r"row_margin must be in \[0, 0.1\)")):
+        with pytest.raises(ValueError, match=message):
+            PlanOptions(row_margin=bad)
+    auto = PlanOptions()
+    assert auto.row_margin == "auto"
+    assert auto.row_margin_for(100) == pytest.approx(ROW_MARGIN_AT_100_SEGMENTS, rel=1e-15)
+    assert auto.row_margin_for(200) == pytest.approx(ROW_MARGIN_AT_100_SEGMENTS / 4, rel=1e-15)
+    assert auto.row_margin_for(INNER_ROWS_QUARTERS_SEGMENTS) == pytest.approx(
+        ROW_MARGIN_AT_100_SEGMENTS * (100 / INNER_ROWS_QUARTERS_SEGMENTS) ** 2, rel=1e-15)
+    assert auto.row_margin_for(INNER_ROWS_QUARTERS_SEGMENTS + 1) == 0.0  # no inner rows there
+    assert auto.row_margin_for(5) == ROW_MARGIN_MAX
+    assert PlanOptions(inner_rows=2).row_margin_for(100) == 0.0
+    assert PlanOptions(row_margin=0.004).row_margin_for(10**5) == 0.004
+    assert PlanOptions(row_margin=0).row_margin_for(100) == 0.0
+
+
+def test_the_row_margin_narrows_every_torque_row_by_that_fraction(m16ib, m16ib_path, monkeypatch):
+    # The same rows (grid, midpoints, quarters, rest ends, reversals) with the band's half-width
+    # times 1 - m: in units of the half-width, hi - m and lo + m; the coefficients unchanged.
+    m = 0.004
+    plain = _first_data(m16ib, m16ib_path, 60, monkeypatch, row_margin=0.0)
+    narrow = _first_data(m16ib, m16ib_path, 60, monkeypatch, row_margin=m)
+    assert plain.row_margin == 0.0 and narrow.row_margin == m
+    _, mem0, A0, _ = _torque_rows(m16ib, plain, 1)
+    _, mem1, A1, _ = _torque_rows(m16ib, narrow, 1)
+    assert (A0 != A1).nnz == 0 and mem0.hi.size == mem1.hi.size > 0
+    finite_hi, finite_lo = np.isfinite(mem0.hi), np.isfinite(mem0.lo)
+    assert finite_hi.sum() > 0 and finite_lo.sum() > 0
+    np.testing.assert_allclose(mem1.hi[finite_hi], mem0.hi[finite_hi] - m, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(mem1.lo[finite_lo], mem0.lo[finite_lo] + m, rtol=0, atol=1e-14)
+
+
+def test_a_plan_with_a_row_margin_keeps_that_reserve_and_the_velocity_limits_are_not_narrowed(
+        m16ib):
+    path = _random_path(m16ib, 3)
+    narrow = plan(m16ib, path, num_points=100, row_margin=0.02)
+    assert narrow.verification.passed
+    # within the narrowed bands but for the bend between the rows (0.2 % at N = 100)
+    assert narrow.verification.checks["torque"].max_ratio < 0.985
+    assert narrow.verification.checks["velocity"].max_ratio > 0.999
+
+
+def test_the_auto_row_margin_spares_a_coarse_first_solve_its_repair(m16ib):
+    # m16ib random path 3 at N = 100: without the margin the first solve is 0.2 % over a torque
+    # limit between the quarter rows, and a tightening solve repairs it; with the auto margin
+    # (2e-3 at 99 segments) it verifies, for a traversal time 2e-4 longer.
+    path = _random_path(m16ib, 3)
+    without = plan(m16ib, path, num_points=100, row_margin=0.0)
+    auto = plan(m16ib, path, num_points=100)
+    assert not without.repair.first_passed
+    assert without.repair.history[0]["worst"] == "torque"
+    assert without.repair.history[0]["worst_ratio"] > 1.0015
+    assert auto.repair.first_passed and auto.verification.passed and auto.repair.rounds == 0
+    assert 0.0 < auto.traversal_time / without.traversal_time - 1.0 < 1e-3

@@ -124,6 +124,10 @@ class PathData:
             through ``knots``); empty: none.
         velocity_inner_points: the same for the velocity family's rows (``PlanOptions.inner_points``
             with ``velocity=True``).
+        margins: ``None``, or the repair's local narrowing of the bands' half-widths per family
+            name, (N,) fractions at the grid points (:func:`margin_factors`).
+        row_margin: the fraction by which the torque families' rows narrow their bands'
+            half-widths everywhere on this grid (``PlanOptions.row_margin_for``).
     """
 
     robot: object
@@ -137,6 +141,7 @@ class PathData:
     tangent: object = None
     path: object = None
     margins: dict | None = None
+    row_margin: float = 0.0
     knots: object = None
     inner_points: tuple = ()
     velocity_inner_points: tuple = ()
@@ -208,14 +213,17 @@ def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> Limi
                       float(values[k, j]), float(limit), unit)
 
 
-def margin_factors(data: PathData, name: str):
+def margin_factors(data: PathData, name: str, *, row_margin: bool = False):
     """Factors (g (N, 1), g_mid (N - 1, 1)) <= 1 by which a family named ``name`` narrows its band
     (half-width) at the grid points and segment midpoints: 1 - the repair's local margins
-    (``data.margins``), 1 where there are none."""
+    (``data.margins``), 1 where there are none; with ``row_margin``, times 1 - the grid's
+    ``data.row_margin`` (``PlanOptions.row_margin``)."""
     N = data.grid.num_points
     margin = (data.margins or {}).get(name)
     margin = np.zeros(N) if margin is None else np.asarray(margin, float)
-    return (1.0 - margin)[:, None], (1.0 - np.maximum(margin[:-1], margin[1:]))[:, None]
+    whole = 1.0 - data.row_margin if row_margin else 1.0
+    return (whole * (1.0 - margin))[:, None], \
+        (whole * (1.0 - np.maximum(margin[:-1], margin[1:])))[:, None]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -174,7 +174,8 @@ class TorqueLimits(ConstraintFamily):
         ca, cb, cc, offset = self._coefficients(dyn)
         N, n = ca.shape
         entries = pointwise_entries(tp, 0, ca, cb, cc)
-        g, gm = margin_factors(data, self.name)  # the repair's local tightening, else 1
+        # the repair's local tightening and PlanOptions.row_margin, else 1
+        g, gm = margin_factors(data, self.name, row_margin=True)
         lo, hi = [(-g - offset).ravel()], [(g - offset).ravel()]
         rows = N * n
         mid = None

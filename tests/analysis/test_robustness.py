@@ -243,9 +243,11 @@ def test_relaxation_gap_is_closed_by_tangent_rounds():
     limits and a jerk weight: the single solve leaves c up to 4 % below sqrt(b) where the torque
     limit is active, and the returned motion needs more torque than allowed; the convex-concave
     rounds shrink the gap until the plan verifies (one round, 6.6e-2 to 3.3e-4, since the torque
-    rows at the path's knots; before them it took six rounds and a refinement)."""
+    rows at the path's knots; before them it took six rounds and a refinement). Without the row
+    margin, which lets the plan verify at a larger gap (1.6e-3) and so tests less of the rounds."""
     robot = Robot.bundled("puma560")
     problem = random_problem(robot, 1051)
+    problem.keywords["row_margin"] = 0.0
     with pytest.warns(PlanVerificationWarning):
         single = plan(robot, problem.path, **problem.keywords, repair=False)
     assert single.verification.relaxation_gap > 1e-2
