@@ -119,13 +119,10 @@ def _lumped(links):
                 out[H] = _with_inertia_of(out[H], L, *pose[i])
             continue
         host[i], pose[i] = len(out), (np.eye(3), np.zeros(3))
-        if L.parent >= 0 and links[L.parent].kind != "weld":
-            out.append(dataclasses.replace(L, parent=H))
-        else:
-            out.append(dataclasses.replace(
-                L, parent=H, C=np.einsum("ab,kbc...->kac...", R_HP, L.C),
-                u=np.einsum("ab,kb...->ka...", R_HP, L.u), p_PF=p_HP[:, None] + R_HP @ L.p_PF,
-                axis_P=R_HP @ L.axis_P))
+        out.append(dataclasses.replace(  # (R_HP, p_HP) is the identity under a moving parent
+            L, parent=H, C=np.einsum("ab,kbc...->kac...", R_HP, L.C),
+            u=np.einsum("ab,kb...->ka...", R_HP, L.u), p_PF=p_HP[:, None] + R_HP @ L.p_PF,
+            axis_P=R_HP @ L.axis_P))
     return out
 
 

@@ -9,6 +9,7 @@ No ``from __future__ import annotations``: ``pydrake.common.yaml`` reads the fie
 """
 
 import dataclasses
+import numbers
 import typing
 
 from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
@@ -140,7 +141,7 @@ class PlanOptions:
                                  f"got {m}")
             self.inner_rows = m
         if self.row_margin != "auto":
-            if isinstance(self.row_margin, bool) or not isinstance(self.row_margin, (int, float)):
+            if isinstance(self.row_margin, bool) or not isinstance(self.row_margin, numbers.Real):
                 raise ValueError(f"row_margin must be a number in [0, 0.1) or 'auto', got "
                                  f"{self.row_margin!r}")
             if not (0.0 <= float(self.row_margin) < 0.1):

@@ -268,6 +268,7 @@ def test_the_row_margin_is_validated_and_auto_falls_with_the_square_of_the_segme
     assert PlanOptions(inner_rows=2).row_margin_for(100) == 0.0
     assert PlanOptions(row_margin=0.004).row_margin_for(10**5) == 0.004
     assert PlanOptions(row_margin=0).row_margin_for(100) == 0.0
+    assert type(PlanOptions(row_margin=np.float32(0.5e-3)).row_margin) is float
 
 
 def test_the_row_margin_narrows_every_torque_row_by_that_fraction(m16ib, m16ib_path, monkeypatch):
