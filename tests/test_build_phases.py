@@ -201,20 +201,13 @@ def _rows(tp, binding):
 def test_rest_rows_of_the_torque_hold_where_they_say(m16ib, m16ib_path, monkeypatch):
     # The rows of a segment that starts or ends at rest, all distances at once: at
     # s_j + theta ds_j with the collocation's a and b and s' = c_other sqrt(distance).
-    from drake_topt.constraints.torque import REST_ROW_DISTANCES, TorqueLimits
-    from drake_topt.transcription import Grid, TranscriptionProgram
+    from test_coarse_grid_rows import _torque_rows
+
+    from drake_topt.constraints.torque import REST_ROW_DISTANCES
 
     problem, data = _problem_and_data(m16ib, m16ib_path, 60, monkeypatch, row_margin=0.0)
     N, n = data.dyn.dh.shape
-    tp = TranscriptionProgram(Grid(data.grid.s), s_dot_start=0.0, s_dot_end=0.0,
-                              stationary=np.zeros(N, bool))
-    family = TorqueLimits(m16ib)
-    family.add_to(tp, data)
-    mem = tp._pointwise[0]
-    r, c, v, num_rows, width = mem.triplets
-    A = sp.csr_matrix((v, (r, c)), shape=(num_rows, tp.num_vars))
-    x = np.random.default_rng(2).uniform(0.1, 1.0, tp.num_vars)
-    a, b, cc = x[:N], x[N:2 * N], x[2 * N:3 * N]
+    family, mem, A, (x, a, b, cc) = _torque_rows(m16ib, data, 2)
     ds = data.grid.ds
     ca, cb, c3, off = family._coefficients(data.dyn)
     row = N * n + (N - 1) * n
