@@ -238,6 +238,8 @@ def _options_record(problem: Problem, data) -> dict:
             "s_dot_end": problem.s_dot_end, "duration": problem.duration,
             "minimum_duration": problem.calibration.get("minimum"),
             "stationary_points": int(stationary.sum()),
+            # the torque rows' narrowing on the returned plan's grid (PlanOptions.row_margin)
+            "row_margin_applied": float(data.row_margin),
             "massless_robot": bool(getattr(problem.robot, "massless", False)),
             "constraints": {f.name: {"family": type(f).__name__, **f.describe()}
                             for f in problem.families}}

@@ -50,7 +50,9 @@ class PlanResult:
         solver: :class:`~drake_topt.solve.SolverStats`.
         timings: wall times in s: ``coefficients``, ``build``, ``solve`` (summed over rounds),
             ``result``, ``verification``, ``plan`` (the first three) and ``total``.
-        options: the options, boundary speeds and constraint families used (JSON-ready).
+        options: the options, boundary speeds and constraint families used (JSON-ready);
+            ``options["row_margin_applied"]`` is the fraction by which the torque rows of the
+            returned plan's grid narrowed their bands (``PlanOptions.row_margin``).
         constraints: the constraint family objects of the plan, in order.
         attempts: :class:`~drake_topt.solve.SolverStats` of every solve attempt, all rounds.
         rounds: transcription-and-solve rounds of the returned solve (1 unless a family asked

@@ -308,4 +308,6 @@ def test_the_auto_row_margin_spares_a_coarse_first_solve_its_repair(m16ib):
     assert without.repair.history[0]["worst"] == "torque"
     assert without.repair.history[0]["worst_ratio"] > 1.0015
     assert auto.repair.first_passed and auto.verification.passed and auto.repair.rounds == 0
+    assert auto.options["row_margin_applied"] == PlanOptions().row_margin_for(99) > 0
+    assert without.options["row_margin_applied"] == 0.0
     assert 0.0 < auto.traversal_time / without.traversal_time - 1.0 < 1e-3
