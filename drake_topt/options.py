@@ -54,13 +54,11 @@ INNER_VELOCITY_ROWS_SEGMENTS = 300
 #: at all on grids without the inner rows (more than :data:`INNER_ROWS_QUARTERS_SEGMENTS`
 #: segments). The verification checks the limits themselves.
 #:
-#: Between the quarter rows the torque still peaks 0.1-0.4 % above its limit next to a switch of
-#: s'' or a rest end, so on coarse grids about half the first solves needed a repair solve (20
-#: paths on the bundled arms, random and default: 10 verified at N = 100, 11 at 200). With the
-#: margin 17 and 17, the median whole call 42.8 -> 28.0 ms and 67.0 -> 37.9 ms, at a traversal
-#: time 3.0e-4 (N = 100), 5.2e-5 (200) and 2.1e-5 (400) longer (medians; at most 1.3e-3, 3.2e-4,
-#: 7.9e-5). The same margin on the velocity rows cost 8e-4 of t_f at N = 100 for one more first
-#: solve verified (not kept). docs/benchmarks.md, section 15.
+#: Between the quarter rows the torque still peaks a few tenths of a percent above its limit next
+#: to a switch of s'' or a rest end, so without it about half the first solves on coarse grids
+#: need a repair solve; the margin costs a traversal time a few 1e-4 longer at N = 100. The
+#: velocity rows take none: a velocity margin lengthens every motion that rides a speed limit by
+#: the whole margin. Measurements: docs/benchmarks.md, section 15.
 ROW_MARGIN_AT_100_SEGMENTS = 2e-3
 ROW_MARGIN_MAX = 1e-2
 

@@ -457,9 +457,9 @@ def test_plan_many_streams_are_made_on_the_workers(client, m16ib):
     np.testing.assert_allclose([p["positions"] for p in points], mine["q"], rtol=0, atol=1e-12)
     row = streamed.summary()
     assert row["stream_passed"] and row["stream_period [s]"] == 0.004
-    assert row["stream_worst"] == serial.verify_stream(0.004).worst.name
-    assert row["stream_worst_ratio [-]"] == pytest.approx(
-        serial.verify_stream(0.004).worst.max_ratio, rel=1e-9)
+    worst = serial.verify_stream(0.004).worst
+    assert row["stream_worst"] == worst.name
+    assert row["stream_worst_ratio [-]"] == pytest.approx(worst.max_ratio, rel=1e-9)
 
 
 def test_plan_many_fails_a_task_whose_stream_is_refused(client, m16ib):
