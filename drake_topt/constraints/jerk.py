@@ -9,6 +9,11 @@ added to the time objective. sum_ij e_ij is the total variation of q'' over the 
 the acceleration limits (hence they are required), so lambda is in seconds per unit of normalized
 acceleration change.
 
+In the program the same penalty has one row per slack over (a, b) instead of two: with
+D_ij = (q''_i(s_{j+1}) - q''_i(s_j)) / (qdd_max_i ds_j), the slack u_ij (e_ij = ds_j (2 u_ij + D_ij))
+has the rows u_ij >= 0 and u_ij + D_ij >= 0, so |D_ij| = 2 u_ij + D_ij at the optimum, and
+sum_j ds_j D_ij telescopes to (q''_i(1) - q''_i(0)) / qdd_max_i, a cost on a and b at the two ends.
+
 Jerk figures of the returned trajectory (:func:`jerk_figures`), on the dense verification samples:
 
 * ``peak_jerk``: max over samples and joints of |q'''| (rad/s^3), from the trajectory's exact third
@@ -63,15 +68,14 @@ class JerkPenalty(ConstraintFamily):
             return
         dyn = data.dyn
         N, n = dyn.dh.shape
-        # "r", the r_ij of the rows below (Drake formats a name per variable: 3 ms for the 7,194
+        # "u", the u_ij of the rows below (Drake formats a name per variable: 3 ms for the 7,194
         # slacks at N = 1200 with this one, 7 ms with "jerk_slack").
-        self.block = tp.new_block((N - 1) * n, "r")
+        self.block = tp.new_block((N - 1) * n, "u")
         slack = tp.variables(self.block)
-        # In the rows the slack is r_ij = e_ij / ds_j (the change of q'' per unit of s, of order 1
-        # where e_ij is of order ds_j) and the cost is lambda ds_j r_ij, the same penalty:
-        #   Delta q''_ij / (qdd_max_i ds_j) - r_ij <= 0   and   ... + r_ij >= 0.
-        # With e_ij itself the rows' q'' part is ds_j smaller than the slack's and Clarabel took
-        # 15 % more iterations (5 smooth plans of the bundled arms, N = 1200: 234 against 198).
+        # The slack is per unit of s, u_ij = (e_ij / ds_j - D_ij) / 2 (see the module docstring),
+        # of order 1 where e_ij is of order ds_j: with e_ij itself the rows' q'' part is ds_j
+        # smaller than the slack's and Clarabel took 15 % more iterations (5 smooth plans of the
+        # bundled arms, N = 1200: 234 against 198, two-sided rows).
         inv_ds = 1.0 / tp.grid.ds[:, None]
         ca, cb = dyn.dh / self.qdd_max, dyn.ddh / self.qdd_max
         j = np.arange(N - 1)[:, None]
@@ -84,14 +88,16 @@ class JerkPenalty(ConstraintFamily):
             (cells, np.broadcast_to(tp.col(tp.B, j), cells.shape), -cb[:-1] * inv_ds),
         ]
         m = cells.size
-        upper = diff + [(cells, e_col, -np.ones(cells.shape))]
-        lower = [(r + m, c, v) for r, c, v in diff] + [(cells + m, e_col, np.ones(cells.shape))]
-        A = tp.sparse_rows(2 * m, upper + lower)
-        tp.add_linear(A, np.concatenate([np.full(m, -np.inf), np.zeros(m)]),
-                      np.concatenate([np.zeros(m), np.full(m, np.inf)]))
-        # r >= 0 follows from the two rows; an explicit bound would only add rows to the KKT system.
-        tp.prog.AddLinearCost(np.broadcast_to(self.weight / inv_ds, (N - 1, n)).ravel(), 0.0,
+        # u + D >= 0 over (a, b, u), and u >= 0: a row of one nonzero, where the two-sided
+        # |D| <= r had two rows of five (docs/benchmarks.md, section 16).
+        A = tp.sparse_rows(m, diff + [(cells, e_col, np.ones(cells.shape))])
+        tp.add_linear(A, np.zeros(m), np.full(m, np.inf))
+        tp.prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
+        tp.prog.AddLinearCost(np.broadcast_to(2.0 * self.weight / inv_ds, (N - 1, n)).ravel(), 0.0,
                               slack)
+        ends = self.weight * np.array([ca[-1].sum(), cb[-1].sum(), -ca[0].sum(), -cb[0].sum()])
+        cols = [tp.col(tp.A, N - 1), tp.col(tp.B, N - 1), tp.col(tp.A, 0), tp.col(tp.B, 0)]
+        tp.prog.AddLinearCost(ends, 0.0, tp.x[cols])
 
     def measure(self, motion):
         return None

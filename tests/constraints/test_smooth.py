@@ -100,10 +100,13 @@ def test_jerk_weight_trades_time_for_smoothness(sweep):
     assert sweep[0.08].verification.peak_jerk < sweep[0.0].verification.peak_jerk
 
 
-def test_jerk_penalty_in_the_objective_is_lambda_times_the_total_variation(robot, path, monkeypatch):
+@pytest.mark.parametrize("ramp", ["paper", None])
+def test_jerk_penalty_in_the_objective_is_lambda_times_the_total_variation(robot, path, monkeypatch,
+                                                                            ramp):
     """The program's optimal cost is its time estimate plus the s'' regularization plus exactly
     lambda times the normalized total variation of the returned grid accelerations (computed here
-    from q''): the slacks, scaled by 1 / ds_j in their rows, carry the paper's penalty (15)."""
+    from q''): the one-sided slacks and the end accelerations' cost term carry the paper's
+    penalty (15). Without the ramp the end accelerations are not zero, so that term counts."""
     import drake_topt.stages as stages
 
     seen = {}
@@ -116,7 +119,12 @@ def test_jerk_penalty_in_the_objective_is_lambda_times_the_total_variation(robot
 
     monkeypatch.setattr(stages, "solve", spy)
     lam = 0.02
-    r = plan(robot, path, num_points=N, **{**PAPER_SMOOTH, "jerk_weight": lam})
+    kw = {**PAPER_SMOOTH, "jerk_weight": lam}
+    if ramp is None:
+        kw["acceleration_ramp"] = None
+    r = plan(robot, path, num_points=N, **kw)
+    if ramp is None:
+        assert np.abs(r.qdd[[0, -1]] / QDD).max() > 0.1  # the ends' term is not zero
     tp, result = seen["tp"], seen["result"]
     x = result.GetSolution
     time_estimate = float(np.dot(tp.grid.ds, x(tp.variables(tp.objective_block))))
