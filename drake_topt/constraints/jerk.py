@@ -75,7 +75,7 @@ class JerkPenalty(ConstraintFamily):
         # The slack is per unit of s, u_ij = (e_ij / ds_j - D_ij) / 2 (see the module docstring),
         # of order 1 where e_ij is of order ds_j: with e_ij itself the rows' q'' part is ds_j
         # smaller than the slack's and Clarabel took 15 % more iterations (5 smooth plans of the
-        # bundled arms, N = 1200: 234 against 198, two-sided rows).
+        # bundled arms, N = 1200: 234 against 198).
         inv_ds = 1.0 / tp.grid.ds[:, None]
         ca, cb = dyn.dh / self.qdd_max, dyn.ddh / self.qdd_max
         j = np.arange(N - 1)[:, None]
@@ -88,8 +88,8 @@ class JerkPenalty(ConstraintFamily):
             (cells, np.broadcast_to(tp.col(tp.B, j), cells.shape), -cb[:-1] * inv_ds),
         ]
         m = cells.size
-        # u + D >= 0 over (a, b, u), and u >= 0: a row of one nonzero, where the two-sided
-        # |D| <= r had two rows of five (docs/benchmarks.md, section 16).
+        # u + D >= 0 over (a, b, u), and u >= 0, a row of one nonzero (docs/benchmarks.md,
+        # section 16).
         A = tp.sparse_rows(m, diff + [(cells, e_col, np.ones(cells.shape))])
         tp.add_linear(A, np.zeros(m), np.full(m, np.inf))
         tp.prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
