@@ -181,9 +181,11 @@ def _midpoint_dynamics(robot, path, grid, dyn, friction, exact=False):
     breaks = path.breaks()
     if breaks is None:
         return compute_path_dynamics(robot, mid, friction=friction)
-    seg = np.unique(np.clip(np.searchsorted(grid.s, breaks, side="right") - 1, 0, grid.s.size - 2))
     if exact:
         seg = np.flatnonzero(grid.ds > 0.0)
+    else:
+        seg = np.unique(np.clip(np.searchsorted(grid.s, breaks, side="right") - 1, 0,
+                                grid.s.size - 2))
     values = {name: 0.5 * (getattr(dyn, name)[:-1] + getattr(dyn, name)[1:])
               for name in ("a1", "a2", "a3", "a4", "gravity")}
     if seg.size:

@@ -37,9 +37,9 @@ import numpy as np
 
 from drake_topt.validation import nonnegative, positive
 
-__all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck", "band_check",
-           "another_round",
-           "band_ratios", "margin_factors", "joint_vector", "positive_number", "joint_band"]
+__all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck",
+           "band_check", "another_round", "band_ratios", "margin_factors", "joint_vector",
+           "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

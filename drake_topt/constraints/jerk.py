@@ -10,9 +10,10 @@ the acceleration limits (hence they are required), so lambda is in seconds per u
 acceleration change.
 
 In the program the same penalty has one row per slack over (a, b) instead of two: with
-D_ij = (q''_i(s_{j+1}) - q''_i(s_j)) / (qdd_max_i ds_j), the slack u_ij (e_ij = ds_j (2 u_ij + D_ij))
-has the rows u_ij >= 0 and u_ij + D_ij >= 0, so |D_ij| = 2 u_ij + D_ij at the optimum, and
-sum_j ds_j D_ij telescopes to (q''_i(1) - q''_i(0)) / qdd_max_i, a cost on a and b at the two ends.
+D_ij = (q''_i(s_{j+1}) - q''_i(s_j)) / (qdd_max_i ds_j), the slack u_ij
+(e_ij = ds_j (2 u_ij + D_ij)) has the rows u_ij >= 0 and u_ij + D_ij >= 0, so
+|D_ij| = 2 u_ij + D_ij at the optimum, and sum_j ds_j D_ij telescopes to
+(q''_i(1) - q''_i(0)) / qdd_max_i, a cost on a and b at the two ends.
 
 Jerk figures of the returned trajectory (:func:`jerk_figures`), on the dense verification samples:
 
