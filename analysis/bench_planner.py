@@ -2,12 +2,17 @@
 
 Cases: the bundled default Cartesian path of each bundled arm and ``--random`` random
 5-waypoint joint paths on each (not-a-knot splines through waypoints drawn uniformly in the middle
-half of the joint ranges, kept inside the position limits). For every case and grid size N,
-interleaved in rounds (other processes share the cores; medians over ``--runs`` rounds):
+half of the joint ranges, kept inside the position limits), and ``--published-random`` such paths
+on each published arm of ``--published`` (the descriptions of ``example-robot-data`` as
+``analysis/bench_arms.py`` loads them, with the file's torque, velocity and friction data; by
+default all seven when the ``bench`` extra is installed, ``--published none`` for none). For
+every case and grid size N, interleaved in rounds (other processes share the cores; medians over
+``--runs`` rounds):
 
 * the pure plan (torque and velocity limits, friction on) and the smooth plan (the robot's
-  Section V settings from ``models/<name>/planning.yaml``), each phase of ``result.timings``,
-  solver iterations, rows solved / rows of the complete program, screening rounds;
+  Section V settings from ``models/<name>/planning.yaml``; a published arm has none, so its
+  cases have the pure plan only), each phase of ``result.timings``, solver iterations, rows
+  solved / rows of the complete program, screening rounds;
 * Drake's Toppra on the same path, grid, torque and velocity limits (friction off: it cannot
   model it), construction + constraints + solve.
 
@@ -22,7 +27,8 @@ the smooth plan complete. Reported: the screened and the complete whole call and
 screened rounds, and the traversal times and dense verifications of the two (they must agree to
 1e-5 relative, and in outcome).
 
-Reported: whole plan() / Toppra per case and its median, the growth N = 4800 / N = 1200 of the
+Reported: whole plan() / Toppra per case and its median (over all cases, and over the bundled
+and the published arms' cases apart), the growth N = 4800 / N = 1200 of the
 whole call (split into the solver's iterations, its time per iteration and everything else),
 smooth / pure, the plans that needed Clarabel's careful retry, and the load average while it ran.
 Ratios are more robust than absolute times on a shared machine. ``--smooth-ramp power`` or
@@ -31,6 +37,8 @@ the difficulty of the problem, grows with N) by a power ramp or by none.
 
     python analysis/bench_planner.py [--runs 3] [--sizes 1200 4800] [--random 5] [--out b.json]
                                      [--smooth-ramp paper|power|none]
+                                     [--published ur5 panda ... | all | none]
+                                     [--published-random 1]
 """
 
 import argparse
@@ -83,7 +91,10 @@ def random_paths(robot, count, seed, *, waypoints=5, fraction=0.5):
     return out
 
 
-def cases(robots, num_random, seed):
+def cases(robots, num_random, seed, published=(), num_published=1):
+    """(label, robot, path) of every case: each bundled arm's default path and ``num_random``
+    random paths, then ``num_published`` random paths on each published arm named in
+    ``published`` (labels "published <arm> random <i>")."""
     from drake_topt import CartesianPath, Robot
 
     out = []
@@ -93,7 +104,53 @@ def cases(robots, num_random, seed):
         out.append((f"{name} default", robot, cartesian.to_joint_path(robot, q_seed=q_seed)[0]))
         for i, path in enumerate(random_paths(robot, num_random, seed)):
             out.append((f"{name} random {i}", robot, path))
+    for name in published:
+        robot = published_robot(name)
+        for i, path in enumerate(random_paths(robot, num_published, seed)):
+            out.append((f"{PUBLISHED} {name} random {i}", robot, path))
     return out
+
+
+#: The label that starts a published arm's cases.
+PUBLISHED = "published"
+
+
+def published_arms(names) -> list:
+    """The published arms of ``--published``: ``["all"]`` (the default) is every arm of
+    ``analysis/bench_arms.py`` when the ``bench`` extra is installed (none, with a line saying
+    so, when it is not), ``["none"]`` none; named arms must be installable (else SystemExit)."""
+    bench_arms = bench_arms_module()
+    known = [a for a, _ in bench_arms.ARMS]
+    if list(names) == ["none"]:
+        return []
+    missing = bench_arms.missing_requirement()
+    if list(names) == ["all"]:
+        if missing:
+            print(f"no published arms in this run: {missing}", file=sys.stderr, flush=True)
+            return []
+        return known
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SystemExit(f"--published: unknown arm(s) {unknown}; the published arms are "
+                         f"{known}, or 'all' or 'none'")
+    if missing:
+        raise SystemExit(missing)
+    return list(names)
+
+
+def published_robot(name):
+    """The published arm ``name`` as ``analysis/bench_arms.py`` loads it (a ``Robot``)."""
+    return bench_arms_module().load_arm(name, verbose=False).robot
+
+
+def bench_arms_module():
+    """``analysis/bench_arms.py`` (its arms, their loader and the check for the bench extra)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    import bench_arms
+
+    return bench_arms
 
 
 def _median(values):
@@ -127,11 +184,12 @@ def run_case(robot, path, N, runs, smooth_ramp="paper"):
 
     from drake_topt.errors import PlanningError
 
-    smooth_kw = smooth_keywords(robot, smooth_ramp)
+    smooth_kw = smooth_keywords(robot, smooth_ramp) if has_smooth_settings(robot) else None
     pure, smooth, toppra = [], [], []
     for _ in range(runs):
         pure.append(plan(robot, path, num_points=N))
-        smooth.append(plan(robot, path, num_points=N, **smooth_kw))
+        if smooth_kw is not None:
+            smooth.append(plan(robot, path, num_points=N, **smooth_kw))
         try:
             toppra.append(solve_with_drake_toppra(robot, path, num_points=N,
                                                   velocity_limits=robot.velocity_upper,
@@ -144,6 +202,9 @@ def run_case(robot, path, N, runs, smooth_ramp="paper"):
         references must not fail where the default plans work)."""
         out = []
         for kw, options in (({}, pure_options), (smooth_kw, smooth_options)):
+            if kw is None:  # no smooth settings: no smooth plan
+                out.append(None)
+                continue
             try:
                 out.append(plan(robot, path, num_points=N, options=options, **kw))
             except PlanningError as e:
@@ -157,6 +218,8 @@ def run_case(robot, path, N, runs, smooth_ramp="paper"):
     rec = {}
     for label, rs, ref, tref in (("pure", pure, refs[0], tight[0]),
                                  ("smooth", smooth, refs[1], tight[1])):
+        if not rs:
+            continue
         if isinstance(tref, Exception):
             rec[f"{label}_tight_error"] = f"{type(tref).__name__}: {tref}"
             rec[f"{label}_tight_dtf"] = float("nan")
@@ -198,8 +261,34 @@ def run_case(robot, path, N, runs, smooth_ramp="paper"):
     rec["ratio_vs_toppra"] = rec["pure_total"] / rec["toppra_time"]
     rec["ratio_plan_vs_toppra"] = (rec["pure_coefficients"] + rec["pure_build"]
                                    + rec["pure_solve"]) / rec["toppra_time"]
-    rec["ratio_smooth_vs_pure"] = rec["smooth_total"] / rec["pure_total"]
+    rec["ratio_smooth_vs_pure"] = (rec["smooth_total"] / rec["pure_total"] if smooth else nan)
     return rec
+
+
+def has_smooth_settings(robot) -> bool:
+    """Whether ``robot`` is a bundled arm with Section V settings (``planning.yaml``)."""
+    from drake_topt.robot._data import bundled_robot_data
+
+    try:
+        return bundled_robot_data(robot.name).smooth is not None
+    except (KeyError, ValueError, FileNotFoundError):
+        return False
+
+
+def _f(r, key, fmt):
+    """``r[key]`` formatted, "-" where the case has no such figure (no smooth plan)."""
+    x = r.get(key)
+    return "-" if x is None or x != x else format(x, fmt)
+
+
+def groups(rows) -> list:
+    """(name, records) of all cases, and of the bundled and the published arms' apart when the
+    run has both."""
+    published = [r for r in rows if r["case"].startswith(PUBLISHED)]
+    bundled = [r for r in rows if not r["case"].startswith(PUBLISHED)]
+    if not published or not bundled:
+        return [("all cases", rows)]
+    return [("all cases", rows), ("bundled arms", bundled), ("published arms", published)]
 
 
 def print_tables(rows, sizes):
@@ -212,22 +301,28 @@ def print_tables(rows, sizes):
         print(f"| {r['case']} | {r['N']} | {r['pure_coefficients']:.3f} | {r['pure_build']:.3f} | "
               f"{r['pure_solve']:.3f} | {r['pure_result']:.3f} | {r['pure_verification']:.3f} | "
               f"{r['pure_total']:.3f} | {r['pure_iterations']} | {r['pure_rows']} | "
-              f"{r['toppra_time']:.3f} | {r['ratio_vs_toppra']:.2f} | {r['smooth_total']:.3f} | "
-              f"{r['smooth_iterations']} | {r['ratio_smooth_vs_pure']:.2f} | "
-              f"{r['smooth_complete_total']:.3f} | {r['pure_screened_solve']:.3f} | "
-              f"{r['pure_screened_iterations']} | "
+              f"{r['toppra_time']:.3f} | {r['ratio_vs_toppra']:.2f} | "
+              f"{_f(r, 'smooth_total', '.3f')} | {_f(r, 'smooth_iterations', 'd')} | "
+              f"{_f(r, 'ratio_smooth_vs_pure', '.2f')} | {_f(r, 'smooth_complete_total', '.3f')} | "
+              f"{r['pure_screened_solve']:.3f} | {r['pure_screened_iterations']} | "
               f"{r['pure_screened_rows']} | {r['pure_screening_rounds']} | "
               f"{r['pure_screened_dtf']:.1e} |")
     print()
     for N in sizes:
-        sel = [r for r in rows if r["N"] == N]
-        if not sel:
+        everything = [r for r in rows if r["N"] == N]
+        if not everything:
             continue
-        print(f"N = {N}: median whole plan() / Toppra {_median(r['ratio_vs_toppra'] for r in sel):.2f}"
-              f" (coefficients + build + solve / Toppra "
-              f"{_median(r['ratio_plan_vs_toppra'] for r in sel):.2f}); smooth / pure "
-              f"{_median(r['ratio_smooth_vs_pure'] for r in sel):.2f}")
+        for name, group in groups(everything):
+            repaired = sum(not r["pure_first_passed"] for r in group)
+            print(f"N = {N}, {name} ({len(group)}): median whole plan() / Toppra "
+                  f"{_median(r['ratio_vs_toppra'] for r in group):.2f} (coefficients + build + "
+                  f"solve / Toppra {_median(r['ratio_plan_vs_toppra'] for r in group):.2f}); "
+                  f"first solves repaired {repaired}; smooth / pure "
+                  f"{_median(r['ratio_smooth_vs_pure'] for r in group):.2f}")
         for label in ("pure", "smooth"):
+            sel = [r for r in everything if f"{label}_total" in r]
+            if not sel:
+                continue
             d = [r[f"{label}_tight_dtf"] for r in sel]
             print(f"  {label}: traversal time against a tight-tolerance solve: max |dt_f| "
                   f"{max((x for x in d if x == x), default=float('nan')):.1e} over "
@@ -247,13 +342,15 @@ def print_tables(rows, sizes):
         lo, hi = min(sizes), max(sizes)
         pairs = size_pairs(rows, lo, hi)
         for label in ("pure", "smooth"):
-            growth = [b[f"{label}_total"] / a[f"{label}_total"] for a, b in pairs]
+            both = [(a, b) for a, b in pairs if f"{label}_total" in a and f"{label}_total" in b]
+            growth = [b[f"{label}_total"] / a[f"{label}_total"] for a, b in both]
             if growth:
-                repaired = sum(not r[f"{label}_first_passed"] for r in rows if r["N"] == hi)
+                repaired = sum(not r[f"{label}_first_passed"] for r in rows
+                               if r["N"] == hi and f"{label}_total" in r)
                 print(f"growth of the whole {label} call N = {hi} / N = {lo}: median "
                       f"{_median(growth):.2f} (range {min(growth):.2f}-{max(growth):.2f}); "
                       f"first solve repaired at N = {hi} in {repaired} cases")
-                print("  " + _growth_parts(pairs, label, hi))
+                print("  " + _growth_parts(both, label, hi))
     careful = [f"{r['case']} (N = {r['N']}, {label})" for r in rows
                for label in ("pure", "smooth") if r.get(f"{label}_settings") == "careful"]
     print(f"careful Clarabel retries (the fast attempt failed): "
@@ -289,6 +386,11 @@ def main(argv=None):
     parser.add_argument("--random", type=int, default=5, help="random paths per arm")
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--robots", nargs="+", default=["m16ib", "puma560"])
+    parser.add_argument("--published", nargs="+", default=["all"],
+                        help="published arms (analysis/bench_arms.py's), 'all' (the default, "
+                             "when the bench extra is installed) or 'none'")
+    parser.add_argument("--published-random", type=int, default=1,
+                        help="random paths per published arm")
     parser.add_argument("--smooth-ramp", choices=SMOOTH_RAMPS, default="paper",
                         help="the smooth plan's acceleration ramp: the paper's linear one (the "
                              "robots' Section V settings), PowerRamp(0.02, 0.98, 0.5), or none")
@@ -300,7 +402,8 @@ def main(argv=None):
 
     warnings.simplefilter("ignore")
     failures = []
-    all_cases = cases(args.robots, args.random, args.seed)
+    all_cases = cases(args.robots, args.random, args.seed, published_arms(args.published),
+                      args.published_random)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     label0, robot0, path0 = all_cases[0]

@@ -41,8 +41,8 @@ import copy
 
 import numpy as np
 
-from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_vector,
-                                         margin_factors)
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratio_rows,
+                                         joint_vector, margin_factors)
 from drake_topt.constraints.ramps import LinearRamp, PowerRamp, ramp_from
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import (KnotRows, add_pointwise_family_rows,
@@ -167,7 +167,7 @@ class AccelerationLimits(ConstraintFamily):
 
     def ratios(self, motion):
         lim = self.dense_limit(motion.s)
-        return band_ratios(motion.vdot, -lim, lim).max(axis=1)
+        return band_ratio_rows(motion.vdot, -lim, lim)
 
     def describe(self) -> dict:
         ramp = None if self.ramp is None else {"shape": type(self.ramp).__name__,

@@ -38,8 +38,8 @@ import numpy as np
 from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck",
-           "band_check", "another_round", "band_ratios", "margin_factors", "joint_vector",
-           "positive_number", "joint_band"]
+           "band_check", "another_round", "band_ratios", "band_ratio_rows", "margin_factors",
+           "joint_vector", "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -188,7 +188,7 @@ class LimitCheck:
 
 def band_ratios(values, lower, upper) -> np.ndarray:
     """|value - centre| / half-width of the band, shape (K, m), for ``values`` (K, m) against
-    per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit)."""
+    per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit; NaN for a NaN value)."""
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)  # broadcast in the arithmetic
     deviation = np.abs(values - centre)
@@ -197,19 +197,88 @@ def band_ratios(values, lower, upper) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = deviation / half
     # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
-    return np.where(half > 0, ratio, np.where(deviation > 0, np.inf, 0.0))
+    return np.where(half > 0, ratio, np.where(deviation > 0, np.inf, deviation))
+
+
+def _band_rows(values, lower, upper, worst, column, nan):
+    """Per row k of ``values`` (K, m) against per-column bands (m,), in the operations of
+    :func:`band_ratios` (so the ratios are bitwise its ones): whether the row has a NaN ratio
+    (``nan[k]``), the first column with one if so, else of the largest ratio (``column[k]``),
+    and that largest ratio (``worst[k]``, NaN where the row has a NaN)."""
+    K, m = values.shape
+    for k in range(K):
+        best, col, seen = -np.inf, 0, False
+        for j in range(m):
+            half = 0.5 * (upper[j] - lower[j])
+            deviation = abs(values[k, j] - 0.5 * (upper[j] + lower[j]))
+            if half > 0:
+                r = deviation / half
+            else:
+                r = np.inf if deviation > 0 else deviation
+            if r != r:
+                best, col, seen = r, j, True
+                break
+            if j == 0 or r > best:
+                best, col = r, j
+        worst[k], column[k], nan[k] = best, col, seen
+
+
+_BAND_KERNEL = []
+
+
+def _band_kernel():
+    """:func:`_band_rows` compiled by Numba with one signature, cached like
+    :mod:`drake_topt._rnea_kernel`; ``None`` where Numba does not load."""
+    if not _BAND_KERNEL:
+        try:
+            from numba import njit, types
+        except ImportError:  # pragma: no cover - numba is a dependency
+            _BAND_KERNEL.append(None)
+            return None
+        f8 = types.float64
+        rows, band = types.Array(f8, 2, "A", readonly=True), types.Array(f8, 1, "A", readonly=True)
+        _BAND_KERNEL.append(njit(types.void(rows, band, band, f8[::1], types.int64[::1],
+                                            types.boolean[::1]),
+                                 cache=True, error_model="numpy")(_band_rows))
+    return _BAND_KERNEL[0]
+
+
+def _worst_per_row(values, lower, upper):
+    """``(worst, column, nan)`` of :func:`_band_rows` for (K, m) float ``values`` against
+    per-column bands (m,): in one compiled pass where the kernel loads, else from
+    :func:`band_ratios` (bands (K, m) too)."""
+    values = np.asarray(values)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    kernel = _band_kernel()
+    if (kernel is None or values.ndim != 2 or values.dtype != np.float64
+            or lower.shape != (values.shape[1],) or upper.shape != lower.shape):
+        ratio = band_ratios(values, lower, upper)
+        nan = np.isnan(ratio)
+        column = np.where(nan.any(axis=1), np.argmax(nan, axis=1), np.argmax(ratio, axis=1))
+        return ratio[np.arange(ratio.shape[0]), column], column, nan.any(axis=1)
+    K = values.shape[0]
+    worst, column, nan = np.empty(K), np.empty(K, dtype=np.int64), np.empty(K, dtype=bool)
+    kernel(values, lower, upper, worst, column, nan)
+    return worst, column, nan
+
+
+def band_ratio_rows(values, lower, upper) -> np.ndarray:
+    """The largest :func:`band_ratios` ratio of each row, shape (K,), NaN where the row has a
+    NaN: ``band_ratios(values, lower, upper).max(axis=1)``, in one compiled pass."""
+    return _worst_per_row(values, lower, upper)[0]
 
 
 def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> LimitCheck:
     """:class:`LimitCheck` of ``values`` (K, m) against per-column bands [lower, upper] (m,) or
-    (K, m), in ``unit``."""
-    lower = np.broadcast_to(np.asarray(lower, float), values.shape)
-    upper = np.broadcast_to(np.asarray(upper, float), values.shape)
-    centre = 0.5 * (upper + lower)
-    ratio = band_ratios(values, lower, upper)
-    k, j = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
-    limit = upper[k, j] if values[k, j] >= centre[k, j] else lower[k, j]
-    return LimitCheck(name, float(ratio[k, j]), float(s[k]), float(t[k]), str(labels[j]),
+    (K, m), in ``unit``: the largest ratio (the first of equal ones, in row-major order), or
+    the first NaN one (a NaN value fails every check)."""
+    worst, column, nan = _worst_per_row(values, lower, upper)
+    k = int(np.argmax(nan)) if nan.any() else int(np.argmax(worst))
+    j = int(column[k])
+    lo = np.broadcast_to(np.asarray(lower, float), values.shape)[k, j]
+    hi = np.broadcast_to(np.asarray(upper, float), values.shape)[k, j]
+    limit = hi if values[k, j] >= 0.5 * (hi + lo) else lo
+    return LimitCheck(name, float(worst[k]), float(s[k]), float(t[k]), str(labels[j]),
                       float(values[k, j]), float(limit), unit)
 
 

@@ -53,7 +53,7 @@ import functools
 import numpy as np
 
 from drake_topt.constraints.base import (ConstraintFamily, another_round, band_check,
-                                         band_ratios, joint_vector, margin_factors)
+                                         band_ratio_rows, joint_vector, margin_factors)
 
 __all__ = ["JerkLimits", "rest_quintic_factors"]
 
@@ -434,7 +434,7 @@ class JerkLimits(ConstraintFamily):
                           motion.t, self.joint_names, "rad/s^3")
 
     def ratios(self, motion):
-        return band_ratios(self._jerk(motion), -self.jerk, self.jerk).max(axis=1)
+        return band_ratio_rows(self._jerk(motion), -self.jerk, self.jerk)
 
     def figures(self, motion) -> dict:
         return {"jerk_limit_rounds": self.rounds}

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratio_rows, joint_band,
                                          margin_factors)
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import (KnotRows, add_pointwise_family_rows, lerp,
@@ -335,7 +335,7 @@ class TorqueLimits(ConstraintFamily):
     # ------------------------------------------------------------------ checks
     def ratios(self, motion):
         values, lower, upper = self._band(motion)
-        return band_ratios(values, lower, upper).max(axis=1)
+        return band_ratio_rows(values, lower, upper)
 
     def _band(self, motion):
         return motion.tau, self.lower, self.upper

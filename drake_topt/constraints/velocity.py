@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratios, joint_band,
+from drake_topt.constraints.base import (ConstraintFamily, band_check, band_ratio_rows, joint_band,
                                          joint_vector, margin_factors)
 from drake_topt.errors import InfeasiblePathError
 from drake_topt.transcription.rows import pointwise_entries, segment_entries
@@ -162,7 +162,7 @@ class VelocityLimits(ConstraintFamily):
                           self.joint_names, "rad/s")
 
     def ratios(self, motion):
-        return band_ratios(motion.v, self.lower, self.upper).max(axis=1)
+        return band_ratio_rows(motion.v, self.lower, self.upper)
 
     def describe(self) -> dict:
         return {"lower_rad_per_s": self.lower.tolist(), "upper_rad_per_s": self.upper.tolist()}

@@ -47,3 +47,65 @@ def test_growth_split(bench):
     assert "iterations 1.30 x time per iteration 4.00" in text
     assert "everything else 2.50" in text
     assert "72%" in text  # medians of 1.8 / 2.4 and 0.88 / 1.28
+
+
+def _record(case, N, ratio, *, smooth=True, first_passed=True):
+    """A record of run_case's keys (the pure plan's; the smooth plan's when ``smooth``)."""
+    rec = {"case": case, "N": N, "toppra_time": 0.01, "ratio_vs_toppra": ratio,
+           "ratio_plan_vs_toppra": 0.8 * ratio,
+           "ratio_smooth_vs_pure": 1.5 if smooth else float("nan")}
+    for label in ("pure", "smooth") if smooth else ("pure",):
+        rec.update({f"{label}_{k}": 0.01 for k in ("coefficients", "build", "solve", "result",
+                                                     "verification", "total", "solver_time",
+                                                     "screened_total", "complete_total",
+                                                     "screened_solve", "complete_solve")})
+        rec.update({f"{label}_iterations": 20, f"{label}_rows": 100,
+                    f"{label}_first_passed": first_passed, f"{label}_tight_dtf": 1e-6,
+                    f"{label}_tight_same_verification": True, f"{label}_tight_status": "Solved",
+                    f"{label}_default_screens": False, f"{label}_screened_iterations": 20,
+                    f"{label}_screened_rows": 90, f"{label}_screening_rounds": 1,
+                    f"{label}_screened_dtf": 0.0, f"{label}_screened_same_verification": True})
+    return rec
+
+
+def test_medians_over_all_cases_and_each_group(bench, capsys):
+    """The published arms' cases (pure plans only) count in the median of all cases and in
+    their own group's."""
+    rows = [_record("m16ib default", 100, 2.0), _record("m16ib random 0", 100, 2.4),
+            _record(f"{bench.PUBLISHED} ur5 random 0", 100, 3.0, smooth=False,
+                    first_passed=False),
+            _record(f"{bench.PUBLISHED} z1 random 0", 100, 4.0, smooth=False)]
+    assert [(name, len(g)) for name, g in bench.groups(rows)] == [
+        ("all cases", 4), ("bundled arms", 2), ("published arms", 2)]
+    assert [name for name, _ in bench.groups(rows[:2])] == ["all cases"]
+    bench.print_tables(rows, [100])
+    out = capsys.readouterr().out
+    assert "N = 100, all cases (4): median whole plan() / Toppra 2.70" in out  # (2.4 + 3.0) / 2
+    assert "N = 100, bundled arms (2): median whole plan() / Toppra 2.20" in out
+    assert "N = 100, published arms (2): median whole plan() / Toppra 3.50" in out
+    assert "published arms (2): median whole plan() / Toppra 3.50 (coefficients + build + " \
+           "solve / Toppra 2.80); first solves repaired 1" in out
+    # the published rows print "-" for the smooth plan they do not have
+    assert f"| {bench.PUBLISHED} ur5 random 0 | 100 |" in out
+    line = next(x for x in out.splitlines() if x.startswith(f"| {bench.PUBLISHED} z1"))
+    assert " - | - | - | - |" in line
+
+
+def test_published_arm_choices(bench):
+    assert bench.published_arms(["none"]) == []
+    with pytest.raises(SystemExit, match="unknown arm"):
+        bench.published_arms(["nosuch"])
+    names = [a for a, _ in bench.bench_arms_module().ARMS]
+    chosen = bench.published_arms(["all"])
+    assert chosen in ([], names)  # all of them, or none when the bench extra is missing
+
+
+def test_only_bundled_arms_have_smooth_settings(bench, m16ib, tmp_path):
+    from conftest import one_joint_urdf
+
+    from drake_topt import Robot
+
+    assert bench.has_smooth_settings(m16ib)
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(one_joint_urdf())
+    assert not bench.has_smooth_settings(Robot.from_file(urdf))
