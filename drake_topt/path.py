@@ -96,6 +96,7 @@ class _PiecewiseValues:
         self._by_power = [[np.ascontiguousarray(c[:, :, k]) for k in range(c.shape[2])]
                           for c in self.coefficients]
         self._last = self.breaks.size - 2
+        self._evaluator = None  # the compiled evaluator (_compiled), made on first use
 
     @staticmethod
     def _coefficients(pp) -> np.ndarray:
@@ -119,7 +120,28 @@ class _PiecewiseValues:
 
     def __call__(self, u, orders) -> list:
         """The derivatives of the given ``orders`` with respect to u at ``u`` (K,), each of
-        shape (K, rows)."""
+        shape (K, rows): in one compiled pass over the samples where the compiled evaluator of
+        :mod:`drake_topt.verification` loads (the same operations, bitwise), else in numpy."""
+        compiled = self._compiled()
+        if compiled is not None:
+            top = max(orders) + 1
+            values = compiled(u, top)
+            return [values[k] if k < top else np.zeros_like(values[0]) for k in orders]
+        return self.numpy_values(u, orders)
+
+    def _compiled(self):
+        """The verification's compiled evaluator of these coefficients (made once), or None."""
+        if self._evaluator is None:
+            from drake_topt.verification import _kernels, _Polynomials
+
+            kernels = _kernels()
+            self._evaluator = (False if kernels is None else
+                               _Polynomials(self.breaks, self.coefficients[0][:, :, None, :],
+                                            kernels))
+        return self._evaluator or None
+
+    def numpy_values(self, u, orders) -> list:
+        """:meth:`__call__` in numpy (the reference of the compiled pass)."""
         brk = self.breaks
         u = np.clip(np.asarray(u, float), brk[0], brk[-1])
         seg = np.searchsorted(brk, u, side="right") - 1

@@ -56,6 +56,21 @@ def test_numpy_evaluation_is_drakes_bit_for_bit(name):
         np.testing.assert_array_equal(mine, drake)
 
 
+@pytest.mark.parametrize("name", list(_paths()))
+def test_compiled_and_numpy_evaluations_agree_bit_for_bit(name):
+    """JointPath.evaluate takes the compiled pass; its numpy twin (the fallback) gives the same
+    bits, above the pieces' degree (zeros) and outside the interval (clamped) too."""
+    path = _paths()[name]
+    values = path._numpy_values()
+    assert values._compiled() is not None
+    brk = values.breaks
+    u = np.concatenate([np.random.default_rng(2).uniform(brk[0], brk[-1], 2000), brk,
+                        [brk[0] - 1.0, brk[-1] + 1.0]])
+    for orders in [(0, 1, 2), (2,), (0, 1, 2, 3, 4, 5)]:
+        for compiled, numpy in zip(values(u, orders), values.numpy_values(u, orders)):
+            np.testing.assert_array_equal(compiled, numpy)
+
+
 def test_a_trajectory_that_is_not_piecewise_polynomial_is_evaluated_by_drake():
     from pydrake.math import BsplineBasis
     from pydrake.trajectories import BsplineTrajectory
