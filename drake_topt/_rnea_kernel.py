@@ -1,9 +1,14 @@
-"""The recursive Newton-Euler pass of :mod:`drake_topt.batched_dynamics`, compiled by Numba: one
-loop over the samples, 3-vectors in registers (cached next to this file after the first use).
+"""The recursive Newton-Euler pass of :mod:`drake_topt.batched_dynamics`, compiled by Numba
+(cached next to this file after the first use).
 
 The numpy pass it replaces runs every operation over all samples at once, which costs an array
-allocation per operation and link (about 5 us per sample on a 6-joint arm); this one computes
-the same quantity, in the same frames and order, sample by sample. Arrays as packed by
+allocation per operation and link (about 5 us per sample on a 6-joint arm). This one takes the
+samples in blocks of :data:`BLOCK`: per block it walks the links (forward, then backward) and
+each step is a loop over the block's samples, which the compiler turns into vector instructions
+(0.24-0.27 us per sample on the bundled arms, against 0.51 us for the same pass one sample at a
+time; the sines and cosines stay scalar calls). Every sample sees the same floating-point
+operations in the same order as in that sample-by-sample pass, so the torques are bitwise its
+ones (``tests/test_path_dynamics_vectorized.py``). Arrays as packed by
 ``BatchedInverseDynamics`` (one row per link, parents before children):
 
     kind (L,) 0 revolute, 1 prismatic, 2 weld;   parent (L,) link index, -1 for the world;
@@ -17,132 +22,208 @@ Returns the joint torques (K, n), N m, without the reflected rotor inertia and t
 import numpy as np
 from numba import njit
 
-__all__ = ["rnea"]
+__all__ = ["rnea", "BLOCK"]
 
-
-# Not inline="always": inlined into the Numba IR it made the first compilation of rnea 0.7 s
-# longer (2.4 s against 1.7 s on the 2-core development machine) for the same speed, LLVM
-# inlining the call anyway, and the same results.
-@njit(cache=True)
-def _cross(a, b, out):
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
+#: Samples per block: 32 measured fastest of 8-64 on the development machine (AVX-512), and the
+#: block's link arrays stay in the first-level cache.
+BLOCK = 32
 
 
 @njit(cache=True)
+def _rotate(R, i, b, x0, x1, x2):
+    """R_PB x of link i, sample b of the block (R row-major in R[i, :, b])."""
+    return (R[i, 0, b] * x0 + R[i, 1, b] * x1 + R[i, 2, b] * x2,
+            R[i, 3, b] * x0 + R[i, 4, b] * x1 + R[i, 5, b] * x2,
+            R[i, 6, b] * x0 + R[i, 7, b] * x1 + R[i, 8, b] * x2)
+
+
+@njit(cache=True)
+def _rotate_back(R, i, b, x0, x1, x2):
+    """R_PB' x (from P into B)."""
+    return (R[i, 0, b] * x0 + R[i, 3, b] * x1 + R[i, 6, b] * x2,
+            R[i, 1, b] * x0 + R[i, 4, b] * x1 + R[i, 7, b] * x2,
+            R[i, 2, b] * x0 + R[i, 5, b] * x1 + R[i, 8, b] * x2)
+
+
+@njit(cache=True, error_model="numpy")
 def rnea(q, v, vdot, n, kind, parent, dof, C, u, p_PF, axis_P, axis_B, p_MoBo_B, com_B, mass,
          inertia_B, gravity):
     K = q.shape[0]
     L = kind.shape[0]
+    B = BLOCK
     tau = np.zeros((K, n))
-    R = np.empty((L, 3, 3))
-    off = np.empty((L, 3))
-    om = np.empty((L, 3))
-    al = np.empty((L, 3))
-    ac = np.empty((L, 3))
-    force = np.empty((L, 3))
-    moment = np.empty((L, 3))
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    t3 = np.empty(3)
-    aM = np.empty(3)
-    pM = np.empty(3)
-    wP = np.empty(3)
-    dwP = np.empty(3)
-    f = np.empty(3)
-    m = np.empty(3)
-    Iw = np.empty(3)
-    for k in range(K):
+    # per link and sample of the block: R_PB (row-major), the offset p_PoBo_P, and in B the
+    # angular velocity, angular acceleration and acceleration of Bo minus gravity; the force and
+    # moment the children pass up
+    R = np.empty((L, 9, B))
+    off = np.empty((L, 3, B))
+    om = np.zeros((L, 3, B))
+    al = np.zeros((L, 3, B))
+    ac = np.zeros((L, 3, B))
+    force = np.empty((L, 3, B))
+    moment = np.empty((L, 3, B))
+    sn, cs = np.empty(B), np.empty(B)  # sin q, 1 - cos q of a revolute joint
+    qv, vv, av = np.empty(B), np.empty(B), np.empty(B)  # the joint's q, v, vdot
+    parent_motion = np.zeros((9, B))  # the parent's w, dw, a (the world: 0, 0, -g)
+    p_M = np.zeros((3, B))  # the joint's point Mo in P
+    for k0 in range(0, K, B):
+        nb = min(B, K - k0)
+        # ---------------------------------------------------------------- forward
         for i in range(L):
             p = parent[i]
+            kd = kind[i]
+            rev, pri = kd == 0, kd == 1
+            if kd != 2:
+                d = dof[i]
+                for b in range(nb):
+                    qv[b] = q[k0 + b, d]
+                    vv[b] = v[k0 + b, d]
+                    av[b] = vdot[k0 + b, d]
+            else:
+                for b in range(nb):
+                    qv[b] = 0.0
+                    vv[b] = 0.0
+                    av[b] = 0.0
+            if rev:
+                for b in range(nb):
+                    sn[b] = np.sin(qv[b])
+                    cs[b] = 1.0 - np.cos(qv[b])
             if p < 0:
-                for a in range(3):
-                    wP[a] = 0.0
-                    dwP[a] = 0.0
-                    aM[a] = -gravity[a]
+                g0, g1, g2 = -gravity[0], -gravity[1], -gravity[2]
+                for b in range(nb):
+                    for a in range(6):
+                        parent_motion[a, b] = 0.0
+                    parent_motion[6, b] = g0
+                    parent_motion[7, b] = g1
+                    parent_motion[8, b] = g2
             else:
                 for a in range(3):
-                    wP[a] = om[p, a]
-                    dwP[a] = al[p, a]
-                    aM[a] = ac[p, a]
-            qi = vi = ai = 0.0
-            if kind[i] != 2:
-                qi, vi, ai = q[k, dof[i]], v[k, dof[i]], vdot[k, dof[i]]
-            if kind[i] == 0:
-                s, c = np.sin(qi), 1.0 - np.cos(qi)
-                for a in range(3):
-                    for b in range(3):
-                        R[i, a, b] = C[i, 0, a, b] + s * C[i, 1, a, b] + c * C[i, 2, a, b]
-                    pM[a] = p_PF[i, a]
-                    off[i, a] = p_PF[i, a] + u[i, 0, a] + s * u[i, 1, a] + c * u[i, 2, a]
-            else:
-                for a in range(3):
-                    for b in range(3):
-                        R[i, a, b] = C[i, 0, a, b]
-                    pM[a] = p_PF[i, a] + (axis_P[i, a] * qi if kind[i] == 1 else 0.0)
-                    off[i, a] = pM[a] + u[i, 0, a]
-            # a_M = a_P + dw_P x p_M + w_P x (w_P x p_M) (+ prismatic terms)
-            _cross(dwP, pM, t1)
-            _cross(wP, pM, t2)
-            _cross(wP, t2, t3)
+                    for b in range(nb):
+                        parent_motion[a, b] = om[p, a, b]
+                        parent_motion[3 + a, b] = al[p, a, b]
+                        parent_motion[6 + a, b] = ac[p, a, b]
+            # R_PB, p_M and the offset
             for a in range(3):
-                aM[a] += t1[a] + t3[a]
-            if kind[i] == 1:
-                _cross(wP, axis_P[i], t1)
+                if rev:
+                    for c in range(3):
+                        c0, c1, c2 = C[i, 0, a, c], C[i, 1, a, c], C[i, 2, a, c]
+                        for b in range(nb):
+                            R[i, 3 * a + c, b] = c0 + sn[b] * c1 + cs[b] * c2
+                    pf, u0, u1, u2 = p_PF[i, a], u[i, 0, a], u[i, 1, a], u[i, 2, a]
+                    for b in range(nb):
+                        p_M[a, b] = pf
+                        off[i, a, b] = pf + u0 + sn[b] * u1 + cs[b] * u2
+                else:
+                    for c in range(3):
+                        c0 = C[i, 0, a, c]
+                        for b in range(nb):
+                            R[i, 3 * a + c, b] = c0
+                    pf, ax, u0 = p_PF[i, a], axis_P[i, a], u[i, 0, a]
+                    for b in range(nb):
+                        p_M[a, b] = pf + (ax * qv[b] if pri else 0.0)
+                        off[i, a, b] = p_M[a, b] + u0
+            e0, e1, e2 = axis_B[i, 0], axis_B[i, 1], axis_B[i, 2]
+            ap0, ap1, ap2 = axis_P[i, 0], axis_P[i, 1], axis_P[i, 2]
+            r0, r1, r2 = p_MoBo_B[i, 0], p_MoBo_B[i, 1], p_MoBo_B[i, 2]
+            for b in range(nb):
+                w0, w1, w2 = parent_motion[0, b], parent_motion[1, b], parent_motion[2, b]
+                dw0, dw1, dw2 = parent_motion[3, b], parent_motion[4, b], parent_motion[5, b]
+                m0, m1, m2 = parent_motion[6, b], parent_motion[7, b], parent_motion[8, b]
+                p0, p1, p2 = p_M[0, b], p_M[1, b], p_M[2, b]
+                vi, ai = vv[b], av[b]
+                # a_M = a_P + dw_P x p_M + w_P x (w_P x p_M) (+ the prismatic terms)
+                x0 = dw1 * p2 - dw2 * p1
+                x1 = dw2 * p0 - dw0 * p2
+                x2 = dw0 * p1 - dw1 * p0
+                y0 = w1 * p2 - w2 * p1
+                y1 = w2 * p0 - w0 * p2
+                y2 = w0 * p1 - w1 * p0
+                m0 += x0 + (w1 * y2 - w2 * y1)
+                m1 += x1 + (w2 * y0 - w0 * y2)
+                m2 += x2 + (w0 * y1 - w1 * y0)
+                if pri:
+                    x0 = w1 * ap2 - w2 * ap1
+                    x1 = w2 * ap0 - w0 * ap2
+                    x2 = w0 * ap1 - w1 * ap0
+                    m0 += 2.0 * x0 * vi + ap0 * ai
+                    m1 += 2.0 * x1 * vi + ap1 * ai
+                    m2 += 2.0 * x2 * vi + ap2 * ai
+                a0, a1, a2 = _rotate_back(R, i, b, w0, w1, w2)  # into B
+                b0, b1, b2 = _rotate_back(R, i, b, dw0, dw1, dw2)
+                c0, c1, c2 = _rotate_back(R, i, b, m0, m1, m2)
+                if rev:  # w = R'w_P + axis v, dw = R'dw_P + axis vdot + (R'w_P x axis) v
+                    o0, o1, o2 = a0 + e0 * vi, a1 + e1 * vi, a2 + e2 * vi
+                    l0 = b0 + e0 * ai + (a1 * e2 - a2 * e1) * vi
+                    l1 = b1 + e1 * ai + (a2 * e0 - a0 * e2) * vi
+                    l2 = b2 + e2 * ai + (a0 * e1 - a1 * e0) * vi
+                else:
+                    o0, o1, o2 = a0, a1, a2
+                    l0, l1, l2 = b0, b1, b2
+                om[i, 0, b], om[i, 1, b], om[i, 2, b] = o0, o1, o2
+                al[i, 0, b], al[i, 1, b], al[i, 2, b] = l0, l1, l2
+                # accel = a_M + dw x r + w x (w x r)
+                x0 = l1 * r2 - l2 * r1
+                x1 = l2 * r0 - l0 * r2
+                x2 = l0 * r1 - l1 * r0
+                y0 = o1 * r2 - o2 * r1
+                y1 = o2 * r0 - o0 * r2
+                y2 = o0 * r1 - o1 * r0
+                ac[i, 0, b] = c0 + x0 + (o1 * y2 - o2 * y1)
+                ac[i, 1, b] = c1 + x1 + (o2 * y0 - o0 * y2)
+                ac[i, 2, b] = c2 + x2 + (o0 * y1 - o1 * y0)
                 for a in range(3):
-                    aM[a] += 2.0 * t1[a] * vi + axis_P[i, a] * ai
-            # into B: R' x
-            for a in range(3):
-                t1[a] = R[i, 0, a] * wP[0] + R[i, 1, a] * wP[1] + R[i, 2, a] * wP[2]
-                t2[a] = R[i, 0, a] * dwP[0] + R[i, 1, a] * dwP[1] + R[i, 2, a] * dwP[2]
-                t3[a] = R[i, 0, a] * aM[0] + R[i, 1, a] * aM[1] + R[i, 2, a] * aM[2]
-            if kind[i] == 0:
-                _cross(t1, axis_B[i], f)
-                for a in range(3):
-                    om[i, a] = t1[a] + axis_B[i, a] * vi
-                    al[i, a] = t2[a] + axis_B[i, a] * ai + f[a] * vi
-            else:
-                for a in range(3):
-                    om[i, a] = t1[a]
-                    al[i, a] = t2[a]
-            # accel = a_M + dw x r + w x (w x r)
-            _cross(al[i], p_MoBo_B[i], t1)
-            _cross(om[i], p_MoBo_B[i], t2)
-            _cross(om[i], t2, f)
-            for a in range(3):
-                ac[i, a] = t3[a] + t1[a] + f[a]
-            for a in range(3):
-                force[i, a] = 0.0
-                moment[i, a] = 0.0
+                    force[i, a, b] = 0.0
+                    moment[i, a, b] = 0.0
+        # ---------------------------------------------------------------- backward
         for i in range(L - 1, -1, -1):
-            # f = m (a + dw x c + w x (w x c)); moment = I dw + w x (I w) + m c x a
-            _cross(al[i], com_B[i], t1)
-            _cross(om[i], com_B[i], t2)
-            _cross(om[i], t2, t3)
-            for a in range(3):
-                f[a] = mass[i] * (ac[i, a] + t1[a] + t3[a]) + force[i, a]
-                Iw[a] = (inertia_B[i, a, 0] * om[i, 0] + inertia_B[i, a, 1] * om[i, 1]
-                         + inertia_B[i, a, 2] * om[i, 2])
-            _cross(om[i], Iw, t1)
-            _cross(com_B[i], ac[i], t2)
-            for a in range(3):
-                m[a] = (inertia_B[i, a, 0] * al[i, 0] + inertia_B[i, a, 1] * al[i, 1]
-                        + inertia_B[i, a, 2] * al[i, 2] + t1[a] + mass[i] * t2[a]
-                        + moment[i, a])
-            if kind[i] == 0:
-                _cross(p_MoBo_B[i], f, t1)
-                tau[k, dof[i]] += (axis_B[i, 0] * (m[0] + t1[0]) + axis_B[i, 1] * (m[1] + t1[1])
-                                   + axis_B[i, 2] * (m[2] + t1[2]))
-            elif kind[i] == 1:
-                tau[k, dof[i]] += axis_B[i, 0] * f[0] + axis_B[i, 1] * f[1] + axis_B[i, 2] * f[2]
+            cm0, cm1, cm2 = com_B[i, 0], com_B[i, 1], com_B[i, 2]
+            ms = mass[i]
+            I00, I01, I02 = inertia_B[i, 0, 0], inertia_B[i, 0, 1], inertia_B[i, 0, 2]
+            I10, I11, I12 = inertia_B[i, 1, 0], inertia_B[i, 1, 1], inertia_B[i, 1, 2]
+            I20, I21, I22 = inertia_B[i, 2, 0], inertia_B[i, 2, 1], inertia_B[i, 2, 2]
+            rev, pri = kind[i] == 0, kind[i] == 1
+            d = dof[i]
             p = parent[i]
-            if p >= 0:
-                for a in range(3):
-                    t1[a] = R[i, a, 0] * f[0] + R[i, a, 1] * f[1] + R[i, a, 2] * f[2]
-                    t2[a] = R[i, a, 0] * m[0] + R[i, a, 1] * m[1] + R[i, a, 2] * m[2]
-                _cross(off[i], t1, t3)
-                for a in range(3):
-                    force[p, a] += t1[a]
-                    moment[p, a] += t2[a] + t3[a]
+            e0, e1, e2 = axis_B[i, 0], axis_B[i, 1], axis_B[i, 2]
+            r0, r1, r2 = p_MoBo_B[i, 0], p_MoBo_B[i, 1], p_MoBo_B[i, 2]
+            for b in range(nb):
+                o0, o1, o2 = om[i, 0, b], om[i, 1, b], om[i, 2, b]
+                l0, l1, l2 = al[i, 0, b], al[i, 1, b], al[i, 2, b]
+                c0, c1, c2 = ac[i, 0, b], ac[i, 1, b], ac[i, 2, b]
+                # f = m (a + dw x c + w x (w x c)) + the children's
+                x0 = l1 * cm2 - l2 * cm1
+                x1 = l2 * cm0 - l0 * cm2
+                x2 = l0 * cm1 - l1 * cm0
+                y0 = o1 * cm2 - o2 * cm1
+                y1 = o2 * cm0 - o0 * cm2
+                y2 = o0 * cm1 - o1 * cm0
+                f0 = ms * (c0 + x0 + (o1 * y2 - o2 * y1)) + force[i, 0, b]
+                f1 = ms * (c1 + x1 + (o2 * y0 - o0 * y2)) + force[i, 1, b]
+                f2 = ms * (c2 + x2 + (o0 * y1 - o1 * y0)) + force[i, 2, b]
+                # moment = I dw + w x (I w) + m c x a + the children's
+                iw0 = I00 * o0 + I01 * o1 + I02 * o2
+                iw1 = I10 * o0 + I11 * o1 + I12 * o2
+                iw2 = I20 * o0 + I21 * o1 + I22 * o2
+                n0 = (I00 * l0 + I01 * l1 + I02 * l2 + (o1 * iw2 - o2 * iw1)
+                      + ms * (cm1 * c2 - cm2 * c1) + moment[i, 0, b])
+                n1 = (I10 * l0 + I11 * l1 + I12 * l2 + (o2 * iw0 - o0 * iw2)
+                      + ms * (cm2 * c0 - cm0 * c2) + moment[i, 1, b])
+                n2 = (I20 * l0 + I21 * l1 + I22 * l2 + (o0 * iw1 - o1 * iw0)
+                      + ms * (cm0 * c1 - cm1 * c0) + moment[i, 2, b])
+                if rev:  # the moment about the joint's point, along the axis
+                    tau[k0 + b, d] += (e0 * (n0 + (r1 * f2 - r2 * f1))
+                                       + e1 * (n1 + (r2 * f0 - r0 * f2))
+                                       + e2 * (n2 + (r0 * f1 - r1 * f0)))
+                elif pri:
+                    tau[k0 + b, d] += e0 * f0 + e1 * f1 + e2 * f2
+                if p >= 0:  # into P: R f, R n + offset x R f
+                    g0, g1, g2 = _rotate(R, i, b, f0, f1, f2)
+                    h0, h1, h2 = _rotate(R, i, b, n0, n1, n2)
+                    w0, w1, w2 = off[i, 0, b], off[i, 1, b], off[i, 2, b]
+                    force[p, 0, b] += g0
+                    force[p, 1, b] += g1
+                    force[p, 2, b] += g2
+                    moment[p, 0, b] += h0 + (w1 * g2 - w2 * g1)
+                    moment[p, 1, b] += h1 + (w2 * g0 - w0 * g2)
+                    moment[p, 2, b] += h2 + (w0 * g1 - w1 * g0)
     return tau

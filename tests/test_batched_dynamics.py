@@ -95,6 +95,31 @@ def test_welds_are_lumped_into_their_hosts_with_the_same_torques(seed):
                                atol=1e-9 * max(1.0, np.abs(expected).max()))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_samples_in_blocks_are_the_samples_one_at_a_time_bitwise(seed, monkeypatch):
+    """The compiled pass takes the samples in blocks (vector instructions across a block); each
+    sample's torque is the one it gets alone, to the bit, wherever it sits in a block (the
+    last, partial block too), on trees of every joint kind (welds kept, not lumped)."""
+    from drake_topt import batched_dynamics
+    from drake_topt._rnea_kernel import BLOCK, rnea
+
+    rng = np.random.default_rng(200 + seed)
+    plant = _random_tree(rng, 9, kinds=("revolute", "prismatic", "weld"))
+    model = BatchedInverseDynamics.for_plant(plant)
+    n = plant.num_velocities()
+    K = 2 * BLOCK + 5
+    q, v, vdot = (np.ascontiguousarray(rng.uniform(-3, 3, (K, n))) for _ in range(3))
+    lumped = batched_dynamics._pack(model._links)
+    monkeypatch.setattr(batched_dynamics, "_lumped", lambda links: links)  # the welds kept
+    kept = batched_dynamics._pack(model._links)
+    assert 1 in kept[0] and 2 in kept[0] and 2 not in lumped[0]
+    for packed in (lumped, kept):
+        together = rnea(q, v, vdot, n, *packed, model._gravity)
+        alone = np.vstack([rnea(q[k:k + 1], v[k:k + 1], vdot[k:k + 1], n, *packed,
+                                model._gravity) for k in range(K)])
+        np.testing.assert_array_equal(together, alone)
+
+
 def test_declines_what_it_does_not_model():
     rng = np.random.default_rng(0)
 
