@@ -30,6 +30,12 @@ BLOCK = 32
 
 
 @njit(cache=True)
+def _cross(a0, a1, a2, b0, b1, b2):
+    """a x b."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
 def _rotate(R, i, b, x0, x1, x2):
     """R_PB x of link i, sample b of the block (R row-major in R[i, :, b])."""
     return (R[i, 0, b] * x0 + R[i, 1, b] * x1 + R[i, 2, b] * x2,
@@ -132,19 +138,14 @@ def rnea(q, v, vdot, n, kind, parent, dof, C, u, p_PF, axis_P, axis_B, p_MoBo_B,
                 p0, p1, p2 = p_M[0, b], p_M[1, b], p_M[2, b]
                 vi, ai = vv[b], av[b]
                 # a_M = a_P + dw_P x p_M + w_P x (w_P x p_M) (+ the prismatic terms)
-                x0 = dw1 * p2 - dw2 * p1
-                x1 = dw2 * p0 - dw0 * p2
-                x2 = dw0 * p1 - dw1 * p0
-                y0 = w1 * p2 - w2 * p1
-                y1 = w2 * p0 - w0 * p2
-                y2 = w0 * p1 - w1 * p0
-                m0 += x0 + (w1 * y2 - w2 * y1)
-                m1 += x1 + (w2 * y0 - w0 * y2)
-                m2 += x2 + (w0 * y1 - w1 * y0)
+                x0, x1, x2 = _cross(dw0, dw1, dw2, p0, p1, p2)
+                y0, y1, y2 = _cross(w0, w1, w2, p0, p1, p2)
+                z0, z1, z2 = _cross(w0, w1, w2, y0, y1, y2)
+                m0 += x0 + z0
+                m1 += x1 + z1
+                m2 += x2 + z2
                 if pri:
-                    x0 = w1 * ap2 - w2 * ap1
-                    x1 = w2 * ap0 - w0 * ap2
-                    x2 = w0 * ap1 - w1 * ap0
+                    x0, x1, x2 = _cross(w0, w1, w2, ap0, ap1, ap2)
                     m0 += 2.0 * x0 * vi + ap0 * ai
                     m1 += 2.0 * x1 * vi + ap1 * ai
                     m2 += 2.0 * x2 * vi + ap2 * ai
@@ -152,25 +153,23 @@ def rnea(q, v, vdot, n, kind, parent, dof, C, u, p_PF, axis_P, axis_B, p_MoBo_B,
                 b0, b1, b2 = _rotate_back(R, i, b, dw0, dw1, dw2)
                 c0, c1, c2 = _rotate_back(R, i, b, m0, m1, m2)
                 if rev:  # w = R'w_P + axis v, dw = R'dw_P + axis vdot + (R'w_P x axis) v
+                    x0, x1, x2 = _cross(a0, a1, a2, e0, e1, e2)
                     o0, o1, o2 = a0 + e0 * vi, a1 + e1 * vi, a2 + e2 * vi
-                    l0 = b0 + e0 * ai + (a1 * e2 - a2 * e1) * vi
-                    l1 = b1 + e1 * ai + (a2 * e0 - a0 * e2) * vi
-                    l2 = b2 + e2 * ai + (a0 * e1 - a1 * e0) * vi
+                    l0 = b0 + e0 * ai + x0 * vi
+                    l1 = b1 + e1 * ai + x1 * vi
+                    l2 = b2 + e2 * ai + x2 * vi
                 else:
                     o0, o1, o2 = a0, a1, a2
                     l0, l1, l2 = b0, b1, b2
                 om[i, 0, b], om[i, 1, b], om[i, 2, b] = o0, o1, o2
                 al[i, 0, b], al[i, 1, b], al[i, 2, b] = l0, l1, l2
                 # accel = a_M + dw x r + w x (w x r)
-                x0 = l1 * r2 - l2 * r1
-                x1 = l2 * r0 - l0 * r2
-                x2 = l0 * r1 - l1 * r0
-                y0 = o1 * r2 - o2 * r1
-                y1 = o2 * r0 - o0 * r2
-                y2 = o0 * r1 - o1 * r0
-                ac[i, 0, b] = c0 + x0 + (o1 * y2 - o2 * y1)
-                ac[i, 1, b] = c1 + x1 + (o2 * y0 - o0 * y2)
-                ac[i, 2, b] = c2 + x2 + (o0 * y1 - o1 * y0)
+                x0, x1, x2 = _cross(l0, l1, l2, r0, r1, r2)
+                y0, y1, y2 = _cross(o0, o1, o2, r0, r1, r2)
+                z0, z1, z2 = _cross(o0, o1, o2, y0, y1, y2)
+                ac[i, 0, b] = c0 + x0 + z0
+                ac[i, 1, b] = c1 + x1 + z1
+                ac[i, 2, b] = c2 + x2 + z2
                 for a in range(3):
                     force[i, a, b] = 0.0
                     moment[i, a, b] = 0.0
@@ -191,39 +190,34 @@ def rnea(q, v, vdot, n, kind, parent, dof, C, u, p_PF, axis_P, axis_B, p_MoBo_B,
                 l0, l1, l2 = al[i, 0, b], al[i, 1, b], al[i, 2, b]
                 c0, c1, c2 = ac[i, 0, b], ac[i, 1, b], ac[i, 2, b]
                 # f = m (a + dw x c + w x (w x c)) + the children's
-                x0 = l1 * cm2 - l2 * cm1
-                x1 = l2 * cm0 - l0 * cm2
-                x2 = l0 * cm1 - l1 * cm0
-                y0 = o1 * cm2 - o2 * cm1
-                y1 = o2 * cm0 - o0 * cm2
-                y2 = o0 * cm1 - o1 * cm0
-                f0 = ms * (c0 + x0 + (o1 * y2 - o2 * y1)) + force[i, 0, b]
-                f1 = ms * (c1 + x1 + (o2 * y0 - o0 * y2)) + force[i, 1, b]
-                f2 = ms * (c2 + x2 + (o0 * y1 - o1 * y0)) + force[i, 2, b]
+                x0, x1, x2 = _cross(l0, l1, l2, cm0, cm1, cm2)
+                y0, y1, y2 = _cross(o0, o1, o2, cm0, cm1, cm2)
+                z0, z1, z2 = _cross(o0, o1, o2, y0, y1, y2)
+                f0 = ms * (c0 + x0 + z0) + force[i, 0, b]
+                f1 = ms * (c1 + x1 + z1) + force[i, 1, b]
+                f2 = ms * (c2 + x2 + z2) + force[i, 2, b]
                 # moment = I dw + w x (I w) + m c x a + the children's
                 iw0 = I00 * o0 + I01 * o1 + I02 * o2
                 iw1 = I10 * o0 + I11 * o1 + I12 * o2
                 iw2 = I20 * o0 + I21 * o1 + I22 * o2
-                n0 = (I00 * l0 + I01 * l1 + I02 * l2 + (o1 * iw2 - o2 * iw1)
-                      + ms * (cm1 * c2 - cm2 * c1) + moment[i, 0, b])
-                n1 = (I10 * l0 + I11 * l1 + I12 * l2 + (o2 * iw0 - o0 * iw2)
-                      + ms * (cm2 * c0 - cm0 * c2) + moment[i, 1, b])
-                n2 = (I20 * l0 + I21 * l1 + I22 * l2 + (o0 * iw1 - o1 * iw0)
-                      + ms * (cm0 * c1 - cm1 * c0) + moment[i, 2, b])
+                x0, x1, x2 = _cross(o0, o1, o2, iw0, iw1, iw2)
+                y0, y1, y2 = _cross(cm0, cm1, cm2, c0, c1, c2)
+                n0 = I00 * l0 + I01 * l1 + I02 * l2 + x0 + ms * y0 + moment[i, 0, b]
+                n1 = I10 * l0 + I11 * l1 + I12 * l2 + x1 + ms * y1 + moment[i, 1, b]
+                n2 = I20 * l0 + I21 * l1 + I22 * l2 + x2 + ms * y2 + moment[i, 2, b]
                 if rev:  # the moment about the joint's point, along the axis
-                    tau[k0 + b, d] += (e0 * (n0 + (r1 * f2 - r2 * f1))
-                                       + e1 * (n1 + (r2 * f0 - r0 * f2))
-                                       + e2 * (n2 + (r0 * f1 - r1 * f0)))
+                    x0, x1, x2 = _cross(r0, r1, r2, f0, f1, f2)
+                    tau[k0 + b, d] += e0 * (n0 + x0) + e1 * (n1 + x1) + e2 * (n2 + x2)
                 elif pri:
                     tau[k0 + b, d] += e0 * f0 + e1 * f1 + e2 * f2
                 if p >= 0:  # into P: R f, R n + offset x R f
                     g0, g1, g2 = _rotate(R, i, b, f0, f1, f2)
                     h0, h1, h2 = _rotate(R, i, b, n0, n1, n2)
-                    w0, w1, w2 = off[i, 0, b], off[i, 1, b], off[i, 2, b]
+                    x0, x1, x2 = _cross(off[i, 0, b], off[i, 1, b], off[i, 2, b], g0, g1, g2)
                     force[p, 0, b] += g0
                     force[p, 1, b] += g1
                     force[p, 2, b] += g2
-                    moment[p, 0, b] += h0 + (w1 * g2 - w2 * g1)
-                    moment[p, 1, b] += h1 + (w2 * g0 - w0 * g2)
-                    moment[p, 2, b] += h2 + (w0 * g1 - w1 * g0)
+                    moment[p, 0, b] += h0 + x0
+                    moment[p, 1, b] += h1 + x1
+                    moment[p, 2, b] += h2 + x2
     return tau
