@@ -114,15 +114,15 @@ class _Polynomials:
         out[self.orders:] = 0.0  # above the degree
         return out
 
-    def composed(self, u, du, lo, hi) -> np.ndarray:
+    def composed(self, u, du, lo, hi, capacity: int = 0) -> np.ndarray:
         """q, v, vdot, jerk and sgn h' of q(t) = h(u(t)), for this path h, from u(t) (K,) and
         its first three derivatives ``du`` (3, K), h evaluated at u clipped to [lo, hi]:
-        out[0 .. 4] of an array (6, K, n) whose out[5] is left for the torque
-        (:class:`_Values`)."""
+        out[0 .. 4, :K] of an array (6, max(K, capacity), n) whose out[5] is left for the
+        torque and whose rows after K for samples inserted later (:class:`_Values`)."""
         u = np.ascontiguousarray(u, dtype=float)
         du = np.ascontiguousarray(du, dtype=float)
         cube = du[0] ** 3  # numpy's power, with its rounding (the chain rule's u'^3)
-        out = np.empty((6, u.size, self.rows))
+        out = np.empty((6, max(u.size, capacity), self.rows))
         self.kernels[1](self.breaks, self.derivatives, u, du, cube, lo, hi, out)
         return out
 
@@ -246,6 +246,23 @@ def _interleave(a, b, at, out):
         i = stop
 
 
+def _interleave_in_place(a, K, b, at):
+    """a[f, :K + E]: a[f, :K] (K, n) with the rows of b[f] (E, n) inserted before the rows
+    ``at`` (non-decreasing), in place (a has room for them), for every f: each run of a's rows
+    moves up by the rows inserted before it, the last run first, each from its end."""
+    E = b.shape[1]
+    for f in range(a.shape[0]):
+        stop = K
+        for j in range(E - 1, -1, -1):
+            start = at[j]
+            for k in range(stop - 1, start - 1, -1):
+                for c in range(a.shape[2]):
+                    a[f, k + j + 1, c] = a[f, k, c]
+            for c in range(a.shape[2]):
+                a[f, start + j, c] = b[f, j, c]
+            stop = start
+
+
 # The helpers the compiled loops call: plain Python until :func:`_kernels` compiles them.
 _nb_segment, _nb_locate, _nb_term_sum = _segment, _locate, _term_sum
 _KERNELS = []
@@ -253,8 +270,9 @@ _KERNELS = []
 
 def _kernels():
     """(:func:`_polynomial_values`, :func:`_composed_values`, :func:`_reversal_brackets`,
-    :func:`_interleave`) compiled by Numba, each with one signature, cached like
-    :mod:`drake_topt._rnea_kernel` (next to this file or in Numba's user cache): compiled once
+    :func:`_interleave`, :func:`_interleave_in_place`) compiled by Numba, each with one
+    signature, cached like :mod:`drake_topt._rnea_kernel` (next to this file or in Numba's user
+    cache): compiled once
     after installing (2-3 s), then loaded once per process (about 20 ms once Numba runs,
     as it does for the coefficients); ``None`` where Numba is not available."""
     global _nb_segment, _nb_locate, _nb_term_sum
@@ -269,9 +287,9 @@ def _kernels():
         vector, integers = types.Array(f8, 1, "C", readonly=True), types.Array(i8, 1, "C",
                                                                                readonly=True)
         coefficients = types.Array(f8, 4, "C", readonly=True)
-        rows, stacked = types.Array(f8, 2, "C", readonly=True), types.Array(f8, 3, "C",
-                                                                            readonly=True)
+        rows = types.Array(f8, 2, "C", readonly=True)
         samples = f8[:, :, ::1]
+        views = types.Array(f8, 3, "A", readonly=True)  # the first rows of a stack with room
         jit = dict(cache=True, error_model="numpy")
         # compiled into the loops that call them (not loaded of their own)
         _nb_segment, _nb_locate, _nb_term_sum = (njit(error_model="numpy")(f)
@@ -283,7 +301,8 @@ def _kernels():
                  **jit)(_composed_values),
             njit(types.void(vector, coefficients, vector, coefficients, f8[::1], f8[::1],
                             integers, vector, f8, f8, i8), **jit)(_reversal_brackets),
-            njit(types.void(stacked, stacked, integers, samples), **jit)(_interleave)))
+            njit(types.void(views, views, integers, samples), **jit)(_interleave),
+            njit(types.void(samples, i8, views, integers), **jit)(_interleave_in_place)))
     return _KERNELS[0]
 
 
@@ -325,24 +344,41 @@ def _path_values(path):
 
 
 class _Values(tuple):
-    """(q, v, vdot, jerk, s, sgn h') of the motion at K times, the (K, n) fields views of
-    ``stack`` (6, K, n): q, v, vdot, jerk, sign and a slot for the torque (filled by
-    :meth:`MotionEvaluator.motion`), so that sets of samples merge in one copy."""
+    """(q, v, vdot, jerk, s, sgn h') of the motion at K = s.size times, the (K, n) fields views
+    of the first K rows of ``stack`` (6, >= K, n): q, v, vdot, jerk, sign and a slot for the
+    torque (filled by :meth:`MotionEvaluator.motion`), so that sets of samples merge in one
+    copy, or in none where the stack has room for them (:func:`_insert_rows`)."""
 
     def __new__(cls, stack, s):
-        self = super().__new__(cls, (stack[0], stack[1], stack[2], stack[3], s, stack[4]))
+        K = np.size(s)
+        self = super().__new__(cls, (stack[0, :K], stack[1, :K], stack[2, :K], stack[3, :K], s,
+                                     stack[4, :K]))
         self.stack = stack
         return self
 
 
-def _insert_rows(a, b, at):
-    """``np.insert(a, at, b, axis=1)`` for stacks a (F, K, n) and b (F, E, n) of samples (``at``
-    non-decreasing), by the compiled :func:`_interleave` where it loads."""
+#: Rows a stack of the dense samples keeps free for the samples inserted later (the path's
+#: events, the maxima found between samples), besides one per path break: inserted in place
+#: where they fit, copied into a new stack where not.
+SPARE_ROWS = 128
+
+
+def _insert_rows(a, K, b, at):
+    """``np.insert(a[:, :K], at, b, axis=1)`` for a stack a (F, >= K, n) and b (F, E, n) of
+    samples (``at`` non-decreasing), as a stack (F, >= K + E, n): a itself, the rows moved in
+    place, where it has room (then a[:, :K] no longer holds the old samples), else a new one
+    with :data:`SPARE_ROWS` free rows; by the compiled :func:`_interleave_in_place` and
+    :func:`_interleave` where they load."""
     kernels = _kernels()
+    at = np.ascontiguousarray(at, dtype=np.int64)
     if kernels is None:
-        return np.insert(a, at, b, axis=1)
-    out = np.empty((a.shape[0], a.shape[1] + b.shape[1], a.shape[2]))
-    kernels[3](a, b, np.ascontiguousarray(at, dtype=np.int64), out)
+        return np.insert(a[:, :K], at, b, axis=1)
+    E = b.shape[1]
+    if a.shape[1] >= K + E:
+        kernels[4](a, K, b, at)
+        return a
+    out = np.empty((a.shape[0], K + E + SPARE_ROWS, a.shape[2]))
+    kernels[3](a[:, :K], b, at, out)
     return out
 
 
@@ -352,7 +388,9 @@ def _inserted(values, added, at):
     fields held in a stack (:class:`_Values`)."""
     stack, more = getattr(values, "stack", None), getattr(added, "stack", None)
     if stack is not None and more is not None:
-        return _Values(_insert_rows(stack, more, at), np.insert(values[4], at, added[4]))
+        s = values[4]
+        return _Values(_insert_rows(stack, s.size, more[:, :added[4].size], at),
+                       np.insert(s, at, added[4]))
     return tuple(None if a is None else np.insert(a, at, b, axis=0) for a, b in zip(values, added))
 
 
@@ -417,13 +455,15 @@ class MotionEvaluator:
 
         return _bisect(before, lo, hi)
 
-    def __call__(self, t):
+    def __call__(self, t, capacity: int = 0):
+        """The values at ``t``; ``capacity``: the rows of the stack that holds them, if they
+        are held in one (:class:`_Values`), for samples inserted later."""
         t = np.asarray(t, float)
         if self.composed:
             ut = np.asarray(self._u(t, 4))  # (4, K, 1)
             if isinstance(self._h, _Polynomials):
                 u = ut[0, :, 0]
-                stack = self._h.composed(u, ut[1:, :, 0], self.u0, self.u1)
+                stack = self._h.composed(u, ut[1:, :, 0], self.u0, self.u1, capacity)
                 return _Values(stack, (u - self.u0) / (self.u1 - self.u0))
             u, du1, du2, du3 = ut
             u = u[:, 0]
@@ -448,8 +488,8 @@ class MotionEvaluator:
         stack = getattr(values, "stack", None)
         if stack is not None:  # beside the other fields, for merging samples in one copy
             values.stack = None  # one motion per stack: a second gets its torque of its own
-            stack[5] = tau
-            tau = stack[5]
+            stack[5, :tau.shape[0]] = tau
+            tau = stack[5, :tau.shape[0]]
         grid_index = (np.zeros(0, dtype=int) if t_grid is None
                       else np.searchsorted(t, t_grid))
         return DenseMotion(np.asarray(t, float), s, q, v, vdot, tau, sign, grid_index, jerk)
@@ -531,23 +571,26 @@ def _stack_of(motion: DenseMotion):
     """The (6, K, n) array whose views are ``motion``'s q, v, vdot, jerk, sign and tau (see
     :class:`_Values`), or None."""
     stack = motion.q.base
-    if (stack is None or stack.ndim != 3 or stack.shape[:2] != (6, motion.t.size)
+    K = motion.t.size
+    if (stack is None or stack.ndim != 3 or stack.shape[0] != 6 or stack.shape[1] < K
             or any(getattr(x, "base", None) is not stack
-                   for x in (motion.v, motion.vdot, motion.jerk, motion.coulomb_sign,
-                             motion.tau))):
+                   or x.__array_interface__["data"][0] != stack[f].__array_interface__["data"][0]
+                   for f, x in enumerate((motion.q, motion.v, motion.vdot, motion.jerk,
+                                          motion.coulomb_sign, motion.tau)))):
         return None
     return stack
 
 
 def _merge(motion: DenseMotion, added: DenseMotion, t_grid) -> DenseMotion:
     """The samples of both motions in time order (``added``'s times sorted and none of them one
-    of ``motion``'s, as :func:`_search_maxima` gives them)."""
+    of ``motion``'s, as :func:`_search_maxima` gives them); ``motion``'s fields are left to
+    the merged one (its stack may be reused in place)."""
     stack, more = _stack_of(motion), _stack_of(added)
-    if stack is not None and more is not None:  # one copy of the stacked fields
+    if stack is not None and more is not None:  # one copy of the stacked fields, or none
         at = np.searchsorted(motion.t, added.t)
         t = np.insert(motion.t, at, added.t)
         s = np.insert(motion.s, at, added.s)
-        x = _insert_rows(stack, more, at)
+        x = _insert_rows(stack, motion.t.size, more[:, :added.t.size], at)[:, :t.size]
         return DenseMotion(t, s, x[0], x[1], x[2], x[5], x[4], np.searchsorted(t, t_grid),
                            x[3])
     order = np.argsort(np.concatenate([motion.t, added.t]), kind="stable")
@@ -581,7 +624,8 @@ def sample_motion(robot, trajectory, time_scaling, path, t_grid, *, per_segment:
                                  if hasattr(time_scaling, "get_segment_times") else None))
     # One evaluation of the motion at all the regular samples (per segment, the controller's
     # rate, graded), one at the path's events they locate, inserted in time order.
-    values = ev(t)
+    breaks = path.breaks()
+    values = ev(t, capacity=t.size + (0 if breaks is None else breaks.size) + SPARE_ROWS)
     extra, forced = _path_event_times(ev, t, values[4], values[5])
     if extra.size:
         added = ev(extra)

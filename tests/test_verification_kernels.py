@@ -98,11 +98,21 @@ def test_reversal_brackets_are_the_numpy_bisection_bitwise(m16ib_path, planned):
 
 
 def test_insert_rows_is_numpys_insert():
+    """Into a new stack (no room) and in place (room after the K samples): numpy's insert."""
     rng = np.random.default_rng(2)
     a, b = rng.normal(size=(6, 50, 4)), rng.normal(size=(6, 7, 4))
     for at in (np.array([0, 0, 3, 3, 20, 50, 50]), np.array([5, 6, 7, 8, 9, 10, 11]),
-               np.zeros(7, int), np.full(7, 50)):
-        np.testing.assert_array_equal(_insert_rows(a, b, at), np.insert(a, at, b, axis=1))
+               np.zeros(7, int), np.full(7, 50), np.array([49, 49, 49, 50, 50, 50, 50])):
+        expected = np.insert(a, at, b, axis=1)
+        copied = _insert_rows(a, 50, b, at)
+        assert copied is not a and copied.shape[1] >= 57
+        np.testing.assert_array_equal(copied[:, :57], expected)
+        room = np.full((6, 60, 4), np.nan)
+        room[:, :50] = a
+        moved = _insert_rows(room, 50, b, at)
+        assert moved is room
+        np.testing.assert_array_equal(moved[:, :57], expected)
+        assert np.isnan(moved[:, 57:]).all()  # nothing written past the samples
 
 
 def test_samples_of_other_trajectories_come_from_drake(m16ib, m16ib_path, planned):
