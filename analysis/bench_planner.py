@@ -105,7 +105,12 @@ def cases(robots, num_random, seed, published=(), num_published=1):
         for i, path in enumerate(random_paths(robot, num_random, seed)):
             out.append((f"{name} random {i}", robot, path))
     for name in published:
-        robot = published_robot(name)
+        try:
+            robot = published_robot(name)
+        except Exception as e:  # noqa: BLE001 - one arm that does not load skips, not the run
+            print(f"published arm {name} skipped: {type(e).__name__}: {e}", file=sys.stderr,
+                  flush=True)
+            continue
         for i, path in enumerate(random_paths(robot, num_published, seed)):
             out.append((f"{PUBLISHED} {name} random {i}", robot, path))
     return out

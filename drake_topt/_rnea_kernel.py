@@ -6,9 +6,11 @@ allocation per operation and link (about 5 us per sample on a 6-joint arm). This
 samples in blocks of :data:`BLOCK`: per block it walks the links (forward, then backward) and
 each step is a loop over the block's samples, which the compiler turns into vector instructions
 (0.24-0.27 us per sample on the bundled arms, against 0.51 us for the same pass one sample at a
-time; the sines and cosines stay scalar calls). Every sample sees the same floating-point
-operations in the same order as in that sample-by-sample pass, so the torques are bitwise its
-ones (``tests/test_path_dynamics_vectorized.py``). Arrays as packed by
+time; the sines and cosines stay scalar calls to C's ``sin`` and ``cos``). Every sample sees
+the same floating-point operations in the same order as in that sample-by-sample pass, so the
+torques are bitwise its ones, wherever a sample sits in a block (``tests/test_batched_dynamics.py``;
+where Numba uses Intel's SVML, installed separately, it may vectorize the sines and cosines too,
+which are then SVML's, accurate to an ulp but not C's bits). Arrays as packed by
 ``BatchedInverseDynamics`` (one row per link, parents before children):
 
     kind (L,) 0 revolute, 1 prismatic, 2 weld;   parent (L,) link index, -1 for the world;

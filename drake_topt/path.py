@@ -123,11 +123,10 @@ class _PiecewiseValues:
         shape (K, rows): in one compiled pass over the samples where the compiled evaluator of
         :mod:`drake_topt.verification` loads (the same operations, bitwise), else in numpy."""
         compiled = self._compiled()
-        if compiled is not None:
-            top = max(orders) + 1
-            values = compiled(u, top)
-            return [values[k] if k < top else np.zeros_like(values[0]) for k in orders]
-        return self.numpy_values(u, orders)
+        if compiled is None or not len(orders) or np.ndim(u) != 1:
+            return self.numpy_values(u, orders)
+        values = compiled(u, max(orders) + 1)
+        return [values[k] for k in orders]
 
     def _compiled(self):
         """The verification's compiled evaluator of these coefficients (made once), or None."""

@@ -75,6 +75,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_topt.constraints.base import severity
+
 __all__ = ["DEFAULT_PERIOD", "FORMATS", "MAX_SAMPLES", "REST_SPEED", "StreamCheck",
            "period_ns", "check_period", "export_format", "sample", "verify_stream",
            "write_trajectory", "write_csv", "joint_trajectory", "csv_columns"]
@@ -190,12 +192,12 @@ class StreamCheck:
         """The :class:`~drake_topt.constraints.base.LimitCheck` with the largest ratio (None
         without any)."""
         checks = self.all_checks()
-        return max(checks, key=lambda c: c.max_ratio) if checks else None
+        return max(checks, key=severity) if checks else None
 
     def failures(self) -> list:
-        """The checks over ``1 + tolerance``, worst first."""
-        bad = [c for c in self.all_checks() if c.max_ratio > 1.0 + self.tolerance]
-        return sorted(bad, key=lambda c: -c.max_ratio)
+        """The checks over ``1 + tolerance`` (a NaN one too), worst first."""
+        bad = [c for c in self.all_checks() if not c.max_ratio <= 1.0 + self.tolerance]
+        return sorted(bad, key=lambda c: -severity(c))
 
     def as_dict(self) -> dict:
         """JSON-ready, units in the keys."""
@@ -341,10 +343,10 @@ def _tolerance(result) -> float:
 
 def _refuse(result, st, fd) -> None:
     tol = _tolerance(result)
-    bad = [c for c in fd.values() if c.max_ratio > 1.0 + tol]
+    bad = [c for c in fd.values() if not c.max_ratio <= 1.0 + tol]
     if not bad:
         return
-    c = max(bad, key=lambda c: c.max_ratio)
+    c = max(bad, key=severity)
     what = c.name[:-3] if c.name.endswith("_fd") else c.name
     cause = ("the plan itself failed its verification" if not result.verification.passed else
              "the motion goes beyond that limit between the plan's verification samples")

@@ -17,6 +17,7 @@ import weakref
 
 import numpy as np
 
+from drake_topt.constraints.base import severity
 from drake_topt.path_dynamics import inverse_dynamics
 
 __all__ = ["DenseMotion", "Verification", "MotionEvaluator", "sample_motion", "sample_times",
@@ -872,12 +873,12 @@ class Verification:
     @property
     def worst(self):
         """The :class:`~drake_topt.constraints.base.LimitCheck` with the largest ratio."""
-        return max(self.checks.values(), key=_severity)
+        return max(self.checks.values(), key=severity)
 
     def failures(self) -> list:
         """The checks over ``1 + tolerance``, worst first."""
         bad = [ch for ch in self.checks.values() if not ch.max_ratio <= 1.0 + self.tolerance]
-        return sorted(bad, key=lambda c: -_severity(c))
+        return sorted(bad, key=lambda c: -severity(c))
 
     def as_dict(self) -> dict:
         out = {
@@ -903,11 +904,6 @@ class Verification:
                   else f"max torque ratio {self.max_torque_ratio:.5f}")
         return (f"Verification({'passed' if self.passed else 'FAILED'}: {torque}, worst "
                 f"{worst.name} {worst.max_ratio:.5f}, relaxation gap {self.relaxation_gap:.2e})")
-
-
-def _severity(check) -> float:
-    """A check's ratio for ranking, a NaN one (a NaN sample) above every other."""
-    return np.inf if np.isnan(check.max_ratio) else check.max_ratio
 
 
 def relaxation_gap(b, c) -> float:

@@ -95,6 +95,13 @@ def test_welds_are_lumped_into_their_hosts_with_the_same_torques(seed):
                                atol=1e-9 * max(1.0, np.abs(expected).max()))
 
 
+def _svml() -> bool:
+    from numba import config
+
+    return bool(getattr(config, "USING_SVML", False))
+
+
+@pytest.mark.skipif(_svml(), reason="with Intel's SVML Numba may vectorize sin and cos in blocks")
 @pytest.mark.parametrize("seed", range(3))
 def test_samples_in_blocks_are_the_samples_one_at_a_time_bitwise(seed, monkeypatch):
     """The compiled pass takes the samples in blocks (vector instructions across a block); each

@@ -242,3 +242,18 @@ def test_old_keywords_still_work(rest):
         rest.sample(1e-3, num=10)
     with pytest.raises(ValueError, match="num must be an integer >= 2"):
         rest.sample(num=1)
+
+
+def test_a_nan_check_is_a_failure_ranked_first(rest):
+    """A NaN check (a NaN sample) fails the stream and comes first in failures() and worst,
+    as in the plan's Verification."""
+    import dataclasses
+
+    check = rest.verify_stream(1e-3)
+    assert check.passed and check.failures() == []
+    name, first = next(iter(check.finite_differences.items()))
+    broken_check = dataclasses.replace(first, max_ratio=float("nan"))
+    broken = dataclasses.replace(check, finite_differences={**check.finite_differences,
+                                                            name: broken_check}, passed=False)
+    assert broken.worst is broken_check
+    assert broken.failures()[0] is broken_check

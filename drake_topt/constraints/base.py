@@ -38,8 +38,8 @@ import numpy as np
 from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck",
-           "band_check", "another_round", "band_ratios", "band_ratio_rows", "margin_factors",
-           "joint_vector", "positive_number", "joint_band"]
+           "band_check", "another_round", "band_ratios", "band_ratio_rows", "severity",
+           "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -188,33 +188,55 @@ class LimitCheck:
 
 def band_ratios(values, lower, upper) -> np.ndarray:
     """|value - centre| / half-width of the band, shape (K, m), for ``values`` (K, m) against
-    per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit; NaN for a NaN value)."""
+    per-column bands [lower, upper] (m,) or (K, m) (1 = on the limit; NaN for a NaN value).
+
+    A band with an infinite end (a joint without that limit) has no centre: there a value inside
+    the band has ratio 0 and one outside it an infinite ratio."""
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
-    centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)  # broadcast in the arithmetic
-    deviation = np.abs(values - centre)
-    if np.all(half > 0):
+    with np.errstate(invalid="ignore"):  # inf - inf in a band without a limit
+        centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)  # broadcast
+        deviation = np.abs(values - centre)
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    if np.all(half > 0) and np.all(finite):
         return deviation / half
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = deviation / half
     # A zero-width band (e.g. the zero-acceleration end of a ramp) counts a deviation as infinite.
-    return np.where(half > 0, ratio, np.where(deviation > 0, np.inf, deviation))
+    ratio = np.where(half > 0, ratio, np.where(deviation > 0, np.inf, deviation))
+    if np.all(finite):
+        return ratio
+    values = np.asarray(values, float)
+    with np.errstate(invalid="ignore"):
+        inside = np.where((values >= lower) & (values <= upper), 0.0, np.inf)
+    return np.where(finite, ratio, np.where(np.isnan(values), np.nan, inside))
+
+
+def severity(check) -> float:
+    """A :class:`LimitCheck`'s ratio for ranking checks, a NaN one (a NaN sample) above every
+    other."""
+    return np.inf if np.isnan(check.max_ratio) else check.max_ratio
 
 
 def _band_rows(values, lower, upper, worst, column, nan):
     """Per row k of ``values`` (K, m) against per-column bands (m,), in the operations of
-    :func:`band_ratios` (so the ratios are bitwise its ones): whether the row has a NaN ratio
+    :func:`band_ratios` (so the ratios are bitwise its ones, an infinite end of a band as
+    there): whether the row has a NaN ratio
     (``nan[k]``), the first column with one if so, else of the largest ratio (``column[k]``),
     and that largest ratio (``worst[k]``, NaN where the row has a NaN)."""
     K, m = values.shape
     for k in range(K):
         best, col, seen = -np.inf, 0, False
         for j in range(m):
-            half = 0.5 * (upper[j] - lower[j])
-            deviation = abs(values[k, j] - 0.5 * (upper[j] + lower[j]))
-            if half > 0:
-                r = deviation / half
-            else:
-                r = np.inf if deviation > 0 else deviation
+            lo, hi, x = lower[j], upper[j], values[k, j]
+            if abs(lo) < np.inf and abs(hi) < np.inf:
+                half = 0.5 * (hi - lo)
+                deviation = abs(x - 0.5 * (hi + lo))
+                if half > 0:
+                    r = deviation / half
+                else:
+                    r = np.inf if deviation > 0 else deviation
+            else:  # no centre: inside the band 0, outside it inf
+                r = x if x != x else (0.0 if lo <= x <= hi else np.inf)
             if r != r:
                 best, col, seen = r, j, True
                 break
@@ -275,9 +297,13 @@ def band_check(name, values, lower, upper, s, t, labels, unit: str = "") -> Limi
     worst, column, nan = _worst_per_row(values, lower, upper)
     k = int(np.argmax(nan)) if nan.any() else int(np.argmax(worst))
     j = int(column[k])
-    lo = np.broadcast_to(np.asarray(lower, float), values.shape)[k, j]
-    hi = np.broadcast_to(np.asarray(upper, float), values.shape)[k, j]
-    limit = hi if values[k, j] >= 0.5 * (hi + lo) else lo
+    lo = float(np.broadcast_to(np.asarray(lower, float), values.shape)[k, j])
+    hi = float(np.broadcast_to(np.asarray(upper, float), values.shape)[k, j])
+    x = values[k, j]
+    if np.isfinite(lo) and np.isfinite(hi):
+        limit = hi if x >= 0.5 * (hi + lo) else lo
+    else:  # the end it is beyond, else the finite one (+inf without either)
+        limit = lo if x < lo or (np.isfinite(lo) and not np.isfinite(hi) and not x > hi) else hi
     return LimitCheck(name, float(worst[k]), float(s[k]), float(t[k]), str(labels[j]),
                       float(values[k, j]), float(limit), unit)
 

@@ -8,14 +8,18 @@ from drake_topt.constraints.base import band_check, band_ratio_rows
 
 def reference_ratios(values, lower, upper):
     """The ratios by their definition, elementwise (infinite for a deviation from a zero-width
-    band, 0 on it, NaN for a NaN value)."""
+    band, 0 on it, NaN for a NaN value; in a band with an infinite end, where there is no centre,
+    0 inside and infinite outside)."""
     lower = np.broadcast_to(np.asarray(lower, float), values.shape)
     upper = np.broadcast_to(np.asarray(upper, float), values.shape)
     centre, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
     deviation = np.abs(values - centre)
     out = np.empty(values.shape)
     for idx in np.ndindex(values.shape):
-        if half[idx] > 0:
+        if not (np.isfinite(lower[idx]) and np.isfinite(upper[idx])):
+            x = values[idx]
+            out[idx] = np.nan if np.isnan(x) else 0.0 if lower[idx] <= x <= upper[idx] else np.inf
+        elif half[idx] > 0:
             out[idx] = deviation[idx] / half[idx]
         else:
             out[idx] = (np.nan if np.isnan(deviation[idx]) else np.inf if deviation[idx] > 0
@@ -34,6 +38,9 @@ def random_case(rng):
             values[:, j] = 0.0
     if rng.random() < 0.3:  # ties
         values = np.round(values)
+    if rng.random() < 0.2:  # a joint without the limit, on one side or both
+        j = int(rng.integers(m))
+        lower[j], upper[j] = rng.choice([(-np.inf, np.inf), (-np.inf, 1.0), (-1.0, np.inf)])
     if rng.random() < 0.2:
         values[int(rng.integers(K)), int(rng.integers(m))] = np.nan
     if rng.random() < 0.1:
@@ -65,9 +72,13 @@ def test_row_maxima_and_worst_sample_match_the_definition():
         k, j = divmod(first, values.shape[1])
         assert (check.s, check.t, check.joint) == (s[k], t[k], labels[j])
         assert check.value == values[k, j] or (np.isnan(check.value) and np.isnan(values[k, j]))
-        if not np.isnan(values[k, j]):
-            assert check.limit == (hi[k, j] if values[k, j] >= 0.5 * (hi[k, j] + lo[k, j])
-                                   else lo[k, j])
+        x = values[k, j]
+        if not np.isnan(x) and np.isfinite(lo[k, j]) and np.isfinite(hi[k, j]):
+            assert check.limit == (hi[k, j] if x >= 0.5 * (hi[k, j] + lo[k, j]) else lo[k, j])
+        elif not np.isnan(x):  # without a centre: the end it is beyond, else the finite one
+            assert check.limit == (lo[k, j] if x < lo[k, j] else hi[k, j] if x > hi[k, j]
+                                   else hi[k, j] if np.isfinite(hi[k, j]) or not
+                                   np.isfinite(lo[k, j]) else lo[k, j])
         assert check.unit == "N m"
     assert nan_cases > 100  # the NaN cases were exercised
 
@@ -124,3 +135,34 @@ def test_a_nan_sample_is_the_worst_and_a_failure(m16ib, m16ib_default_path):
     broken = dataclasses.replace(v, checks={**v.checks, "torque": nan_check})
     assert broken.worst is nan_check
     assert broken.failures()[0] is nan_check
+
+
+def test_a_band_without_a_limit_passes_what_lies_inside_it():
+    """A joint without a velocity limit (the file gives none: +-inf) has no centre: its finite
+    values count 0, values beyond a finite end infinite, and it never makes a check NaN."""
+    values = np.array([[0.5, 3.0, -7.0], [-0.9, 1e9, 2.0], [0.2, -1e9, -2.0]])
+    lower = np.array([-1.0, -np.inf, -1.0])
+    upper = np.array([1.0, np.inf, np.inf])
+    np.testing.assert_array_equal(band_ratio_rows(values, lower, upper), [np.inf, 0.9, np.inf])
+    check = band_check("velocity", values, lower, upper, np.arange(3.0), np.arange(3.0), "abc")
+    assert check.max_ratio == np.inf and (check.s, check.joint) == (0.0, "c")
+    assert check.limit == -1.0  # the end it is beyond
+    inside = values.copy()
+    inside[:, 2] = np.abs(inside[:, 2])
+    check = band_check("velocity", inside, lower, upper, np.arange(3.0), np.arange(3.0), "abc")
+    assert check.max_ratio == 0.9 and check.joint == "a"
+
+
+def test_a_joint_without_a_velocity_limit_is_planned_and_verified(m16ib, m16ib_default_path):
+    import dataclasses
+
+    from drake_topt import plan
+
+    lower, upper = np.array(m16ib.velocity_lower, float), np.array(m16ib.velocity_upper, float)
+    lower[5], upper[5] = -np.inf, np.inf
+    robot = dataclasses.replace(m16ib, velocity_lower=lower, velocity_upper=upper)
+    r = plan(robot, m16ib_default_path, num_points=100)
+    check = r.verification.checks["velocity"]
+    assert r.verification.passed and np.isfinite(check.max_ratio)
+    assert check.joint != robot.joint_names[5]
+    assert r.repair.first_passed
