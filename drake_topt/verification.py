@@ -273,9 +273,8 @@ def _kernels():
     """(:func:`_polynomial_values`, :func:`_composed_values`, :func:`_reversal_brackets`,
     :func:`_interleave`, :func:`_interleave_in_place`) compiled by Numba, each with one
     signature, cached like :mod:`drake_topt._rnea_kernel` (next to this file or in Numba's user
-    cache): compiled once
-    after installing (2-3 s), then loaded once per process (about 20 ms once Numba runs,
-    as it does for the coefficients); ``None`` where Numba is not available."""
+    cache): compiled once after installing (2-3 s), then loaded once per process (about 20 ms
+    once Numba runs, as it does for the coefficients); ``None`` where Numba is not available."""
     global _nb_segment, _nb_locate, _nb_term_sum
     if not _KERNELS:
         try:
