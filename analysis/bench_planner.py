@@ -344,7 +344,8 @@ def print_tables(rows, sizes):
                   f"{max(r[f'{label}_screened_dtf'] for r in sel):.1e}; verification outcomes "
                   f"equal: {all(r[f'{label}_screened_same_verification'] for r in sel)}")
     if len(sizes) >= 2:
-        lo, hi = min(sizes), max(sizes)
+        # the growth, N = 1200 -> 4800, where the run has both sizes
+        lo, hi = (1200, 4800) if {1200, 4800} <= set(sizes) else (min(sizes), max(sizes))
         pairs = size_pairs(rows, lo, hi)
         for label in ("pure", "smooth"):
             both = [(a, b) for a, b in pairs if f"{label}_total" in a and f"{label}_total" in b]

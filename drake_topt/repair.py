@@ -44,6 +44,7 @@ import time
 import numpy as np
 
 from drake_topt.constraints import PathData
+from drake_topt.constraints.base import holds
 from drake_topt.errors import InfeasiblePathError, PlanVerificationError
 from drake_topt.path_data import path_data
 from drake_topt.result import PlanResult
@@ -135,7 +136,7 @@ def failing_segments(motion, families, t_grid, tolerance: float) -> np.ndarray:
     excess = np.zeros(K)
     for fam in families:
         check = fam.measure(motion)
-        if check is None or check.max_ratio <= 1.0 + tolerance:
+        if check is None or holds(check, tolerance):
             continue
         r = fam.ratios(motion)
         if r is None:

@@ -75,7 +75,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_topt.constraints.base import severity
+from drake_topt.constraints.base import holds, severity
 
 __all__ = ["DEFAULT_PERIOD", "FORMATS", "MAX_SAMPLES", "REST_SPEED", "StreamCheck",
            "period_ns", "check_period", "export_format", "sample", "verify_stream",
@@ -196,7 +196,7 @@ class StreamCheck:
 
     def failures(self) -> list:
         """The checks over ``1 + tolerance`` (a NaN one too), worst first."""
-        bad = [c for c in self.all_checks() if not c.max_ratio <= 1.0 + self.tolerance]
+        bad = [c for c in self.all_checks() if not holds(c, self.tolerance)]
         return sorted(bad, key=lambda c: -severity(c))
 
     def as_dict(self) -> dict:
@@ -343,7 +343,7 @@ def _tolerance(result) -> float:
 
 def _refuse(result, st, fd) -> None:
     tol = _tolerance(result)
-    bad = [c for c in fd.values() if not c.max_ratio <= 1.0 + tol]
+    bad = [c for c in fd.values() if not holds(c, tol)]
     if not bad:
         return
     c = max(bad, key=severity)
@@ -421,7 +421,7 @@ def verify_stream(result, period) -> StreamCheck:
             checks[check.name] = check
     fd, (jerk, jerk_t, jerk_joint) = _finite_differences(result, st)
     tol = _tolerance(result)
-    passed = all(c.max_ratio <= 1.0 + tol for c in [*checks.values(), *fd.values()])
+    passed = all(holds(c, tol) for c in [*checks.values(), *fd.values()])
     return StreamCheck(period=st.period_ns / _NS, num_samples=int(st.t_ns.size),
                        t_end=float(st.motion.t[-1]), rest_end=st.rest_end, checks=checks,
                        finite_differences=fd, peak_jerk_fd=jerk, peak_jerk_fd_t=jerk_t,

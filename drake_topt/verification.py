@@ -17,7 +17,7 @@ import weakref
 
 import numpy as np
 
-from drake_topt.constraints.base import severity
+from drake_topt.constraints.base import holds, severity
 from drake_topt.path_dynamics import inverse_dynamics
 
 __all__ = ["DenseMotion", "Verification", "MotionEvaluator", "sample_motion", "sample_times",
@@ -876,7 +876,7 @@ class Verification:
 
     def failures(self) -> list:
         """The checks over ``1 + tolerance``, worst first."""
-        bad = [ch for ch in self.checks.values() if not ch.max_ratio <= 1.0 + self.tolerance]
+        bad = [ch for ch in self.checks.values() if not holds(ch, self.tolerance)]
         return sorted(bad, key=lambda c: -severity(c))
 
     def as_dict(self) -> dict:
@@ -958,7 +958,7 @@ def verify(robot, motion: DenseMotion, *, families, b, c, tau_plan, t_grid,
         checks=checks,
         num_samples=motion.t.size,
         tolerance=tolerance,
-        passed=all(ch.max_ratio <= 1.0 + tolerance for ch in checks.values()),
+        passed=all(holds(ch, tolerance) for ch in checks.values()),
         figures=figures,
         **named,
     )

@@ -38,7 +38,7 @@ import numpy as np
 from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck",
-           "band_check", "another_round", "band_ratios", "band_ratio_rows", "severity",
+           "band_check", "another_round", "band_ratios", "band_ratio_rows", "holds", "severity",
            "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
@@ -211,6 +211,12 @@ def band_ratios(values, lower, upper) -> np.ndarray:
     return np.where(finite, ratio, np.where(np.isnan(values), np.nan, inside))
 
 
+def holds(check, tolerance: float) -> bool:
+    """Whether a :class:`LimitCheck` is within ``1 + tolerance`` of its limit (a NaN one is
+    not)."""
+    return bool(check.max_ratio <= 1.0 + tolerance)
+
+
 def severity(check) -> float:
     """A :class:`LimitCheck`'s ratio for ranking checks, a NaN one (a NaN sample) above every
     other."""
@@ -220,9 +226,9 @@ def severity(check) -> float:
 def _band_rows(values, lower, upper, worst, column, nan):
     """Per row k of ``values`` (K, m) against per-column bands (m,), in the operations of
     :func:`band_ratios` (so the ratios are bitwise its ones, an infinite end of a band as
-    there): whether the row has a NaN ratio
-    (``nan[k]``), the first column with one if so, else of the largest ratio (``column[k]``),
-    and that largest ratio (``worst[k]``, NaN where the row has a NaN)."""
+    there): whether the row has a NaN ratio (``nan[k]``), the first column with one if so, else
+    of the largest ratio (``column[k]``), and that largest ratio (``worst[k]``, NaN where the row
+    has a NaN)."""
     K, m = values.shape
     for k in range(K):
         best, col, seen = -np.inf, 0, False

@@ -109,3 +109,13 @@ def test_only_bundled_arms_have_smooth_settings(bench, m16ib, tmp_path):
     urdf = tmp_path / "one.urdf"
     urdf.write_text(one_joint_urdf())
     assert not bench.has_smooth_settings(Robot.from_file(urdf))
+
+
+def test_the_growth_is_the_issues_from_1200_to_4800(bench, capsys):
+    """With N = 1200 and 4800 in the run the growth is between them, not from the smallest N."""
+    rows = [{**_record("a", N, 1.0), "pure_total": total, "smooth_total": 2 * total}
+            for N, total in ((100, 0.01), (1200, 0.1), (4800, 0.5))]
+    bench.print_tables(rows, [100, 1200, 4800])
+    out = capsys.readouterr().out
+    assert "growth of the whole pure call N = 4800 / N = 1200: median 5.00" in out
+    assert "growth of the whole smooth call N = 4800 / N = 1200: median 5.00" in out
