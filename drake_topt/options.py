@@ -97,9 +97,9 @@ class PlanOptions:
     # automatic SCS retry turned a failure into a long wait (solver="scs" chooses it outright)
     max_rounds: int = 8  # most solves of the rounds that families ask for (e.g. torque rate)
     # solve with the rows that can bind, re-add the violated ones (exact): True, False or "auto",
-    # which screens the plans with a total-jerk penalty and no others (measured: 8-18 % less time
-    # for those plans, in one screened solve; no gain, and up to three solves, for pure plans: see
-    # drake_topt.transcription.screening)
+    # which screens the time-optimal plans from their integrated bang-bang profile and the plans
+    # with a total-jerk penalty from a coarse solve (True: every plan, the others from a coarse
+    # solve too); see drake_topt.transcription.screening
     row_screening: typing.Union[bool, str] = "auto"
     # --- verification
     verify_samples: int = 4  # dense verification samples per grid segment, >= 1
@@ -184,10 +184,17 @@ class PlanOptions:
                 changes[name] = bool(changes[name])
         return dataclasses.replace(self, **changes)
 
-    def screens(self, *, jerk_penalty: bool) -> bool:
-        """Whether a plan is solved with the row screen: ``row_screening``, where "auto" means
-        exactly the plans with a total-jerk penalty (``jerk_penalty``)."""
-        return jerk_penalty if self.row_screening == "auto" else self.row_screening
+    def screens(self, *, jerk_penalty: bool, time_optimal: bool = False):
+        """How a plan is row-screened (:func:`~drake_topt.solve.solve_transcription`):
+        ``"integration"`` (from the integrated time-optimal profile) for a ``time_optimal`` plan
+        (no duration, no jerk penalty, every family ``integrable``), else ``"coarse"`` (from a
+        solve on a coarse grid); ``False``: not screened. ``row_screening="auto"`` screens the
+        time-optimal plans and those with a total-jerk penalty (``jerk_penalty``), True every
+        plan, False none."""
+        if self.row_screening is False or (self.row_screening == "auto" and not jerk_penalty
+                                           and not time_optimal):
+            return False
+        return "integration" if time_optimal and not jerk_penalty else "coarse"
 
     def inner_points(self, num_segments: int, *, velocity: bool = False) -> tuple:
         """The fractions theta of each segment, besides its midpoint, where a grid of

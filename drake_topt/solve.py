@@ -61,7 +61,8 @@ class SolverStats:
             then the sums over those solves and ``num_constraint_rows`` the rows of the last one.
         complete_rows: rows of the complete program (equal to ``num_constraint_rows`` unless
             screened).
-        predictor_iterations, predictor_wall_time: the screen's coarse predictor solve (s).
+        predictor_iterations, predictor_wall_time: the screen's prediction: the coarse
+            predictor's solve (its iterations, s), or the integrated profile (0 iterations).
     """
 
     solver: str
@@ -267,25 +268,41 @@ PREDICTION_MIN_POINTS = 50
 PREDICTION_SHIFT = 1
 
 
-def solve_transcription(tp, attempts, *, screening: bool = False, prediction=None):
+#: A profile integrated from the rows (``screening="integration"``) keeps the rows close to
+#: binding at it or at it moved by this many grid points either way (and every row next to a
+#: rest end: :func:`~drake_topt.transcription.screening.rest_end_points`): on the 19 paths of
+#: ``analysis/bench_planner.py`` at N = 50-4800 every screened solve was the last with 1, and 2
+#: kept more rows for no fewer solves.
+INTEGRATION_SHIFT = 1
+
+
+def solve_transcription(tp, attempts, *, screening: bool | str = False, prediction=None):
     """Solve a finalized :class:`~drake_topt.transcription.program.TranscriptionProgram`.
 
-    With ``screening`` (and at least :data:`SCREENING_MIN_POINTS` grid points), the inequality rows
-    over (a, b, c) that cannot bind are left out and checked on the solution, and the violated
-    ones are put back until none is (:mod:`drake_topt.transcription.screening`); the answer is the
-    optimum of the complete program. Where the screen cannot help (its predictor fails, or a
-    screened solve fails, or it needs more than :data:`SCREENING_MAX_ROUNDS` solves) the complete
-    program is solved. A screened program that is infeasible proves the complete one infeasible
-    (it has fewer rows). The program's rows are the complete ones again on return.
+    With ``screening``, the inequality rows over (a, b, c) that cannot bind at a prediction of the
+    optimum are left out and checked on the solution, and the violated ones are put back until
+    none is (:mod:`drake_topt.transcription.screening`); the answer is the optimum of the
+    complete program. The prediction: ``"integration"``, the time-optimal profile integrated
+    from the program's pointwise rows and speed bounds
+    (:func:`~drake_topt.transcription.integration_predictor.integration_prediction`; for plans
+    without a jerk penalty or a duration, from :data:`PREDICTION_MIN_POINTS` grid points);
+    ``"coarse"`` (or True), the program solved on a coarse subset of the grid (from
+    :data:`SCREENING_MIN_POINTS` grid points). Where the screen cannot help (its predictor fails,
+    or a screened solve fails, or it needs more than :data:`SCREENING_MAX_ROUNDS` solves) the
+    complete program is solved. A screened program that is infeasible proves the complete one
+    infeasible (it has fewer rows). The program's rows are the complete ones again on return.
 
     ``prediction``: stacked (a, b, c), shape (3N,), of an earlier solution of nearly the same
     program on the same grid (a repair round's previous solve): with at least
     :data:`PREDICTION_MIN_POINTS` grid points the rows are screened by it, ``screening`` or not,
-    instead of by the coarse predictor (the same exact screen, with a better prediction).
+    instead of by a predictor (the same exact screen, with a better prediction).
 
     Returns:
         (result, stats, tried) as :func:`solve_with_attempts`.
     """
+    if screening not in (False, True, "coarse", "integration"):
+        raise ValueError(f"screening must be False, True, 'coarse' or 'integration', got "
+                         f"{screening!r}")
     if not attempts:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     from drake_topt.transcription import screening as scr
@@ -297,7 +314,17 @@ def solve_transcription(tp, attempts, *, screening: bool = False, prediction=Non
                              f"({3 * tp.N},): a, b, c on its grid")
         return _screened(tp, attempts, scr.screenable_bindings(tp), prediction, PREDICTION_SHIFT,
                          None, 0.0)
-    if not screening or tp.N < SCREENING_MIN_POINTS:
+    if screening == "integration" and tp.N >= PREDICTION_MIN_POINTS:
+        from drake_topt.transcription.integration_predictor import integration_prediction
+
+        t0 = time.perf_counter()
+        abc = integration_prediction(tp)
+        pred_wall = time.perf_counter() - t0
+        if abc is None:  # a point admits no motion: the complete program's answer says where
+            return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
+        return _screened(tp, attempts, scr.screenable_bindings(tp), abc, INTEGRATION_SHIFT,
+                         None, pred_wall, scr.rest_end_points(tp, abc[tp.N:2 * tp.N]))
+    if screening in (False, "integration") or tp.N < SCREENING_MIN_POINTS:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     screened = scr.screenable_bindings(tp)
     idx = scr.coarse_indices(tp, predictor_points(tp.N))
@@ -311,7 +338,8 @@ def solve_transcription(tp, attempts, *, screening: bool = False, prediction=Non
     return _screened(tp, attempts, screened, abc, math.ceil(tp.N / idx.size), pred, pred_wall)
 
 
-def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float):
+def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float,
+              keep_points=None):
     """The screened solves of :func:`solve_transcription` from the prediction ``abc`` (stacked
     a, b, c on the grid), its rows kept within ``shift`` points; ``pred``: the coarse
     predictor's stats (``None`` for a given prediction)."""
@@ -320,7 +348,7 @@ def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float):
     complete_rows = _num_rows(tp.prog)
     tried, rounds, complete = [], 0, False
     try:
-        scr.select_rows(screened, abc, tp.N, shift)
+        scr.select_rows(screened, abc, tp.N, shift, keep_points)
         while True:
             rounds += 1
             result, stats, att = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)

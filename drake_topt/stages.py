@@ -212,9 +212,13 @@ def solve(problem: Problem, data: PathData, tp, *, prediction: np.ndarray | None
     solution comes out."""
     opts = problem.options
     jerk = any(f.adds_jerk_cost for f in problem.families)
+    # the time-optimal program (also a duration plan's shortest-time solve) of integrable rows
+    time_optimal = (not isinstance(getattr(tp, "objective", None), DurationObjective)
+                    and not jerk and all(f.integrable for f in problem.families))
     result, stats, tried = solve_transcription(
         tp, attempts_for(opts.solver, fallback=opts.fallback),
-        screening=opts.screens(jerk_penalty=jerk), prediction=prediction)
+        screening=opts.screens(jerk_penalty=jerk, time_optimal=time_optimal),
+        prediction=prediction)
     if stats.outcome is SolveStatus.INFEASIBLE:
         raise locate_infeasibility(problem, data, stats)
     if not stats.outcome.usable:

@@ -155,14 +155,14 @@ def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_inner_rows(m16i
     assert with_rows.repair.rounds == 0
     # the same limits, held by rows instead of a tightening: the traversal times agree closely
     assert abs(with_rows.traversal_time / without.traversal_time - 1.0) < 2e-3
-    assert with_rows.solver.num_constraint_rows > without.solver.num_constraint_rows
+    assert with_rows.solver.complete_rows > without.solver.complete_rows
 
 
 def test_inner_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):
     N = INNER_ROWS_QUARTERS_SEGMENTS + 2
     auto = plan(m16ib, m16ib_path, num_points=N)
     forced = plan(m16ib, m16ib_path, num_points=N, inner_rows=4)
-    assert forced.solver.num_constraint_rows > auto.solver.num_constraint_rows
+    assert forced.solver.complete_rows > auto.solver.complete_rows
     assert forced.verification.passed and auto.verification.passed
     assert abs(forced.traversal_time / auto.traversal_time - 1.0) < 1e-3
 

@@ -535,7 +535,7 @@ def test_knot_rows_that_other_rows_imply_are_left_out_without_changing_the_plan(
                         lambda *a: real(*a[:8], None))
     complete = plan(m16ib, path, **kw)
     knots = path.breaks().size
-    assert complete.solver.num_constraint_rows - reduced.solver.num_constraint_rows > knots
+    assert complete.solver.complete_rows - reduced.solver.complete_rows > knots
     assert reduced.traversal_time == pytest.approx(complete.traversal_time, rel=1e-6)
     assert reduced.verification.passed and complete.verification.passed
 

@@ -82,6 +82,7 @@ class AccelerationLimits(ConstraintFamily):
         """qdd_max: the normalization of the ``jerk_penalty`` figure (15)."""
         return self.qdd_max
     pointwise_ratios = True
+    integrable = True
     accepts_margins = True
 
     def __init__(self, robot, qdd_max, ramp=None, *, name: str = "acceleration"):

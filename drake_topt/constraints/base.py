@@ -462,6 +462,13 @@ class ConstraintFamily:
     #: screens: ``PlanOptions.screens(jerk_penalty=...)``).
     adds_jerk_cost: bool = False
 
+    #: Whether every row of the family is a pointwise bound on (s'', s'^2, s') registered for the
+    #: pooled reduction (``tp.add_pointwise_rows``) or a speed bound on s'^2 recorded with
+    #: ``tp.limit_b``, so that the time-optimal profile integrated from the program's rows
+    #: (:mod:`drake_topt.transcription.integration_predictor`) heeds the family: a time-optimal
+    #: plan whose families all are is row-screened from that profile.
+    integrable: bool = False
+
     #: The per-joint acceleration (rad/s^2, shape (n,)) that normalizes the total acceleration
     #: change of (15) in the ``jerk_penalty`` figure, or ``None`` (the first family that gives one
     #: sets the figure).

@@ -55,6 +55,7 @@ class CartesianSpeedLimit(ConstraintFamily):
     builtin_per_joint = True
     # Its ratio is pointwise, but costs a Drake Jacobian per sample: not searched between samples.
     pointwise_ratios = False
+    integrable = True
 
     def __init__(self, robot, limit, *, frame: str | None = None, name: str = "cartesian_speed"):
         self.robot = robot

@@ -149,6 +149,7 @@ class TorqueLimits(ConstraintFamily):
     unit = "N m"  # of the measured values (link side)
     uses_relaxed_speed = True
     pointwise_ratios = True
+    integrable = True
     accepts_margins = True
 
     def __init__(self, robot, lower=None, upper=None, *, name: str = "torque"):

@@ -87,6 +87,7 @@ class VelocityLimits(ConstraintFamily):
     builtin_per_joint = True
     accepts_margins = True
     pointwise_ratios = True
+    integrable = True
 
     def __init__(self, robot, limits="model", *, name: str = "velocity"):
         self.joint_names = robot.joint_names

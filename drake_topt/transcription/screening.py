@@ -5,9 +5,11 @@ the segment midpoints and the Coulomb reversals) are slack at the optimum: a tim
 rides one limit at a time. Each interior-point iteration factors every row, so leaving out the
 slack ones makes every iteration cheaper. The screen is exact by construction:
 
-1. a *predictor*: the same problem on a coarse subset of the grid points (the pointwise rows of the
-   families there and the speed bounds on b = s'^2 that the program records; no Drake calls), whose
-   solution is interpolated onto the fine grid;
+1. a *predictor*: for a time-optimal plan, the bang-bang profile integrated forward and backward
+   from the program's own pointwise rows (:mod:`drake_topt.transcription.integration_predictor`,
+   about 0.1 ms at N = 200); otherwise (a total-jerk penalty) the same problem on a coarse subset
+   of the grid points (the pointwise rows of the families there and the speed bounds on b = s'^2
+   that the program records; no Drake calls), whose solution is interpolated onto the fine grid;
 2. the fine program keeps, of every linear inequality binding over a, b, c only, the rows whose
    slack at the prediction (or at the prediction shifted by one coarse segment either way, which
    covers misplaced switching points) is below a margin;
@@ -20,9 +22,27 @@ The bindings are restored to their complete rows at the end, so the program is u
 caller. A repair round (:mod:`drake_topt.repair`) skips step 1: its prediction is the previous
 solve's solution on the same grid.
 
-When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which screens the plans
-with a total-jerk penalty and no others (True and False force it). Measured with
-``analysis/bench_planner.py`` (the default and five random paths on each bundled arm, 2 cores):
+When it is used: ``PlanOptions.row_screening`` is ``"auto"`` by default, which screens the
+time-optimal programs (no total-jerk penalty and not a duration's, every family ``integrable``:
+torque, motor torque, velocity, acceleration and Cartesian speed limits; a duration plan's
+shortest-time solve is one) from their integrated profile on grids of at least
+``solve.PREDICTION_MIN_POINTS`` points, and the plans with a total-jerk penalty from the coarse
+predictor (True screens every plan, False none). A screen from the integrated profile keeps every
+row next to a rest end (:func:`rest_end_points`).
+
+* time-optimal plans, from the integrated profile (``analysis/bench_planner.py``'s 19 paths: the
+  default and five random paths on each bundled arm, one random path on each of seven published
+  arms; 2026-12-20): at N = 50, 100, 200, 400, 1200 and 4800 every one of the 114 plans needed
+  one screened solve, its first solve passed or failed the dense verification exactly as the
+  complete program's did, and the traversal times agree with the complete program's to 8.2e-6.
+  The screened solve keeps a median 63, 58, 52, 46 and 55 % of the rows at N = 50, 100, 200,
+  400 and 1200, and takes a median 0.66-0.81 of the complete solve's time; the profile costs
+  0.06-0.5 ms. Without the rows next to the rest ends, 4 of the 12 bundled-arm first solves at
+  N = 4800 failed their dense verification there (torque 0.3-0.6 % over; see the pure plans
+  below).
+
+Measured with the coarse predictor (``analysis/bench_planner.py``, the default and five random
+paths on each bundled arm, 2 cores):
 
 * smooth plans (the robots' Section V settings): the whole ``plan()`` call takes 0.86-0.92
   (median; eight runs) of the complete program's at N = 1200 and 0.82-0.89 at N = 4800 (five
@@ -40,11 +60,11 @@ with a total-jerk penalty and no others (True and False force it). Measured with
   time;
 * pure plans: 0.93-1.02 of the complete program's at N = 1200 (three paths in twelve needed two or
   three screened solves: the bang-bang switching points move between the coarse and the fine
-  grid) and 1.11-1.30 at N = 4800, so they are not screened by default. At N = 4800 the screened
-  first solve of two random m16ib paths failed its dense verification next to the resting start
-  (torque 0.3-0.6 % over between grid points, where the complete program's passes): there the
-  screened solution's b is 0.5 % off the collocation of its own a, which the solver's absolute
-  feasibility tolerance allows where b is small, and the junction of
+  grid) and 1.11-1.30 at N = 4800, so they are screened from the integrated profile instead. At
+  N = 4800 the screened first solve of two random m16ib paths failed its dense verification next
+  to the resting start (torque 0.3-0.6 % over between grid points, where the complete program's
+  passes): there the screened solution's b is 0.5 % off the collocation of its own a, which the
+  solver's absolute feasibility tolerance allows where b is small, and the junction of
   ``time_law.collocate_near_rest`` carries that offset. The repair then tightened the bands, which
   moved t_f by 1.2e-4 and 6.0e-4 (the plans are verified, as always).
 
@@ -190,13 +210,40 @@ def shifted(abc: np.ndarray, N: int, shift: int) -> np.ndarray:
     return abc.reshape(3, N)[:, idx].ravel()
 
 
-def select_rows(screened, abc: np.ndarray, N: int, shift: int) -> None:
+def rest_end_points(tp, b: np.ndarray) -> np.ndarray:
+    """The grid points next to an end at rest where b = s'^2 is below
+    :data:`~drake_topt.time_law.REST_B_FRACTION` of its largest value (and the first point
+    above it), shape (N,) bool: where the time law rebuilds b from a and the collocation
+    (:func:`~drake_topt.time_law.collocate_near_rest`), so that the solver's absolute
+    feasibility tolerance matters. A screen keeps every row there: on random paths at N = 4800
+    the time-optimal plans screened without them failed their dense verification next to the
+    rest ends in 4 of 12 first solves (torque 0.3-0.6 % over), with them in none."""
+    from drake_topt.time_law import REST_B_FRACTION
+
+    N = b.size
+    out = np.zeros(N, bool)
+    big = np.flatnonzero(b >= REST_B_FRACTION * b.max())
+    if big.size == 0:
+        return out
+    if tp.rest_start:
+        out[:big[0] + 1] = True
+    if tp.rest_end:
+        out[big[-1]:] = True
+    return out
+
+
+def select_rows(screened, abc: np.ndarray, N: int, shift: int, keep_points=None) -> None:
     """Keep the rows whose slack at the prediction, or at the prediction moved ``shift`` points
-    either way, is below :data:`PREDICTION_MARGIN` (two-sided equalities are always kept)."""
+    either way, is below :data:`PREDICTION_MARGIN` (two-sided equalities are always kept), and
+    every row over a grid point where ``keep_points`` (shape (N,) bool, or None) is set."""
     preds = [abc] if shift == 0 else [abc, shifted(abc, N, shift), shifted(abc, N, -shift)]
     for rows in screened:
         slack = np.min([rows.slack(x) for x in preds], axis=0)
         rows.keep = (slack < PREDICTION_MARGIN) | (rows.lo == rows.hi)
+        if keep_points is not None and np.any(keep_points):
+            A = rows.A
+            row_of = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+            rows.keep[row_of[keep_points[A.indices % N]]] = True
         rows.apply()
 
 
@@ -209,6 +256,6 @@ def add_violated(screened, abc: np.ndarray) -> int:
                    for rows, sl in zip(screened, slacks))
     if violated:
         for rows, sl in zip(screened, slacks):
-            rows.keep = rows.keep | (sl < PREDICTION_MARGIN)
+            rows.keep = rows.keep | (sl < -VIOLATION_TOLERANCE) | (sl < PREDICTION_MARGIN)
             rows.apply()
     return violated

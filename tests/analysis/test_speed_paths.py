@@ -41,11 +41,12 @@ def test_screened_plan_is_the_complete_programs_optimum(m16ib, m16ib_path, smoot
 
 def test_a_poor_prediction_is_repaired_by_putting_violated_rows_back(m16ib, default_path,
                                                                        monkeypatch):
-    # With a zero margin almost every binding row is left out of the first solve; the check on
-    # the solution must find the violated ones and the rounds must reach the same optimum.
+    # With a negative margin every binding row is left out of the first solve; the check on
+    # the solution must find the violated ones (however little they are violated: the margin
+    # does not apply to them) and the rounds must reach the same optimum.
     import drake_topt.transcription.screening as screening
 
-    full = plan(m16ib, default_path, num_points=800)
+    full = plan(m16ib, default_path, num_points=800, options=PlanOptions(row_screening=False))
     monkeypatch.setattr(screening, "PREDICTION_MARGIN", -1.0)  # keep nothing predicted
     screened = plan(m16ib, default_path, num_points=800, options=PlanOptions(row_screening=True))
     assert screened.solver.screening_rounds >= 2
@@ -68,25 +69,38 @@ def test_row_screening_option_is_validated():
     assert PlanOptions().row_screening == "auto"
 
 
-def test_automatic_screen_solves_the_plans_with_a_jerk_penalty_screened(m16ib, m16ib_path):
-    # "auto" (the default): the smooth plan is screened and reaches the complete program's
-    # optimum; the pure plan is solved complete, as with row_screening=False.
+def test_automatic_screen_screens_the_smooth_and_the_time_optimal_plans(m16ib, m16ib_path):
+    # "auto" (the default): the smooth plan is screened from a coarse solve, the time-optimal
+    # (pure) plan from its integrated profile; both reach the complete program's optimum.
     from drake_topt.planner import PAPER_SMOOTH
 
     smooth = plan(m16ib, m16ib_path, num_points=600, **PAPER_SMOOTH)
     complete = plan(m16ib, m16ib_path, num_points=600, options=PlanOptions(row_screening=False),
                     **PAPER_SMOOTH)
     assert smooth.solver.screening_rounds >= 1
+    assert smooth.solver.predictor_iterations > 0  # the coarse program's solve
     assert smooth.solver.num_constraint_rows < complete.solver.num_constraint_rows
     assert complete.solver.screening_rounds == 0
     assert smooth.traversal_time == pytest.approx(complete.traversal_time, rel=1e-5)
     assert smooth.verification.passed and complete.verification.passed
     pure = plan(m16ib, m16ib_path, num_points=600)
-    assert pure.solver.screening_rounds == 0
-    assert pure.solver.num_constraint_rows == pure.solver.complete_rows
-    # A zero weight is no penalty: that plan is not screened either.
-    no_jerk = plan(m16ib, m16ib_path, num_points=600, **{**PAPER_SMOOTH, "jerk_weight": 0.0})
-    assert no_jerk.solver.screening_rounds == 0
+    pure_complete = plan(m16ib, m16ib_path, num_points=600,
+                         options=PlanOptions(row_screening=False))
+    assert pure.solver.screening_rounds == 1
+    assert pure.solver.predictor_iterations == 0 and pure.solver.predictor_wall_time > 0.0
+    assert pure.solver.num_constraint_rows < 0.6 * pure.solver.complete_rows
+    assert pure.solver.complete_rows == pure_complete.solver.num_constraint_rows
+    assert pure_complete.solver.screening_rounds == 0
+    assert pure.traversal_time == pytest.approx(pure_complete.traversal_time, rel=1e-5)
+    assert pure.verification.passed and pure_complete.verification.passed
+    # A zero weight is no penalty: with the smooth settings' acceleration ramp the plan is still
+    # time-optimal, and screened from its integrated profile.
+    no_jerk = {**PAPER_SMOOTH, "jerk_weight": 0.0}
+    ramp = plan(m16ib, m16ib_path, num_points=600, **no_jerk)
+    ramp_complete = plan(m16ib, m16ib_path, num_points=600,
+                         options=PlanOptions(row_screening=False), **no_jerk)
+    assert ramp.solver.screening_rounds == 1 and ramp.solver.predictor_iterations == 0
+    assert ramp.traversal_time == pytest.approx(ramp_complete.traversal_time, rel=1e-5)
 
 
 def test_row_screening_reads_from_a_problem_file(tmp_path):

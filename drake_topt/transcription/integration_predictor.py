@@ -1,0 +1,203 @@
+"""A prediction of the time-optimal profile by forward and backward integration, for the row screen.
+
+The row screen (:mod:`drake_topt.transcription.screening`) solves with the rows that can bind at a
+prediction of the optimum and puts back every dropped row that the solution violates, so the
+answer is the complete program's whatever the prediction; a good prediction only makes the first
+screened solve the last. For a time-optimal program (no jerk penalty, not a duration's) the
+optimum is the classical bang-bang profile of the numerical integration method (Bobrow, Dubowsky
+and Gibson 1985; Pfeiffer and Johanni 1987; the reachability passes of TOPP-RA): the largest
+s'^2 that can be reached from the start with the largest s'' and left toward the end with the
+smallest, under the maximum velocity curve. This module computes that profile on the program's
+own grid from the pointwise rows of its families at the grid points
+(``lo <= ca s'' + cb s'^2 + cc s' <= hi`` with s' = sqrt(s'^2), the rows after the pooled
+reduction, with their margins) and the bounds on b = s'^2 that the program records (speed
+limits), in one compiled pass: a median 0.06, 0.12 and 0.5 ms at N = 50, 200 and 1200 on the
+benchmark paths, against a solve of the coarse program
+(:func:`~drake_topt.transcription.screening.coarse_prediction`) that costs more than the rows it
+saves below a few hundred points.
+
+Each step is the collocation (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), with the far end's s''
+found by fixed-point sweeps from Euler's step; the maximum velocity curve is the largest b at
+which a point's s'' interval is not empty (bisection: the feasible speeds at a point are taken to
+be an interval from its lowest b). The prediction is the collocated optimum to O(ds) (the
+switching points and the rows between the grid points are the solver's), which the screen's
+margin and its shifted copies of the prediction cover; where it is poorer the screen only needs
+another solve.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["integration_prediction"]
+
+#: Bisection steps of the maximum velocity curve (relative resolution 2^-48 of the bracket).
+MVC_BISECTIONS = 48
+#: Fixed-point sweeps of each integration step's trapezoid (0: Euler steps).
+TRAPEZOID_ITERATIONS = 2
+#: Largest b = s'^2 searched where nothing bounds it (1/s^2).
+B_CAP = 1e12
+
+
+def _interval(ca, cb, cc, lo, hi, k, b):
+    """The s'' interval (a_lo, a_hi) that the rows of point ``k`` allow at s'^2 = ``b``
+    (a_lo > a_hi: none)."""
+    c = np.sqrt(max(b, 0.0))
+    a_lo, a_hi = -np.inf, np.inf
+    for i in range(ca.shape[1]):
+        x = ca[k, i]
+        r = cb[k, i] * b + cc[k, i] * c
+        lo_i, hi_i = lo[k, i] - r, hi[k, i] - r  # lo_i <= x a <= hi_i
+        if abs(x) > 1e-12 * (abs(cb[k, i]) + abs(cc[k, i])) and x != 0.0:
+            if x > 0.0:
+                a_lo = max(a_lo, lo_i / x)
+                a_hi = min(a_hi, hi_i / x)
+            else:
+                a_lo = max(a_lo, hi_i / x)
+                a_hi = min(a_hi, lo_i / x)
+        elif lo_i > 0.0 or hi_i < 0.0:
+            return np.inf, -np.inf
+    return a_lo, a_hi
+
+
+def _feasible(ca, cb, cc, lo, hi, k, b):
+    a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, b)
+    return a_lo <= a_hi
+
+
+def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_start, free_end,
+             out):
+    """The integrated profile: ``out`` (3, N) gets (a, b, c); returns False where a grid point
+    admits no motion at its lowest b (the solver then locates the infeasibility)."""
+    N = ca.shape[0]
+    mvc = np.empty(N)
+    for k in range(N):
+        lo_b = max(b_lower[k], 0.0)
+        if not _nb_feasible(ca, cb, cc, lo, hi, k, lo_b):
+            return False
+        top = b_upper[k] if np.isfinite(b_upper[k]) else B_CAP
+        if _nb_feasible(ca, cb, cc, lo, hi, k, top):
+            mvc[k] = top
+            continue
+        good, bad = lo_b, top
+        if not np.isfinite(b_upper[k]):  # bracket the curve from below first
+            bad = max(1.0, 2.0 * lo_b)
+            while bad < B_CAP and _nb_feasible(ca, cb, cc, lo, hi, k, bad):
+                good, bad = bad, 4.0 * bad
+        for _ in range(MVC_BISECTIONS):
+            mid = 0.5 * (good + bad)
+            if _nb_feasible(ca, cb, cc, lo, hi, k, mid):
+                good = mid
+            else:
+                bad = mid
+        mvc[k] = good
+    # Forward from the start with the largest s'' and backward from the end with the smallest,
+    # each step the collocation (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), with the far end's
+    # s'' taken at the step's own end (TRAPEZOID_ITERATIONS fixed-point sweeps from Euler's).
+    fwd = np.empty(N)
+    bwd = np.empty(N)
+    a_fwd = np.zeros(N)
+    a_bwd = np.zeros(N)
+    fwd[0] = mvc[0] if free_start else min(b_start, mvc[0])
+    for k in range(N - 1):
+        a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, fwd[k])
+        a = a_hi if a_lo <= a_hi and np.isfinite(a_hi) else 0.0
+        a_fwd[k] = a
+        nxt = min(max(fwd[k] + 2.0 * ds[k] * a, 0.0), mvc[k + 1])
+        for _ in range(TRAPEZOID_ITERATIONS):
+            lo1, hi1 = _nb_interval(ca, cb, cc, lo, hi, k + 1, nxt)
+            if not (lo1 <= hi1 and np.isfinite(hi1)):
+                break
+            nxt = min(max(fwd[k] + ds[k] * (a + hi1), 0.0), mvc[k + 1])
+        fwd[k + 1] = nxt
+    bwd[N - 1] = mvc[N - 1] if free_end else min(b_end, mvc[N - 1])
+    for k in range(N - 1, 0, -1):
+        a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, bwd[k])
+        a = a_lo if a_lo <= a_hi and np.isfinite(a_lo) else 0.0
+        a_bwd[k] = a
+        prv = min(max(bwd[k] - 2.0 * ds[k - 1] * a, 0.0), mvc[k - 1])
+        for _ in range(TRAPEZOID_ITERATIONS):
+            lo0, hi0 = _nb_interval(ca, cb, cc, lo, hi, k - 1, prv)
+            if not (lo0 <= hi0 and np.isfinite(lo0)):
+                break
+            prv = min(max(bwd[k] - ds[k - 1] * (a + lo0), 0.0), mvc[k - 1])
+        bwd[k - 1] = prv
+    for k in range(N):
+        out[1, k] = min(fwd[k], bwd[k])
+        out[2, k] = np.sqrt(out[1, k])
+    # s'': the largest where the forward pass is below the backward one, the smallest where the
+    # backward one is below (leaving the start and reaching the end: the passes meet the fixed
+    # boundary speed there), else (both on the maximum velocity curve) from the profile's slopes,
+    # b' = 2 s''
+    for k in range(N):
+        b = out[1, k]
+        a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, b)
+        if a_lo <= a_hi:
+            if (fwd[k] < bwd[k] or k == 0) and np.isfinite(a_hi):
+                out[0, k] = a_hi
+                continue
+            if (bwd[k] < fwd[k] or k == N - 1) and np.isfinite(a_lo):
+                out[0, k] = a_lo
+                continue
+        left = (out[1, k] - out[1, k - 1]) / ds[k - 1] if k > 0 and ds[k - 1] > 0 else np.nan
+        right = (out[1, k + 1] - out[1, k]) / ds[k] if k < N - 1 and ds[k] > 0 else np.nan
+        if np.isnan(left):
+            out[0, k] = 0.5 * right if not np.isnan(right) else 0.0
+        elif np.isnan(right):
+            out[0, k] = 0.5 * left
+        else:
+            out[0, k] = 0.25 * (left + right)
+    return True
+
+
+# The helpers the compiled pass calls: plain Python until :func:`_kernel` compiles them.
+_nb_interval, _nb_feasible = _interval, _feasible
+_KERNEL = []
+
+
+def _kernel():
+    """:func:`_profile` compiled by Numba with one signature, cached like
+    :mod:`drake_topt._rnea_kernel` (compiled once after installing, then loaded)."""
+    global _nb_interval, _nb_feasible
+    if not _KERNEL:
+        from numba import njit, types
+
+        f8, b1 = types.float64, types.boolean
+        rows = types.Array(f8, 2, "C", readonly=True)
+        vec = types.Array(f8, 1, "C", readonly=True)
+        # compiled into the pass (not loaded of their own)
+        _nb_interval, _nb_feasible = (njit(error_model="numpy")(f)
+                                      for f in (_interval, _feasible))
+        _KERNEL.append(njit(b1(rows, rows, rows, rows, rows, vec, vec, vec, f8, f8, b1, b1,
+                               f8[:, ::1]), cache=True, error_model="numpy")(_profile))
+    return _KERNEL[0]
+
+
+def integration_prediction(tp) -> np.ndarray | None:
+    """The integrated time-optimal profile on the grid of the finalized program ``tp``: stacked
+    (a, b, c) = (s'', s'^2, s') at the grid points, shape (3N,) (1/s^2, 1/s^2, 1/s), or ``None``
+    when some grid point admits no motion under its rows (the complete program then says where).
+
+    Uses the pointwise rows of ``tp.pointwise`` at the grid points and ``tp.b_lower``,
+    ``tp.b_upper``; the boundary speeds and free ends of ``tp``."""
+    members = [m for m in tp.pointwise]
+    if not members:
+        return None
+    N = tp.N
+    ca, cb, cc, lo, hi = [], [], [], [], []
+    for mem in members:
+        a_, b_, c_ = mem.grid
+        m = a_.shape[1]
+        ca.append(a_)
+        cb.append(b_)
+        cc.append(np.zeros_like(a_) if c_ is None else c_)
+        lo.append(np.asarray(mem.lo[:N * m], float).reshape(N, m))
+        hi.append(np.asarray(mem.hi[:N * m], float).reshape(N, m))
+    arrays = [np.ascontiguousarray(np.concatenate(x, axis=1), dtype=float)
+              for x in (ca, cb, cc, lo, hi)]
+    out = np.empty((3, N))
+    ok = _kernel()(*arrays, np.ascontiguousarray(tp.b_lower, float),
+                   np.ascontiguousarray(tp.b_upper, float),
+                   np.ascontiguousarray(tp.grid.ds, float), tp.s_dot_start**2, tp.s_dot_end**2,
+                   bool(tp.free_start), bool(tp.free_end), out)
+    return out.ravel() if ok else None
