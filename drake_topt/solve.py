@@ -270,7 +270,7 @@ PREDICTION_SHIFT = 1
 
 #: A profile integrated from the rows (``screening="integration"``) keeps the rows close to
 #: binding at it or at it moved by this many grid points either way (and every row next to a
-#: rest end: :func:`~drake_topt.transcription.screening.rest_end_points`): on the 19 paths of
+#: slow end: :func:`~drake_topt.transcription.screening.slow_end_points`): on the 19 paths of
 #: ``analysis/bench_planner.py`` at N = 50-4800 every screened solve was the last with 1, and 2
 #: kept more rows for no fewer solves.
 INTEGRATION_SHIFT = 1
@@ -323,7 +323,7 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
         if abc is None:  # a point admits no motion: the complete program's answer says where
             return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
         return _screened(tp, attempts, scr.screenable_bindings(tp), abc, INTEGRATION_SHIFT,
-                         None, pred_wall, scr.rest_end_points(tp, abc[tp.N:2 * tp.N]))
+                         None, pred_wall, scr.slow_end_points(abc[tp.N:2 * tp.N]))
     if screening in (False, "integration") or tp.N < SCREENING_MIN_POINTS:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     screened = scr.screenable_bindings(tp)

@@ -152,3 +152,15 @@ def test_solve_transcription_rejects_an_unknown_screen():
 
     with pytest.raises(ValueError, match="screening must be"):
         solve_transcription(None, [], screening="integrated")
+
+
+def test_the_screen_keeps_the_rows_next_to_slow_ends():
+    from drake_topt.time_law import REST_B_FRACTION
+    from drake_topt.transcription.screening import slow_end_points
+
+    assert REST_B_FRACTION == 1e-2
+    b = np.array([0.0, 1e-4, 5e-3, 0.5, 1.0, 1.0, 0.5, 0.02, 0.005, 0.0])
+    np.testing.assert_array_equal(slow_end_points(b), [1, 1, 1, 1, 0, 0, 0, 1, 1, 1])
+    # ends at full speed: only the end points themselves
+    np.testing.assert_array_equal(slow_end_points(np.array([1.0, 0.5, 0.7, 1.0])),
+                                  [1, 0, 0, 1])

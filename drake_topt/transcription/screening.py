@@ -28,7 +28,7 @@ torque, motor torque, velocity, acceleration and Cartesian speed limits; a durat
 shortest-time solve is one) from their integrated profile on grids of at least
 ``solve.PREDICTION_MIN_POINTS`` points, and the plans with a total-jerk penalty from the coarse
 predictor (True screens every plan, False none). A screen from the integrated profile keeps every
-row next to a rest end (:func:`rest_end_points`).
+row next to a slow end (:func:`slow_end_points`).
 
 * time-optimal plans, from the integrated profile (``analysis/bench_planner.py``'s 19 paths: the
   default and five random paths on each bundled arm, one random path on each of seven published
@@ -37,7 +37,7 @@ row next to a rest end (:func:`rest_end_points`).
   complete program's did, and the traversal times agree with the complete program's to 8.2e-6.
   The screened solve keeps a median 63, 58, 52, 46 and 55 % of the rows at N = 50, 100, 200,
   400 and 1200, and takes a median 0.66-0.81 of the complete solve's time; the profile costs
-  0.06-0.5 ms. Without the rows next to the rest ends, 4 of the 12 bundled-arm first solves at
+  0.06-0.5 ms. Without the rows next to the slow ends, 4 of the 12 bundled-arm first solves at
   N = 4800 failed their dense verification there (torque 0.3-0.6 % over; see the pure plans
   below).
 
@@ -210,24 +210,24 @@ def shifted(abc: np.ndarray, N: int, shift: int) -> np.ndarray:
     return abc.reshape(3, N)[:, idx].ravel()
 
 
-def rest_end_points(tp, b: np.ndarray) -> np.ndarray:
-    """The grid points next to an end at rest where b = s'^2 is below
-    :data:`~drake_topt.time_law.REST_B_FRACTION` of its largest value (and the first point
-    above it), shape (N,) bool: where the time law rebuilds b from a and the collocation
-    (:func:`~drake_topt.time_law.collocate_near_rest`), so that the solver's absolute
-    feasibility tolerance matters. A screen keeps every row there: on random paths at N = 4800
-    the time-optimal plans screened without them failed their dense verification next to the
-    rest ends in 4 of 12 first solves (torque 0.3-0.6 % over), with them in none."""
+def slow_end_points(b: np.ndarray) -> np.ndarray:
+    """The grid points from each end of the path up to where b = s'^2 first reaches
+    :data:`~drake_topt.time_law.REST_B_FRACTION` of its largest value (that point included),
+    shape (N,) bool: next to an end at rest or at a slow boundary speed, where b is so small that
+    the solver's absolute feasibility tolerance is a large part of it (and the time law rebuilds
+    b from a next to a rest end: :func:`~drake_topt.time_law.collocate_near_rest`). A screen
+    from the integrated profile keeps every row there: on random paths at N = 4800 the
+    time-optimal plans screened without them failed their dense verification next to the rest
+    ends in 4 of 12 first solves (torque 0.3-0.6 % over), and one of 300 random problems of
+    ``analysis/robustness.py`` next to a start at s' = 0.008 (0.14 %, N = 1984); with them in
+    none."""
     from drake_topt.time_law import REST_B_FRACTION
 
     N = b.size
     out = np.zeros(N, bool)
     big = np.flatnonzero(b >= REST_B_FRACTION * b.max())
-    if big.size == 0:
-        return out
-    if tp.rest_start:
+    if big.size:
         out[:big[0] + 1] = True
-    if tp.rest_end:
         out[big[-1]:] = True
     return out
 
