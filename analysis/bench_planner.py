@@ -22,8 +22,8 @@ the optimum of the same program ("nothing given up" is measured, not assumed). S
 often stops at Clarabel's "AlmostSolved" (its numerical floor); the benchmark counts those.
 
 Once per case, both plans are also made with the other row-screen choice (the default,
-``row_screening="auto"``, screens the smooth plan and not the pure one): the pure plan screened,
-the smooth plan complete. Reported: the screened and the complete whole call and solve, the
+``row_screening="auto"``, screens the pure plan from its integrated profile and the smooth plan
+from a coarse solve at N >= 400): the complete program. Reported: the screened and the complete whole call and solve, the
 screened rounds, and the traversal times and dense verifications of the two (they must agree to
 1e-5 relative, and in outcome).
 
@@ -218,8 +218,9 @@ def run_case(robot, path, N, runs, smooth_ramp="paper"):
 
     with tight_clarabel():
         tight = both()
-    # The other row-screen choice of each plan: the pure plan screened, the smooth one complete.
-    refs = both(PlanOptions(row_screening=True), PlanOptions(row_screening=False))
+    # The other row-screen choice of each plan: the complete program (both are screened by
+    # default: the pure plan from its integrated profile, the smooth one from a coarse solve).
+    refs = both(PlanOptions(row_screening=False), PlanOptions(row_screening=False))
     rec = {}
     for label, rs, ref, tref in (("pure", pure, refs[0], tight[0]),
                                  ("smooth", smooth, refs[1], tight[1])):

@@ -149,7 +149,7 @@ options:
   fallback: false             # after Clarabel failed twice (fast, careful), also try SCS
   max_rounds: 8               # most solves for families that linearize (torque rate)
   row_screening: auto         # solve with the rows that can bind, re-add violated ones (exact):
-                              # true, false or auto (the plans with a jerk penalty)
+                              # true, false or auto (time-optimal and jerk-penalty plans)
   verify_samples: 4           # dense verification samples per segment
   control_period: 0.001       # s; the verification also samples at the controller's rate
   verify_tolerance: 0.001     # relative excess over a limit that still passes

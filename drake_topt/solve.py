@@ -276,7 +276,8 @@ PREDICTION_SHIFT = 1
 INTEGRATION_SHIFT = 1
 
 
-def solve_transcription(tp, attempts, *, screening: bool | str = False, prediction=None):
+def solve_transcription(tp, attempts, *, screening: bool | str = False, prediction=None,
+                        restore: bool = True):
     """Solve a finalized :class:`~drake_topt.transcription.program.TranscriptionProgram`.
 
     With ``screening``, the inequality rows over (a, b, c) that cannot bind at a prediction of the
@@ -290,7 +291,10 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
     :data:`SCREENING_MIN_POINTS` grid points). Where the screen cannot help (its predictor fails,
     or a screened solve fails, or it needs more than :data:`SCREENING_MAX_ROUNDS` solves) the
     complete program is solved. A screened program that is infeasible proves the complete one
-    infeasible (it has fewer rows). The program's rows are the complete ones again on return.
+    infeasible (it has fewer rows). With ``restore`` the program's rows are the complete ones
+    again on return (False leaves the last screened rows in Drake's bindings, 0.3 ms less at
+    N = 100: for a caller that solves the program no more, as ``plan()``; a later screen reads
+    the complete rows from the program's record, ``tp.rows_of``).
 
     ``prediction``: stacked (a, b, c), shape (3N,), of an earlier solution of nearly the same
     program on the same grid (a repair round's previous solve): with at least
@@ -313,7 +317,7 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
             raise ValueError(f"prediction has shape {prediction.shape}, the program needs "
                              f"({3 * tp.N},): a, b, c on its grid")
         return _screened(tp, attempts, scr.screenable_bindings(tp), prediction, PREDICTION_SHIFT,
-                         None, 0.0)
+                         None, 0.0, restore=restore)
     if screening == "integration" and tp.N >= PREDICTION_MIN_POINTS:
         from drake_topt.transcription.integration_predictor import integration_prediction
 
@@ -323,7 +327,8 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
         if abc is None:  # a point admits no motion: the complete program's answer says where
             return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
         return _screened(tp, attempts, scr.screenable_bindings(tp), abc, INTEGRATION_SHIFT,
-                         None, pred_wall, scr.slow_end_points(abc[tp.N:2 * tp.N]))
+                         None, pred_wall, scr.slow_end_points(abc[tp.N:2 * tp.N]),
+                         restore=restore)
     if screening in (False, "integration") or tp.N < SCREENING_MIN_POINTS:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     screened = scr.screenable_bindings(tp)
@@ -335,14 +340,16 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
         result, stats, tried = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
         return result, dataclasses.replace(stats, predictor_iterations=pred.iterations,
                                            predictor_wall_time=pred_wall), tried
-    return _screened(tp, attempts, screened, abc, math.ceil(tp.N / idx.size), pred, pred_wall)
+    return _screened(tp, attempts, screened, abc, math.ceil(tp.N / idx.size), pred, pred_wall,
+                     restore=restore)
 
 
 def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float,
-              keep_points=None):
+              keep_points=None, *, restore: bool = True):
     """The screened solves of :func:`solve_transcription` from the prediction ``abc`` (stacked
-    a, b, c on the grid), its rows kept within ``shift`` points; ``pred``: the coarse
-    predictor's stats (``None`` for a given prediction)."""
+    a, b, c on the grid), its rows kept within ``shift`` points and at ``keep_points``;
+    ``pred``: the coarse predictor's stats (``None`` for a given prediction); ``restore``: put
+    the complete rows back on return (always when an exception leaves)."""
     from drake_topt.transcription import screening as scr
 
     complete_rows = _num_rows(tp.prog)
@@ -366,7 +373,11 @@ def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float,
                                                          num_cones=tp.num_cones)
                 tried += att
                 break
-    finally:
+    except BaseException:
+        for rows in screened:
+            rows.restore()
+        raise
+    if restore and not complete:
         for rows in screened:
             rows.restore()
     fine = tried if not complete else tried[-len(att):]

@@ -218,7 +218,7 @@ def solve(problem: Problem, data: PathData, tp, *, prediction: np.ndarray | None
     result, stats, tried = solve_transcription(
         tp, attempts_for(opts.solver, fallback=opts.fallback),
         screening=opts.screens(jerk_penalty=jerk, time_optimal=time_optimal),
-        prediction=prediction)
+        prediction=prediction, restore=False)  # tp is not solved again
     if stats.outcome is SolveStatus.INFEASIBLE:
         raise locate_infeasibility(problem, data, stats)
     if not stats.outcome.usable:

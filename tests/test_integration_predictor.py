@@ -119,10 +119,10 @@ def test_only_time_optimal_plans_of_integrable_families_are_screened_from_the_pr
     screens = []
     solve = stages.solve_transcription
 
-    def spy(tp, attempts, *, screening=False, prediction=None):
+    def spy(tp, attempts, *, screening=False, prediction=None, **kw):
         if prediction is None:  # a first solve (a repair's is screened by its previous one)
             screens.append(screening)
-        return solve(tp, attempts, screening=screening, prediction=prediction)
+        return solve(tp, attempts, screening=screening, prediction=prediction, **kw)
 
     monkeypatch.setattr(stages, "solve_transcription", spy)
     pure = plan(m16ib, m16ib_path, num_points=200)
@@ -164,3 +164,40 @@ def test_the_screen_keeps_the_rows_next_to_slow_ends():
     # ends at full speed: only the end points themselves
     np.testing.assert_array_equal(slow_end_points(np.array([1.0, 0.5, 0.7, 1.0])),
                                   [1, 0, 0, 1])
+
+
+def test_the_recorded_rows_are_drakes_and_the_screen_restores_them_when_asked(m16ib, m16ib_path):
+    # The screen reads each binding's rows from the program's record (tp.rows_of) instead of
+    # Drake's copy: they must be the same rows; restore=True puts the complete rows back.
+    from drake_topt import stages
+    from drake_topt.solve import attempts_for, solve_transcription
+
+    seen = {}
+    solve = stages.solve_transcription
+
+    def spy(tp, attempts, **kw):
+        seen["tp"] = tp
+        return solve(tp, attempts, **{**kw, "restore": True})
+
+    stages.solve_transcription = spy
+    try:
+        plan(m16ib, m16ib_path, num_points=150)
+    finally:
+        stages.solve_transcription = solve
+    tp = seen["tp"]
+    complete = []
+    for binding in tp.linear_bindings:
+        ev = binding.evaluator()
+        A, lo, hi = tp.rows_of(binding)
+        assert (abs(A - ev.get_sparse_A()) > 0).nnz == 0
+        np.testing.assert_array_equal(lo, ev.lower_bound())
+        np.testing.assert_array_equal(hi, ev.upper_bound())
+        complete.append(ev.num_constraints())
+    # restore=False leaves the screened (fewer) rows, restore=True the complete ones
+    attempts = attempts_for("clarabel", fallback=False)
+    solve_transcription(tp, attempts, screening="integration", restore=False)
+    assert sum(b.evaluator().num_constraints() for b in tp.linear_bindings) < sum(complete)
+    for binding in tp.linear_bindings:
+        binding.evaluator().UpdateCoefficients(*tp.rows_of(binding))
+    solve_transcription(tp, attempts, screening="integration", restore=True)
+    assert [b.evaluator().num_constraints() for b in tp.linear_bindings] == complete

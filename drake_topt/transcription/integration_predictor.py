@@ -176,7 +176,8 @@ def _kernel():
 def integration_prediction(tp) -> np.ndarray | None:
     """The integrated time-optimal profile on the grid of the finalized program ``tp``: stacked
     (a, b, c) = (s'', s'^2, s') at the grid points, shape (3N,) (1/s^2, 1/s^2, 1/s), or ``None``
-    when some grid point admits no motion under its rows (the complete program then says where).
+    when some grid point admits no motion under its rows (the complete program then says where)
+    or the profile is not finite.
 
     Uses the pointwise rows of ``tp.pointwise`` at the grid points and ``tp.b_lower``,
     ``tp.b_upper``; the boundary speeds and free ends of ``tp``."""
@@ -200,4 +201,4 @@ def integration_prediction(tp) -> np.ndarray | None:
                    np.ascontiguousarray(tp.b_upper, float),
                    np.ascontiguousarray(tp.grid.ds, float), tp.s_dot_start**2, tp.s_dot_end**2,
                    bool(tp.free_start), bool(tp.free_end), out)
-    return out.ravel() if ok else None
+    return out.ravel() if ok and np.all(np.isfinite(out)) else None

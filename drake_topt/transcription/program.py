@@ -99,6 +99,7 @@ class TranscriptionProgram:
         self._pointwise = []  # PointwiseRows of the families, reduced together in finalize()
         self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
         self.linear_bindings = []  # bindings of add_linear, over a prefix of x (in order)
+        self._rows = {}  # id(binding) -> its complete rows (A, lo, hi) (record_rows)
         self.time_slacks = None  # the block of add_time_slacks, once added
         # Column of the load fraction alpha of a torque-reserve plan (DurationObjective): the
         # torque families then bound alpha tau_lower <= tau <= alpha tau_upper; None: no alpha.
@@ -221,10 +222,24 @@ class TranscriptionProgram:
         """Add ``lb <= A x <= ub`` (``A`` sparse over the first columns of x, any number of them;
         the binding's variables are the prefix of x that its nonzero columns need)."""
         A = self.prefix(A)
-        binding = self.prog.AddLinearConstraint(A, np.asarray(lb, float), np.asarray(ub, float),
-                                                self.x[:A.shape[1]])
+        lb, ub = np.asarray(lb, float), np.asarray(ub, float)
+        binding = self.prog.AddLinearConstraint(A, lb, ub, self.x[:A.shape[1]])
         self.linear_bindings.append(binding)
+        self.record_rows(binding, A, lb, ub)
         return binding
+
+    def record_rows(self, binding, A: sp.spmatrix, lb, ub) -> None:
+        """Remember the rows ``lb <= A x <= ub`` (``A`` over the binding's variables, a prefix of
+        x) that a binding of :attr:`linear_bindings` was given by the program's builders (its
+        complete rows: the row screen's selections are not recorded), so that :meth:`rows_of`
+        reads them without asking Drake for a copy."""
+        self._rows[id(binding)] = (A, np.broadcast_to(np.asarray(lb, float), A.shape[:1]),
+                                   np.broadcast_to(np.asarray(ub, float), A.shape[:1]))
+
+    def rows_of(self, binding):
+        """``(A, lo, hi)`` of a binding of :attr:`linear_bindings` as last recorded
+        (:meth:`record_rows`), or ``None``."""
+        return self._rows.get(id(binding))
 
     def add_linear_equality(self, A: sp.spmatrix, beq):
         A = self.prefix(A)

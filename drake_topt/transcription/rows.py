@@ -458,6 +458,7 @@ def reduce_pointwise(tp, members) -> None:
         else:
             A = sp.csc_matrix(sp.csr_matrix(mem.A)[keep])
         mem.binding.evaluator().UpdateCoefficients(A, mem.lo[keep], mem.hi[keep])
+        tp.record_rows(mem.binding, A, mem.lo[keep], mem.hi[keep])
         if mem.done is not None:
             mem.done(int(keep.sum()))
 

@@ -127,17 +127,22 @@ class ScreenedRows:
 def screenable_bindings(tp) -> list:
     """The bindings of ``tp.add_linear`` whose rows involve a, b, c only (others, such as rows
     with the jerk or torque-rate slacks, are never screened). Such a binding's variables are the
-    first columns of the stacked x, in order (a prefix of it), so its columns are the program's."""
+    first columns of the stacked x, in order (a prefix of it), so its columns are the program's.
+    The rows are those the program recorded (``tp.rows_of``), else Drake's copy of them."""
     N = tp.N
     out = []
     for binding in tp.linear_bindings:
-        ev = binding.evaluator()
-        if ev.num_constraints() == 0:
+        known = tp.rows_of(binding) if hasattr(tp, "rows_of") else None
+        if known is None:  # rows given to Drake elsewhere: its copy
+            ev = binding.evaluator()
+            known = (ev.get_sparse_A(), ev.lower_bound(), ev.upper_bound())
+        A, lo, hi = known
+        if A.shape[0] == 0:
             continue
-        A = sp.csr_matrix(ev.get_sparse_A())
+        A = sp.csr_matrix(A)
         if A.indices.size and A.indices.max() >= 3 * N:
             continue
-        lo, hi = np.asarray(ev.lower_bound(), float), np.asarray(ev.upper_bound(), float)
+        lo, hi = np.array(lo, float), np.array(hi, float)
         abc = sp.csr_matrix((A.data, A.indices, A.indptr), shape=(A.shape[0], 3 * N))
         out.append(ScreenedRows(binding, abc, lo, hi, np.ones(lo.size, dtype=bool), A))
     return out
