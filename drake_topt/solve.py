@@ -63,6 +63,9 @@ class SolverStats:
             screened).
         predictor_iterations, predictor_wall_time: the screen's prediction: the coarse
             predictor's solve (its iterations, s), or the integrated profile (0 iterations).
+        predictor: what predicted the screened rows: ``"integration"`` (the integrated
+            time-optimal profile), ``"coarse"`` (a solve on a coarse grid), ``"previous"`` (a
+            repair round's previous solution), or ``None`` (the program was not screened).
     """
 
     solver: str
@@ -80,6 +83,7 @@ class SolverStats:
     complete_rows: int = 0
     predictor_iterations: int = 0
     predictor_wall_time: float = 0.0
+    predictor: str | None = None
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -317,7 +321,7 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
             raise ValueError(f"prediction has shape {prediction.shape}, the program needs "
                              f"({3 * tp.N},): a, b, c on its grid")
         return _screened(tp, attempts, scr.screenable_bindings(tp), prediction, PREDICTION_SHIFT,
-                         None, 0.0, restore=restore)
+                         None, 0.0, restore=restore, predictor="previous")
     if screening == "integration" and tp.N >= PREDICTION_MIN_POINTS:
         from drake_topt.transcription.integration_predictor import integration_prediction
 
@@ -328,7 +332,7 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
             return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
         return _screened(tp, attempts, scr.screenable_bindings(tp), abc, INTEGRATION_SHIFT,
                          None, pred_wall, scr.slow_end_points(abc[tp.N:2 * tp.N]),
-                         restore=restore)
+                         restore=restore, predictor="integration")
     if screening in (False, "integration") or tp.N < SCREENING_MIN_POINTS:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     screened = scr.screenable_bindings(tp)
@@ -341,15 +345,16 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
         return result, dataclasses.replace(stats, predictor_iterations=pred.iterations,
                                            predictor_wall_time=pred_wall), tried
     return _screened(tp, attempts, screened, abc, math.ceil(tp.N / idx.size), pred, pred_wall,
-                     restore=restore)
+                     restore=restore, predictor="coarse")
 
 
 def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float,
-              keep_points=None, *, restore: bool = True):
+              keep_points=None, *, restore: bool = True, predictor: str | None = None):
     """The screened solves of :func:`solve_transcription` from the prediction ``abc`` (stacked
     a, b, c on the grid), its rows kept within ``shift`` points and at ``keep_points``;
     ``pred``: the coarse predictor's stats (``None`` for a given prediction); ``restore``: put
-    the complete rows back on return (always when an exception leaves)."""
+    the complete rows back on return (always when an exception leaves); ``predictor``: its name
+    for the stats (:attr:`SolverStats.predictor`)."""
     from drake_topt.transcription import screening as scr
 
     complete_rows = _num_rows(tp.prog)
@@ -386,5 +391,5 @@ def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float,
         solve_time=sum(t.solve_time for t in fine), wall_time=sum(t.wall_time for t in fine),
         screening_rounds=0 if complete else rounds, complete_rows=complete_rows,
         predictor_iterations=0 if pred is None else pred.iterations,
-        predictor_wall_time=pred_wall)
+        predictor_wall_time=pred_wall, predictor=predictor)
     return result, stats, tried

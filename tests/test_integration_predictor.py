@@ -128,6 +128,8 @@ def test_only_time_optimal_plans_of_integrable_families_are_screened_from_the_pr
     pure = plan(m16ib, m16ib_path, num_points=200)
     assert screens == ["integration"]
     assert pure.solver.screening_rounds == 1 and pure.solver.predictor_iterations == 0
+    assert pure.solver.predictor == "integration"
+    assert pure.solver.as_dict()["predictor"] == "integration"
     # a torque-rate limit's rows are linearized around the previous solve (not integrable):
     # "auto" leaves the plan unscreened, True screens it from a coarse solve
     screens.clear()

@@ -79,6 +79,7 @@ def test_automatic_screen_screens_the_smooth_and_the_time_optimal_plans(m16ib, m
                     **PAPER_SMOOTH)
     assert smooth.solver.screening_rounds >= 1
     assert smooth.solver.predictor_iterations > 0  # the coarse program's solve
+    assert smooth.solver.predictor == "coarse" and complete.solver.predictor is None
     assert smooth.solver.num_constraint_rows < complete.solver.num_constraint_rows
     assert complete.solver.screening_rounds == 0
     assert smooth.traversal_time == pytest.approx(complete.traversal_time, rel=1e-5)
@@ -88,6 +89,7 @@ def test_automatic_screen_screens_the_smooth_and_the_time_optimal_plans(m16ib, m
                          options=PlanOptions(row_screening=False))
     assert pure.solver.screening_rounds == 1
     assert pure.solver.predictor_iterations == 0 and pure.solver.predictor_wall_time > 0.0
+    assert pure.solver.predictor == "integration" and pure_complete.solver.predictor is None
     assert pure.solver.num_constraint_rows < 0.6 * pure.solver.complete_rows
     assert pure.solver.complete_rows == pure_complete.solver.num_constraint_rows
     assert pure_complete.solver.screening_rounds == 0
