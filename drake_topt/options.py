@@ -184,7 +184,7 @@ class PlanOptions:
                 changes[name] = bool(changes[name])
         return dataclasses.replace(self, **changes)
 
-    def screens(self, *, jerk_penalty: bool, time_optimal: bool = False):
+    def screens(self, *, jerk_penalty: bool, time_optimal: bool = False) -> bool | str:
         """How a plan is row-screened (:func:`~drake_topt.solve.solve_transcription`):
         ``"integration"`` (from the integrated time-optimal profile) for a ``time_optimal`` plan
         (no duration, no jerk penalty, every family ``integrable``), else ``"coarse"`` (from a

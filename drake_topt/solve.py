@@ -297,8 +297,9 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
     complete program is solved. A screened program that is infeasible proves the complete one
     infeasible (it has fewer rows). With ``restore`` the program's rows are the complete ones
     again on return (False leaves the last screened rows in Drake's bindings, 0.3 ms less at
-    N = 100: for a caller that solves the program no more, as ``plan()``; a later screen reads
-    the complete rows from the program's record, ``tp.rows_of``).
+    N = 100: for a caller that solves the program no more, as ``plan()``; a later
+    ``solve_transcription`` of the program puts the complete rows back first, from the
+    program's record of them, ``tp.rows_of``).
 
     ``prediction``: stacked (a, b, c), shape (3N,), of an earlier solution of nearly the same
     program on the same grid (a repair round's previous solve): with at least
@@ -311,6 +312,11 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
     if screening not in (False, True, "coarse", "integration"):
         raise ValueError(f"screening must be False, True, 'coarse' or 'integration', got "
                          f"{screening!r}")
+    left = getattr(tp, "screened_rows", None)
+    if left:  # an earlier solve left its screened rows (restore=False): the complete ones again
+        for rows in left:
+            rows.restore()
+        tp.screened_rows = None
     if not attempts:
         return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
     from drake_topt.transcription import screening as scr
@@ -328,8 +334,9 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
         t0 = time.perf_counter()
         abc = integration_prediction(tp)
         pred_wall = time.perf_counter() - t0
-        if abc is None:  # a point admits no motion: the complete program's answer says where
-            return solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
+        if abc is None:  # e.g. a point admits no motion: the complete program says where
+            result, stats, tried = solve_with_attempts(tp.prog, attempts, num_cones=tp.num_cones)
+            return result, dataclasses.replace(stats, predictor_wall_time=pred_wall), tried
         return _screened(tp, attempts, scr.screenable_bindings(tp), abc, INTEGRATION_SHIFT,
                          None, pred_wall, scr.slow_end_points(abc[tp.N:2 * tp.N]),
                          restore=restore, predictor="integration")
@@ -382,14 +389,17 @@ def _screened(tp, attempts, screened, abc, shift: int, pred, pred_wall: float,
         for rows in screened:
             rows.restore()
         raise
-    if restore and not complete:
-        for rows in screened:
-            rows.restore()
+    if not complete:
+        if restore:
+            for rows in screened:
+                rows.restore()
+        else:  # the next solve_transcription of tp restores them first
+            tp.screened_rows = screened
     fine = tried if not complete else tried[-len(att):]
     stats = dataclasses.replace(
         stats, iterations=sum(t.iterations for t in fine),
         solve_time=sum(t.solve_time for t in fine), wall_time=sum(t.wall_time for t in fine),
         screening_rounds=0 if complete else rounds, complete_rows=complete_rows,
         predictor_iterations=0 if pred is None else pred.iterations,
-        predictor_wall_time=pred_wall, predictor=predictor)
+        predictor_wall_time=pred_wall, predictor=None if complete else predictor)
     return result, stats, tried

@@ -182,6 +182,8 @@ def test_a_repair_round_keeps_the_rows_of_the_previous_solve_and_finds_the_same_
     st = screened.solver
     assert st.screening_rounds >= 1 and st.num_constraint_rows < 0.7 * st.complete_rows
     assert st.predictor == "previous"  # the last solve: the repair's, from the first solve
+    # no screen from a prediction at all (the repair's previous solution, the integrated
+    # profile): the complete program in every solve
     monkeypatch.setattr(solve, "PREDICTION_MIN_POINTS", 10**9)
     complete = plan(m16ib, path, num_points=400, inner_rows=2)
     assert complete.solver.screening_rounds == 0

@@ -65,6 +65,51 @@ def test_boundary_speeds_start_and_end_the_passes():
                                rtol=1e-12)
 
 
+def test_a_free_start_and_a_zero_length_segment():
+    # A free start (h' = 0 there: its s' bounded only by b <= V^2) that must brake at once:
+    # b = min(V^2, 2 A (1 - s)) from the start on; s'' = -A at the start (the backward pass).
+    A, V2, N = 1.0, 0.5, 101
+    s = np.linspace(0.0, 1.0, N)
+    b_upper = np.full(N, V2)
+    b_upper[-1] = 0.0
+    tp = _program(s, _bounded_acceleration(N, A), b_upper=b_upper)
+    tp.free_start = True
+    a, b, _ = integration_prediction(tp).reshape(3, N)
+    np.testing.assert_allclose(b, np.minimum(V2, 2 * A * (1 - s)), rtol=1e-12, atol=1e-15)
+    assert a[0] == 0.0 and a[-1] == -A  # on the bound at the start (s'' from the slopes)
+    tp = _program(s, _bounded_acceleration(N, A), b_upper=np.full(N, 10.0))
+    tp.free_start, tp.b_upper[-1] = True, 0.0
+    a, b, _ = integration_prediction(tp).reshape(3, N)
+    assert b[0] == pytest.approx(2 * A) and a[0] == -A  # braking from the start: the smallest
+    # two grid points at one s (a break of a C1 path): the same b on both, no step between them
+    s2 = np.sort(np.append(s, s[40]))
+    tp = _program(s2, _bounded_acceleration(N + 1, A))
+    tp.b_upper = np.full(N + 1, np.inf)
+    tp.b_upper[[0, -1]] = 0.0
+    b = integration_prediction(tp).reshape(3, N + 1)[1]
+    np.testing.assert_allclose(b, np.minimum(2 * A * s2, 2 * A * (1 - s2)), rtol=1e-12,
+                               atol=1e-15)
+
+
+def test_the_maximum_velocity_curve_is_the_end_of_the_first_feasible_interval():
+    # a <= 2 - 3 s' and a >= 1 - s'^2 leave an s'' only where -c^2 + 3 c - 1 <= 0, c = s':
+    # c <= (3 - sqrt 5) / 2 or c >= (3 + sqrt 5) / 2, two intervals of b. The curve is the end
+    # of the first one, with or without a bound on b above the second.
+    from drake_topt.transcription import integration_predictor as ip
+
+    one = np.ones((1, 2))
+    ca, cb, cc = one.copy(), np.array([[0.0, 1.0]]), np.array([[3.0, 0.0]])
+    lo, hi = np.array([[-np.inf, 1.0]]), np.array([[2.0, np.inf]])
+    first = ((3 - np.sqrt(5)) / 2) ** 2
+    for top in (np.inf, 100.0, 7.0):
+        mvc = np.empty(1)
+        assert ip._curve(ca, cb, cc, lo, hi, np.zeros(1), np.array([top]), mvc)
+        assert mvc[0] == pytest.approx(first, rel=1e-9)
+    mvc = np.empty(1)
+    assert ip._curve(ca, cb, cc, lo, hi, np.zeros(1), np.array([0.1]), mvc)
+    assert mvc[0] == 0.1  # below the first interval's end: the bound itself
+
+
 def test_a_point_without_motion_gives_no_prediction():
     # 0 a >= 1 at one point: no s'' at any speed
     N = 21
@@ -168,11 +213,58 @@ def test_the_screen_keeps_the_rows_next_to_slow_ends():
                                   [1, 0, 0, 1])
 
 
-def test_the_recorded_rows_are_drakes_and_the_screen_restores_them_when_asked(m16ib, m16ib_path):
+def test_the_recorded_rows_are_drakes_and_the_screen_restores_them(m16ib, m16ib_path):
     # The screen reads each binding's rows from the program's record (tp.rows_of) instead of
-    # Drake's copy: they must be the same rows; restore=True puts the complete rows back.
+    # Drake's copy: they must be the rows Drake holds before the solve. A program that a solve
+    # left screened (restore=False, as plan() does) gets its complete rows back before the next
+    # solve, whatever that solve's screening.
     from drake_topt import stages
     from drake_topt.solve import attempts_for, solve_transcription
+
+    seen = {}
+    solve = stages.solve_transcription
+
+    def spy(tp, attempts, **kw):
+        seen["tp"] = tp
+        seen["drake"] = [(b.evaluator().get_sparse_A().copy(), b.evaluator().lower_bound().copy(),
+                          b.evaluator().upper_bound().copy()) for b in tp.linear_bindings]
+        return solve(tp, attempts, **kw)
+
+    stages.solve_transcription = spy
+    try:
+        result = plan(m16ib, m16ib_path, num_points=150)
+    finally:
+        stages.solve_transcription = solve
+    assert result.solver.predictor == "integration"
+    tp = seen["tp"]
+    for binding, (A0, lo0, hi0) in zip(tp.linear_bindings, seen["drake"]):
+        A, lo, hi = tp.rows_of(binding)
+        assert A.shape == A0.shape and (abs(A - A0) > 0).nnz == 0
+        np.testing.assert_array_equal(lo, lo0)
+        np.testing.assert_array_equal(hi, hi0)
+    complete = [A0.shape[0] for A0, _, _ in seen["drake"]]
+    # plan() left the screened rows in the program
+    assert sum(b.evaluator().num_constraints() for b in tp.linear_bindings) < sum(complete)
+    assert tp.screened_rows
+    attempts = attempts_for("clarabel", fallback=False)
+    out, stats, _ = solve_transcription(tp, attempts, screening=False)
+    assert [b.evaluator().num_constraints() for b in tp.linear_bindings] == complete
+    assert stats.complete_rows == stats.num_constraint_rows and stats.predictor is None
+    x = tp.solution(out)[:3 * tp.N]
+    for binding in tp.linear_bindings:
+        A, lo, hi = tp.rows_of(binding)
+        if A.shape[1] <= 3 * tp.N:
+            y = A @ x[:A.shape[1]]
+            assert np.all(y >= lo - 1e-6 * (1 + np.abs(lo))) and np.all(y <= hi + 1e-6 * (1 + np.abs(hi)))
+    # restore=True leaves the complete rows, restore=False the screened ones
+    solve_transcription(tp, attempts, screening="integration", restore=True)
+    assert [b.evaluator().num_constraints() for b in tp.linear_bindings] == complete
+    assert not tp.screened_rows
+
+
+def test_select_rows_keeps_every_row_over_the_points_it_is_told(m16ib, m16ib_path):
+    from drake_topt import stages
+    from drake_topt.transcription import screening as scr
 
     seen = {}
     solve = stages.solve_transcription
@@ -183,23 +275,22 @@ def test_the_recorded_rows_are_drakes_and_the_screen_restores_them_when_asked(m1
 
     stages.solve_transcription = spy
     try:
-        plan(m16ib, m16ib_path, num_points=150)
+        plan(m16ib, m16ib_path, num_points=120)
     finally:
         stages.solve_transcription = solve
     tp = seen["tp"]
-    complete = []
-    for binding in tp.linear_bindings:
-        ev = binding.evaluator()
-        A, lo, hi = tp.rows_of(binding)
-        assert (abs(A - ev.get_sparse_A()) > 0).nnz == 0
-        np.testing.assert_array_equal(lo, ev.lower_bound())
-        np.testing.assert_array_equal(hi, ev.upper_bound())
-        complete.append(ev.num_constraints())
-    # restore=False leaves the screened (fewer) rows, restore=True the complete ones
-    attempts = attempts_for("clarabel", fallback=False)
-    solve_transcription(tp, attempts, screening="integration", restore=False)
-    assert sum(b.evaluator().num_constraints() for b in tp.linear_bindings) < sum(complete)
-    for binding in tp.linear_bindings:
-        binding.evaluator().UpdateCoefficients(*tp.rows_of(binding))
-    solve_transcription(tp, attempts, screening="integration", restore=True)
-    assert [b.evaluator().num_constraints() for b in tp.linear_bindings] == complete
+    N = tp.N
+    rows = scr.screenable_bindings(tp)
+    rest = np.zeros(3 * N)  # a prediction at rest: the speed rows are far from binding
+    keep = np.zeros(N, bool)
+    keep[:5] = keep[-3:] = True
+    scr.select_rows(rows, rest, N, 0, keep)
+    added = 0
+    for r in rows:
+        touches = np.array([np.any(keep[r.A.indices[r.A.indptr[i]:r.A.indptr[i + 1]] % N])
+                            for i in range(r.A.shape[0])])
+        by_slack = (r.slack(rest) < scr.PREDICTION_MARGIN) | (r.lo == r.hi)
+        np.testing.assert_array_equal(r.keep, by_slack | touches)
+        added += int(np.sum(touches & ~by_slack))
+        r.restore()
+    assert added > 0  # the points' rows that the slack alone would drop

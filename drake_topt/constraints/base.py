@@ -462,11 +462,13 @@ class ConstraintFamily:
     #: screens: ``PlanOptions.screens(jerk_penalty=...)``).
     adds_jerk_cost: bool = False
 
-    #: Whether every row of the family is a pointwise bound on (s'', s'^2, s') registered for the
-    #: pooled reduction (``tp.add_pointwise_rows``) or a speed bound on s'^2 recorded with
-    #: ``tp.limit_b``, so that the time-optimal profile integrated from the program's rows
-    #: (:mod:`drake_topt.transcription.integration_predictor`) heeds the family: a time-optimal
-    #: plan whose families all are is row-screened from that profile.
+    #: Whether every row of the family in a first solve is a pointwise bound on (s'', s'^2, s')
+    #: registered for the pooled reduction (``tp.add_pointwise_rows``) or a speed bound on s'^2
+    #: recorded with ``tp.limit_b``, so that the time-optimal profile integrated from the
+    #: program's rows (:mod:`drake_topt.transcription.integration_predictor`) heeds the family: a
+    #: time-optimal plan whose families all are is row-screened from that profile. (Rows a
+    #: repair round adds, such as the torque's tangent rows, are screened from the previous
+    #: solution.) A wrong True costs screened solves, never the optimum: the screen is exact.
     integrable: bool = False
 
     #: The per-joint acceleration (rad/s^2, shape (n,)) that normalizes the total acceleration

@@ -17,9 +17,9 @@ benchmark paths, against a solve of the coarse program
 saves below a few hundred points.
 
 Each step is the collocation (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), with the far end's s''
-found by fixed-point sweeps from Euler's step; the maximum velocity curve is the largest b at
-which a point's s'' interval is not empty (bisection: the feasible speeds at a point are taken to
-be an interval from its lowest b). The prediction is the collocated optimum to O(ds) (the
+found by fixed-point sweeps from Euler's step; the maximum velocity curve is the end of the first
+interval of b, from a point's lowest b up, at which its s'' interval is not empty (a scan, then
+bisection: with viscous friction the feasible speeds at a point need not be one interval). The prediction is the collocated optimum to O(ds) (the
 switching points and the rows between the grid points are the solver's), which the screen's
 margin and its shifted copies of the prediction cover; where it is poorer the screen only needs
 another solve.
@@ -31,8 +31,10 @@ import numpy as np
 
 __all__ = ["integration_prediction"]
 
-#: Bisection steps of the maximum velocity curve (relative resolution 2^-48 of the bracket).
+#: Bisection steps of the maximum velocity curve (relative resolution 2^-48 of the bracket) ...
 MVC_BISECTIONS = 48
+#: ... after a scan of this many steps up to a finite bound on b.
+MVC_SCAN = 16
 #: Fixed-point sweeps of each integration step's trapezoid (0: Euler steps).
 TRAPEZOID_ITERATIONS = 2
 #: Largest b = s'^2 searched where nothing bounds it (1/s^2).
@@ -65,25 +67,42 @@ def _feasible(ca, cb, cc, lo, hi, k, b):
     return a_lo <= a_hi
 
 
-def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_start, free_end,
-             out):
-    """The integrated profile: ``out`` (3, N) gets (a, b, c); returns False where a grid point
-    admits no motion at its lowest b (the solver then locates the infeasibility)."""
+def _curve(ca, cb, cc, lo, hi, b_lower, b_upper, mvc):
+    """The maximum velocity curve: ``mvc`` (N,) gets, at each point, the end of the first
+    interval of b (from the point's lowest b up, at most its upper bound or :data:`B_CAP`) at
+    which its s'' interval is not empty; returns False where the lowest b admits none."""
     N = ca.shape[0]
-    mvc = np.empty(N)
     for k in range(N):
         lo_b = max(b_lower[k], 0.0)
         if not _nb_feasible(ca, cb, cc, lo, hi, k, lo_b):
             return False
         top = b_upper[k] if np.isfinite(b_upper[k]) else B_CAP
-        if _nb_feasible(ca, cb, cc, lo, hi, k, top):
-            mvc[k] = top
+        # Bracket the curve from below (the feasible b need not be one interval: with viscous
+        # friction two rows can leave [0, r1] and [r2, inf)): MVC_SCAN steps up to a finite
+        # bound, else by factors of 4 up to B_CAP; the first infeasible step ends the bracket.
+        good, bad = lo_b, -1.0
+        if np.isfinite(b_upper[k]):
+            for j in range(1, MVC_SCAN + 1):
+                x = lo_b + (top - lo_b) * j / MVC_SCAN
+                if not _nb_feasible(ca, cb, cc, lo, hi, k, x):
+                    bad = x
+                    break
+                good = x
+        else:
+            x = max(1.0, 2.0 * lo_b)
+            while x < B_CAP:
+                if not _nb_feasible(ca, cb, cc, lo, hi, k, x):
+                    bad = x
+                    break
+                good, x = x, 4.0 * x
+            if bad < 0.0:
+                if _nb_feasible(ca, cb, cc, lo, hi, k, B_CAP):
+                    good = B_CAP
+                else:
+                    bad = B_CAP
+        if bad < 0.0:  # feasible up to the bound
+            mvc[k] = good
             continue
-        good, bad = lo_b, top
-        if not np.isfinite(b_upper[k]):  # bracket the curve from below first
-            bad = max(1.0, 2.0 * lo_b)
-            while bad < B_CAP and _nb_feasible(ca, cb, cc, lo, hi, k, bad):
-                good, bad = bad, 4.0 * bad
         for _ in range(MVC_BISECTIONS):
             mid = 0.5 * (good + bad)
             if _nb_feasible(ca, cb, cc, lo, hi, k, mid):
@@ -91,6 +110,17 @@ def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_star
             else:
                 bad = mid
         mvc[k] = good
+    return True
+
+
+def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_start, free_end,
+             out):
+    """The integrated profile: ``out`` (3, N) gets (a, b, c); returns False where a grid point
+    admits no motion at its lowest b (the solver then locates the infeasibility)."""
+    N = ca.shape[0]
+    mvc = np.empty(N)
+    if not _nb_curve(ca, cb, cc, lo, hi, b_lower, b_upper, mvc):
+        return False
     # Forward from the start with the largest s'' and backward from the end with the smallest,
     # each step the collocation (8), b_{k+1} - b_k = ds_k (a_k + a_{k+1}), with the far end's
     # s'' taken at the step's own end (TRAPEZOID_ITERATIONS fixed-point sweeps from Euler's).
@@ -126,17 +156,21 @@ def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_star
         out[1, k] = min(fwd[k], bwd[k])
         out[2, k] = np.sqrt(out[1, k])
     # s'': the largest where the forward pass is below the backward one, the smallest where the
-    # backward one is below (leaving the start and reaching the end: the passes meet the fixed
-    # boundary speed there), else (both on the maximum velocity curve) from the profile's slopes,
+    # backward one is below, else (both on the maximum velocity curve) from the profile's slopes,
     # b' = 2 s''
     for k in range(N):
         b = out[1, k]
         a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, b)
         if a_lo <= a_hi:
-            if (fwd[k] < bwd[k] or k == 0) and np.isfinite(a_hi):
+            # at a tie, an end point takes the pass that governs its neighbour (leaving or
+            # reaching a boundary speed below the curve)
+            up = fwd[k] < bwd[k] or (k == 0 and N > 1 and fwd[k] == bwd[k] and fwd[1] < bwd[1])
+            down = bwd[k] < fwd[k] or (k == N - 1 and N > 1 and fwd[k] == bwd[k]
+                                       and bwd[N - 2] < fwd[N - 2])
+            if up and np.isfinite(a_hi):
                 out[0, k] = a_hi
                 continue
-            if (bwd[k] < fwd[k] or k == N - 1) and np.isfinite(a_lo):
+            if down and np.isfinite(a_lo):
                 out[0, k] = a_lo
                 continue
         left = (out[1, k] - out[1, k - 1]) / ds[k - 1] if k > 0 and ds[k - 1] > 0 else np.nan
@@ -151,14 +185,14 @@ def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_star
 
 
 # The helpers the compiled pass calls: plain Python until :func:`_kernel` compiles them.
-_nb_interval, _nb_feasible = _interval, _feasible
+_nb_interval, _nb_feasible, _nb_curve = _interval, _feasible, _curve
 _KERNEL = []
 
 
 def _kernel():
     """:func:`_profile` compiled by Numba with one signature, cached like
     :mod:`drake_topt._rnea_kernel` (compiled once after installing, then loaded)."""
-    global _nb_interval, _nb_feasible
+    global _nb_interval, _nb_feasible, _nb_curve
     if not _KERNEL:
         from numba import njit, types
 
@@ -166,8 +200,8 @@ def _kernel():
         rows = types.Array(f8, 2, "C", readonly=True)
         vec = types.Array(f8, 1, "C", readonly=True)
         # compiled into the pass (not loaded of their own)
-        _nb_interval, _nb_feasible = (njit(error_model="numpy")(f)
-                                      for f in (_interval, _feasible))
+        _nb_interval, _nb_feasible, _nb_curve = (njit(error_model="numpy")(f)
+                                                 for f in (_interval, _feasible, _curve))
         _KERNEL.append(njit(b1(rows, rows, rows, rows, rows, vec, vec, vec, f8, f8, b1, b1,
                                f8[:, ::1]), cache=True, error_model="numpy")(_profile))
     return _KERNEL[0]
@@ -176,8 +210,8 @@ def _kernel():
 def integration_prediction(tp) -> np.ndarray | None:
     """The integrated time-optimal profile on the grid of the finalized program ``tp``: stacked
     (a, b, c) = (s'', s'^2, s') at the grid points, shape (3N,) (1/s^2, 1/s^2, 1/s), or ``None``
-    when some grid point admits no motion under its rows (the complete program then says where)
-    or the profile is not finite.
+    when some grid point admits no motion under its rows (the complete program then says where),
+    a row's coefficients are not finite, or nothing bounds the speed.
 
     Uses the pointwise rows of ``tp.pointwise`` at the grid points and ``tp.b_lower``,
     ``tp.b_upper``; the boundary speeds and free ends of ``tp``."""
@@ -196,9 +230,14 @@ def integration_prediction(tp) -> np.ndarray | None:
         hi.append(np.asarray(mem.hi[:N * m], float).reshape(N, m))
     arrays = [np.ascontiguousarray(np.concatenate(x, axis=1), dtype=float)
               for x in (ca, cb, cc, lo, hi)]
+    if not all(np.all(np.isfinite(x)) for x in arrays[:3]) or any(np.any(np.isnan(x))
+                                                                   for x in arrays[3:]):
+        return None
     out = np.empty((3, N))
     ok = _kernel()(*arrays, np.ascontiguousarray(tp.b_lower, float),
                    np.ascontiguousarray(tp.b_upper, float),
                    np.ascontiguousarray(tp.grid.ds, float), tp.s_dot_start**2, tp.s_dot_end**2,
                    bool(tp.free_start), bool(tp.free_end), out)
-    return out.ravel() if ok and np.all(np.isfinite(out)) else None
+    if not ok or not np.all(np.isfinite(out)) or out[1].max() >= B_CAP:
+        return None  # no motion at some point, or nothing bounds the speed: no prediction
+    return out.ravel()

@@ -100,6 +100,7 @@ class TranscriptionProgram:
         self.pointwise = []  # ... and after finalize() (the row screen's predictor reads them)
         self.linear_bindings = []  # bindings of add_linear, over a prefix of x (in order)
         self._rows = {}  # id(binding) -> its complete rows (A, lo, hi) (record_rows)
+        self.screened_rows = None  # the rows a screen left in the bindings (solve_transcription)
         self.time_slacks = None  # the block of add_time_slacks, once added
         # Column of the load fraction alpha of a torque-reserve plan (DurationObjective): the
         # torque families then bound alpha tau_lower <= tau <= alpha tau_upper; None: no alpha.

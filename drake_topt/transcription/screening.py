@@ -257,10 +257,11 @@ def add_violated(screened, abc: np.ndarray) -> int:
     back together with every dropped row within :data:`PREDICTION_MARGIN` of binding at ``abc``.
     Returns the number violated."""
     slacks = [rows.slack(abc) for rows in screened]
-    violated = sum(int(np.sum(~rows.keep & (sl < -VIOLATION_TOLERANCE)))
-                   for rows, sl in zip(screened, slacks))
+    # NaN (a solution with NaN in it) counts as violated
+    bad = [(sl < -VIOLATION_TOLERANCE) | np.isnan(sl) for sl in slacks]
+    violated = sum(int(np.sum(~rows.keep & b)) for rows, b in zip(screened, bad))
     if violated:
-        for rows, sl in zip(screened, slacks):
-            rows.keep = rows.keep | (sl < -VIOLATION_TOLERANCE) | (sl < PREDICTION_MARGIN)
+        for rows, sl, b in zip(screened, slacks, bad):
+            rows.keep = rows.keep | b | (sl < PREDICTION_MARGIN)
             rows.apply()
     return violated
