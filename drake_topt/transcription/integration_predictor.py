@@ -11,7 +11,7 @@ smallest, under the maximum velocity curve. This module computes that profile on
 own grid from the pointwise rows of its families at the grid points
 (``lo <= ca s'' + cb s'^2 + cc s' <= hi`` with s' = sqrt(s'^2), the rows after the pooled
 reduction, with their margins) and the bounds on b = s'^2 that the program records (speed
-limits), in one compiled pass: a median 0.06, 0.12 and 0.5 ms at N = 50, 200 and 1200 on the
+limits), in one compiled pass: a median 0.13, 0.24 and 0.9 ms at N = 50, 200 and 1200 on the
 benchmark paths, against a solve of the coarse program
 (:func:`~drake_topt.transcription.screening.coarse_prediction`) that costs more than the rows it
 saves below a few hundred points.

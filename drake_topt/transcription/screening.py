@@ -7,7 +7,7 @@ slack ones makes every iteration cheaper. The screen is exact by construction:
 
 1. a *predictor*: for a time-optimal plan, the bang-bang profile integrated forward and backward
    from the program's own pointwise rows (:mod:`drake_topt.transcription.integration_predictor`,
-   about 0.1 ms at N = 200); otherwise (a total-jerk penalty) the same problem on a coarse subset
+   about 0.25 ms at N = 200); otherwise (a total-jerk penalty) the same problem on a coarse subset
    of the grid points (the pointwise rows of the families there and the speed bounds on b = s'^2
    that the program records; no Drake calls), whose solution is interpolated onto the fine grid;
 2. the fine program keeps, of every linear inequality binding over a, b, c only, the rows whose
@@ -37,7 +37,7 @@ row next to a slow end (:func:`slow_end_points`).
   complete program's did, and the traversal times agree with the complete program's to 8.2e-6.
   The screened solve keeps a median 63, 58, 52, 46 and 55 % of the rows at N = 50, 100, 200,
   400 and 1200, and takes a median 0.66-0.81 of the complete solve's time; the profile costs
-  0.06-0.5 ms. Without the rows next to the slow ends, 4 of the 12 bundled-arm first solves at
+  0.13-0.9 ms. Without the rows next to the slow ends, 4 of the 12 bundled-arm first solves at
   N = 4800 failed their dense verification there (torque 0.3-0.6 % over; see the pure plans
   below).
 
