@@ -312,9 +312,8 @@ def solve_transcription(tp, attempts, *, screening: bool | str = False, predicti
     if screening not in (False, True, "coarse", "integration"):
         raise ValueError(f"screening must be False, True, 'coarse' or 'integration', got "
                          f"{screening!r}")
-    left = getattr(tp, "screened_rows", None)
-    if left:  # an earlier solve left its screened rows (restore=False): the complete ones again
-        for rows in left:
+    if tp.screened_rows:  # an earlier solve left them (restore=False): the complete ones again
+        for rows in tp.screened_rows:
             rows.restore()
         tp.screened_rows = None
     if not attempts:

@@ -213,7 +213,7 @@ def solve(problem: Problem, data: PathData, tp, *, prediction: np.ndarray | None
     opts = problem.options
     jerk = any(f.adds_jerk_cost for f in problem.families)
     # the time-optimal program (also a duration plan's shortest-time solve) of integrable rows
-    time_optimal = (not isinstance(getattr(tp, "objective", None), DurationObjective)
+    time_optimal = (not isinstance(tp.objective, DurationObjective)
                     and not jerk and all(f.integrable for f in problem.families))
     result, stats, tried = solve_transcription(
         tp, attempts_for(opts.solver, fallback=opts.fallback),

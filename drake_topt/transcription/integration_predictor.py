@@ -126,13 +126,10 @@ def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_star
     # s'' taken at the step's own end (TRAPEZOID_ITERATIONS fixed-point sweeps from Euler's).
     fwd = np.empty(N)
     bwd = np.empty(N)
-    a_fwd = np.zeros(N)
-    a_bwd = np.zeros(N)
     fwd[0] = mvc[0] if free_start else min(b_start, mvc[0])
     for k in range(N - 1):
         a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, fwd[k])
         a = a_hi if a_lo <= a_hi and np.isfinite(a_hi) else 0.0
-        a_fwd[k] = a
         nxt = min(max(fwd[k] + 2.0 * ds[k] * a, 0.0), mvc[k + 1])
         for _ in range(TRAPEZOID_ITERATIONS):
             lo1, hi1 = _nb_interval(ca, cb, cc, lo, hi, k + 1, nxt)
@@ -144,7 +141,6 @@ def _profile(ca, cb, cc, lo, hi, b_lower, b_upper, ds, b_start, b_end, free_star
     for k in range(N - 1, 0, -1):
         a_lo, a_hi = _nb_interval(ca, cb, cc, lo, hi, k, bwd[k])
         a = a_lo if a_lo <= a_hi and np.isfinite(a_lo) else 0.0
-        a_bwd[k] = a
         prv = min(max(bwd[k] - 2.0 * ds[k - 1] * a, 0.0), mvc[k - 1])
         for _ in range(TRAPEZOID_ITERATIONS):
             lo0, hi0 = _nb_interval(ca, cb, cc, lo, hi, k - 1, prv)
@@ -215,21 +211,17 @@ def integration_prediction(tp) -> np.ndarray | None:
 
     Uses the pointwise rows of ``tp.pointwise`` at the grid points and ``tp.b_lower``,
     ``tp.b_upper``; the boundary speeds and free ends of ``tp``."""
-    members = [m for m in tp.pointwise]
+    from drake_topt.transcription.rows import _pool
+
+    members = tp.pointwise
     if not members:
         return None
     N = tp.N
-    ca, cb, cc, lo, hi = [], [], [], [], []
-    for mem in members:
-        a_, b_, c_ = mem.grid
-        m = a_.shape[1]
-        ca.append(a_)
-        cb.append(b_)
-        cc.append(np.zeros_like(a_) if c_ is None else c_)
-        lo.append(np.asarray(mem.lo[:N * m], float).reshape(N, m))
-        hi.append(np.asarray(mem.hi[:N * m], float).reshape(N, m))
-    arrays = [np.ascontiguousarray(np.concatenate(x, axis=1), dtype=float)
-              for x in (ca, cb, cc, lo, hi)]
+    lo = [np.asarray(mem.lo[:N * mem.grid[0].shape[1]], float).reshape(N, -1) for mem in members]
+    hi = [np.asarray(mem.hi[:N * mem.grid[0].shape[1]], float).reshape(N, -1) for mem in members]
+    arrays = [np.ascontiguousarray(x, dtype=float)
+              for x in (*_pool(members, "grid"), np.concatenate(lo, axis=1),
+                        np.concatenate(hi, axis=1))]
     if not all(np.all(np.isfinite(x)) for x in arrays[:3]) or any(np.any(np.isnan(x))
                                                                    for x in arrays[3:]):
         return None

@@ -239,8 +239,8 @@ class TranscriptionProgram:
 
     def rows_of(self, binding):
         """``(A, lo, hi)`` of a binding of :attr:`linear_bindings` as last recorded
-        (:meth:`record_rows`), or ``None``."""
-        return self._rows.get(id(binding))
+        (:meth:`record_rows`: every binding of the list has a record)."""
+        return self._rows[id(binding)]
 
     def add_linear_equality(self, A: sp.spmatrix, beq):
         A = self.prefix(A)

@@ -484,8 +484,10 @@ def add_pointwise_family_rows(tp, family, num_rows, entries, lo, hi, grid, mid,
     r, c, v = tp.triplets(entries)
     width = int(c.max()) + 1 if c.size else 1  # the prefix of x the rows use
     # (a placeholder row that holds nothing: without rows Drake would make it an equality)
-    binding = tp.prog.AddLinearConstraint(sp.csc_matrix((1, width)), np.full(1, -np.inf),
-                                          np.full(1, np.inf), tp.x[:width])
+    placeholder = sp.csc_matrix((1, width))
+    binding = tp.prog.AddLinearConstraint(placeholder, np.full(1, -np.inf), np.full(1, np.inf),
+                                          tp.x[:width])
     tp.linear_bindings.append(binding)
+    tp.record_rows(binding, placeholder, -np.inf, np.inf)
     tp.add_pointwise_rows(PointwiseRows(binding, None, lo, hi, grid, mid, done=done, knots=knots,
                                         triplets=(r, c, v, num_rows, width)))

@@ -128,15 +128,11 @@ def screenable_bindings(tp) -> list:
     """The bindings of ``tp.add_linear`` whose rows involve a, b, c only (others, such as rows
     with the jerk or torque-rate slacks, are never screened). Such a binding's variables are the
     first columns of the stacked x, in order (a prefix of it), so its columns are the program's.
-    The rows are those the program recorded (``tp.rows_of``), else Drake's copy of them."""
+    The rows are those the program recorded (``tp.rows_of``), not Drake's copy of them."""
     N = tp.N
     out = []
     for binding in tp.linear_bindings:
-        known = tp.rows_of(binding) if hasattr(tp, "rows_of") else None
-        if known is None:  # rows given to Drake elsewhere: its copy
-            ev = binding.evaluator()
-            known = (ev.get_sparse_A(), ev.lower_bound(), ev.upper_bound())
-        A, lo, hi = known
+        A, lo, hi = tp.rows_of(binding)
         if A.shape[0] == 0:
             continue
         A = sp.csr_matrix(A)
