@@ -75,7 +75,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_topt.constraints.base import holds, severity
+from drake_topt.constraints.base import failing, holds, severity
 
 __all__ = ["DEFAULT_PERIOD", "FORMATS", "MAX_SAMPLES", "REST_SPEED", "StreamCheck",
            "period_ns", "check_period", "export_format", "sample", "verify_stream",
@@ -196,8 +196,7 @@ class StreamCheck:
 
     def failures(self) -> list:
         """The checks over ``1 + tolerance`` (a NaN one too), worst first."""
-        bad = [c for c in self.all_checks() if not holds(c, self.tolerance)]
-        return sorted(bad, key=lambda c: -severity(c))
+        return failing(self.all_checks(), self.tolerance)
 
     def as_dict(self) -> dict:
         """JSON-ready, units in the keys."""
@@ -343,10 +342,10 @@ def _tolerance(result) -> float:
 
 def _refuse(result, st, fd) -> None:
     tol = _tolerance(result)
-    bad = [c for c in fd.values() if not holds(c, tol)]
+    bad = failing(fd.values(), tol)
     if not bad:
         return
-    c = max(bad, key=severity)
+    c = bad[0]
     what = c.name[:-3] if c.name.endswith("_fd") else c.name
     cause = ("the plan itself failed its verification" if not result.verification.passed else
              "the motion goes beyond that limit between the plan's verification samples")

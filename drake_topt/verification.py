@@ -17,7 +17,7 @@ import weakref
 
 import numpy as np
 
-from drake_topt.constraints.base import holds, severity
+from drake_topt.constraints.base import failing, holds, severity
 from drake_topt.path_dynamics import inverse_dynamics
 
 __all__ = ["DenseMotion", "Verification", "MotionEvaluator", "sample_motion", "sample_times",
@@ -876,8 +876,7 @@ class Verification:
 
     def failures(self) -> list:
         """The checks over ``1 + tolerance``, worst first."""
-        bad = [ch for ch in self.checks.values() if not holds(ch, self.tolerance)]
-        return sorted(bad, key=lambda c: -severity(c))
+        return failing(self.checks.values(), self.tolerance)
 
     def as_dict(self) -> dict:
         out = {

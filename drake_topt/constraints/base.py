@@ -39,6 +39,7 @@ from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck",
            "band_check", "another_round", "band_ratios", "band_ratio_rows", "holds", "severity",
+           "failing",
            "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
@@ -221,6 +222,12 @@ def severity(check) -> float:
     """A :class:`LimitCheck`'s ratio for ranking checks, a NaN one (a NaN sample) above every
     other."""
     return np.inf if np.isnan(check.max_ratio) else check.max_ratio
+
+
+def failing(checks, tolerance: float) -> list:
+    """The checks (:class:`LimitCheck`) of ``checks`` that do not hold (:func:`holds`) within
+    ``tolerance``, worst (:func:`severity`) first."""
+    return sorted((c for c in checks if not holds(c, tolerance)), key=lambda c: -severity(c))
 
 
 def _band_rows(values, lower, upper, worst, column, nan):
