@@ -16,7 +16,8 @@ from drake_topt._deprecation import torque_midpoints_as_midpoint_rows
 from drake_topt.validation import integer, nonnegative, positive
 
 __all__ = ["PlanOptions", "SOLVER_NAMES", "OBJECTIVE_NAMES", "INNER_ROWS_QUARTERS_SEGMENTS",
-           "INNER_VELOCITY_ROWS_SEGMENTS", "ROW_MARGIN_AT_100_SEGMENTS", "ROW_MARGIN_MAX"]
+           "INNER_VELOCITY_ROWS_SEGMENTS", "INNER_VELOCITY_END_EIGHTHS_SEGMENTS",
+           "ROW_MARGIN_AT_100_SEGMENTS", "ROW_MARGIN_MAX"]
 
 #: Conic solvers ``PlanOptions.solver`` accepts.
 SOLVER_NAMES = ("clarabel", "scs")
@@ -47,6 +48,13 @@ INNER_ROWS_QUARTERS_SEGMENTS = 600
 #: with / without the velocity quarter rows 13 / 5 at N = 100, 14 / 9 at 200, 16 / 13 at 300,
 #: 21 / 20 at 400, and the median whole call 0.61, 0.65, 1.00 and 1.09 of the one without).
 INNER_VELOCITY_ROWS_SEGMENTS = 300
+#: ... and also at the first and last eighth of every segment on grids of at most this many.
+#: A motion that reaches a speed limit at a grid point, with the rows at the quarter and the
+#: grid point binding, bends its b (quadratic in s) above the limit between them, peaking at the
+#: seventh eighth: 0.10-0.16 % at 100 segments (the verification's tolerance is 0.1 %), 5 of the 6
+#: first solves that failed on the 19 benchmark paths at N = 100. The excess shrinks with ds^2,
+#: below the tolerance from about 125 segments (docs/benchmarks.md, section 19).
+INNER_VELOCITY_END_EIGHTHS_SEGMENTS = 125
 
 #: ``PlanOptions.row_margin="auto"``: the torque rows (and the motor-torque rows) narrow the
 #: bands' half-widths by this fraction on a grid of 100 segments, by (100 / segments)^2 of it on
@@ -74,7 +82,8 @@ class PlanOptions:
     # with midpoint_rows, the limits also at s_j + (k / m) ds_j, k = 1 .. m - 1, of every segment:
     # m = inner_rows, an even number (2: the midpoints only, 4: quarters, 8: eighths) or "auto":
     # 4 on grids of at most INNER_ROWS_QUARTERS_SEGMENTS segments (the velocity rows up to
-    # INNER_VELOCITY_ROWS_SEGMENTS), else 2 (where they spare the repair solve that a first
+    # INNER_VELOCITY_ROWS_SEGMENTS, with the first and last eighths too up to
+    # INNER_VELOCITY_END_EIGHTHS_SEGMENTS), else 2 (where they spare the repair solve that a first
     # solve on a coarse grid needs more often than not)
     inner_rows: typing.Union[int, str] = "auto"
     # the torque (and motor-torque) rows narrow their bands' half-widths by this fraction, so
@@ -200,11 +209,14 @@ class PlanOptions:
         """The fractions theta of each segment, besides its midpoint, where a grid of
         ``num_segments`` segments has rows (:data:`INNER_ROWS_QUARTERS_SEGMENTS` for
         ``inner_rows="auto"``; with ``velocity``, where the velocity rows are:
-        :data:`INNER_VELOCITY_ROWS_SEGMENTS`); none without ``midpoint_rows``."""
+        :data:`INNER_VELOCITY_ROWS_SEGMENTS`, and the first and last eighths up to
+        :data:`INNER_VELOCITY_END_EIGHTHS_SEGMENTS`); none without ``midpoint_rows``."""
         if not self.midpoint_rows:
             return ()
         m = self.inner_rows
         if m == "auto":
+            if velocity and num_segments <= INNER_VELOCITY_END_EIGHTHS_SEGMENTS:
+                return (0.125, 0.25, 0.75, 0.875)
             most = INNER_VELOCITY_ROWS_SEGMENTS if velocity else INNER_ROWS_QUARTERS_SEGMENTS
             m = 4 if num_segments <= most else 2
         return tuple(k / m for k in range(1, m) if 2 * k != m)

@@ -38,6 +38,12 @@ def test_the_option_is_validated_and_auto_follows_the_segment_count():
     assert auto.inner_points(INNER_VELOCITY_ROWS_SEGMENTS, velocity=True) == QUARTERS
     assert auto.inner_points(INNER_VELOCITY_ROWS_SEGMENTS + 1, velocity=True) == ()
     assert PlanOptions(inner_rows=8).inner_points(10**4, velocity=True) == EIGHTHS
+    # ... and at the first and last eighths on the coarsest grids
+    from drake_topt.options import INNER_VELOCITY_END_EIGHTHS_SEGMENTS as ENDS
+    assert auto.inner_points(ENDS, velocity=True) == (0.125, 0.25, 0.75, 0.875)
+    assert auto.inner_points(ENDS + 1, velocity=True) == QUARTERS
+    assert auto.inner_points(ENDS) == QUARTERS  # the other families' rows keep the quarters
+    assert PlanOptions(inner_rows=4).inner_points(ENDS, velocity=True) == QUARTERS
 
 
 def _first_data(robot, path, N, monkeypatch, **kw):
@@ -156,6 +162,44 @@ def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_inner_rows(m16i
     # the same limits, held by rows instead of a tightening: the traversal times agree closely
     assert abs(with_rows.traversal_time / without.traversal_time - 1.0) < 2e-3
     assert with_rows.solver.complete_rows > without.solver.complete_rows
+
+
+@pytest.mark.parametrize("arm", ["panda", "xarm7"])
+def test_velocity_rows_at_the_end_eighths_keep_a_coarse_first_solve_under_its_speed_limit(arm):
+    # analysis/bench_planner.py's "published <arm> random 0" at N = 100: with the velocity rows
+    # at the quarters only, the motion reaches its speed limit at a grid point with b (quadratic
+    # in s) bending above the limit between the rows at the three-quarter point and the grid
+    # point, 0.10-0.16 % over at about the seventh eighth of the segment (the first solve fails
+    # its dense check); the rows at the first and last eighths ("auto" on such grids) hold it.
+    from independent import arm_catalog
+
+    found = {a.name: a for a in arm_catalog()}.get(arm)
+    if found is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = found.robot()
+    path = _bench_random_path(robot, 7)
+    quarters = plan(robot, path, num_points=100, inner_rows=4, repair=False)
+    ends = plan(robot, path, num_points=100, repair=False)
+    over = quarters.verification.checks["velocity"]
+    assert not quarters.verification.passed and over.max_ratio > 1.001
+    theta = over.s * 99 % 1.0  # where in its segment (99 uniform segments)
+    assert min(theta, 1.0 - theta) < 0.2
+    assert ends.verification.passed
+    assert ends.verification.checks["velocity"].max_ratio < 1.0005
+    # the same optimum, held by more rows: the traversal times agree closely
+    assert abs(ends.traversal_time / quarters.traversal_time - 1.0) < 1e-4
+
+
+def _bench_random_path(robot, seed):
+    """The first random path of ``analysis/bench_planner.py``'s ``random_paths(robot, 1, seed)``."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.maximum(robot.position_lower, -np.pi), np.minimum(robot.position_upper, np.pi)
+    mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    while True:
+        path = JointPath.from_waypoints(mid + half * rng.uniform(-1, 1, (5, robot.num_joints)))
+        h = path.evaluate(np.linspace(0.0, 1.0, 2001)).h
+        if np.all(h > robot.position_lower) and np.all(h < robot.position_upper):
+            return path
 
 
 def test_inner_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):

@@ -20,7 +20,9 @@ trajectory. Without the quarter points the first solve of 4 of 12 benchmark path
 0.05-0.28 %, each time within 3 % of an end, where the path speed falls to rest and h'^2 b bends
 most, and needed a repair solve; on every segment they cost 20 % more solve time at N = 4800.
 With ``PlanOptions.inner_rows`` (on grids of at most ``INNER_VELOCITY_ROWS_SEGMENTS`` segments,
-by default) every segment has rows at its inner points (quarters, eighths) instead.
+by default) every segment has rows at its inner points (quarters, eighths) instead; by default
+the coarsest grids (``INNER_VELOCITY_END_EIGHTHS_SEGMENTS``) also have them at the first and last
+eighth of every segment, where b bends above the limit on its way to a grid point that rides it.
 """
 
 from __future__ import annotations
