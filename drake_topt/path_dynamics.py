@@ -152,6 +152,7 @@ def _drake_rigid_terms(plant, h, dh, ddh):
     return a1, a2, -gravity
 
 
-#: Fewest samples for which :func:`inverse_dynamics` uses the batched model (below, Drake's
-#: per-sample call is as fast).
-_BATCH_FROM = 8
+#: Fewest samples for which :func:`inverse_dynamics` uses the batched model: every call (its
+#: compiled pass takes 10-13 us for 1-7 samples of a 6- or 7-joint arm, Drake's per-sample
+#: calls with a new context 86-155 us).
+_BATCH_FROM = 1
