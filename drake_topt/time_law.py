@@ -13,7 +13,7 @@ Inside a segment the collocation's motion is known in closed form: s'' = a(s) is
 sigma = s - s_j obeys the linear equation sigma'' = a_j + kappa_j sigma, kappa_j = (a_{j+1} -
 a_j) / ds_j, with sigma(0) = 0 and sigma'(0) = sqrt(b_j) (:func:`collocation_motion`). s(t) is
 the quintic Hermite interpolant of (s, s', s'') of that motion at the grid times t_k and, in
-every segment where one quintic would not follow it to about 1e-6 of s'' (z_j = kappa_j dt_j^2
+every segment where one quintic would not follow it to about 1e-9 of s'' (z_j = kappa_j dt_j^2
 above :data:`SUBDIVIDE_Z`, as next to a rest end, where b is small, unless s'' is constant), at
 sub-break times inside the segment as well: C2, matching the plan at every grid point, and the
 motion that the rows of the program describe (next to a rest end a single quintic had a third
@@ -43,7 +43,13 @@ REST_END_KAPPA = 3.5
 
 #: A segment whose z = kappa dt^2 exceeds this in size is split into sub-pieces of the
 #: quintic, about sqrt(|z| / SUBDIVIDE_Z) of them (at most :data:`MAX_SUBPIECES`): the first
-#: term a quintic misses is a_j kappa^2 t^6 / 720, so one sub-piece follows s'' to ~z^2 / 30.
+#: term a quintic misses is a_j kappa^2 t^6 / 720, so one sub-piece follows s'' to about
+#: z^2 / 2000 (5e-10 of s'' here; tests/test_certified_samples.py). The value is set by the dense
+#: verification, which samples the breaks and midpoints of these sub-pieces where s'' changes
+#: fast (:func:`~drake_topt.verification.sample_times`): with 1e-2, N = 100 plans took 7-10 %
+#: less time, but next to a rest end of a Finger-Edu plan a speed 1.0001 of its limit then lay
+#: between two samples (0.99999, 0.99981) whose parabola promised a rise of 5e-6, and the check
+#: reported 1.00001 (docs/benchmarks.md, section 20).
 SUBDIVIDE_Z = 1e-3
 MAX_SUBPIECES = 64
 Z_MAX = 400.0

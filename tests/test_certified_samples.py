@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from drake_topt import JointPath, Robot, plan
-from drake_topt.time_law import collocation_motion, segment_durations
+from drake_topt.time_law import (SUBDIVIDE_Z, collocation_motion, quintic_hermite,
+                                 segment_durations)
 from drake_topt.verification import motion_at, sample_times
 
 
@@ -46,6 +47,44 @@ def test_the_collocation_motion_ends_its_segment_on_the_next_grid_point():
         assert sigma == pytest.approx(ds, rel=1e-12)
         assert sd == pytest.approx(np.sqrt(b[1]), rel=1e-10)
         assert sdd == pytest.approx(a1, rel=1e-10)
+
+
+@pytest.mark.parametrize("a0, c0, kappa", [(1.0, 0.5, 40.0), (1.0, 0.5, -40.0), (-2.0, 1.0, 30.0),
+                                           (0.0, 1.0, 25.0), (3.0, 0.05, -400.0)])
+def test_one_quintic_follows_the_collocation_up_to_the_subdivision_threshold(a0, c0, kappa):
+    # The time law keeps one quintic per segment while z = |kappa| dt^2 <= SUBDIVIDE_Z: there the
+    # quintic through the exact ends follows the closed-form motion's s'' to about z^2 / 2000.
+    dt = np.sqrt(SUBDIVIDE_Z / abs(kappa))
+    ends = collocation_motion(a0, c0, kappa, np.array([0.0, dt]))
+    u = quintic_hermite(np.array([0.0, dt]), *ends)
+    tau = np.linspace(0.0, dt, 401)
+    exact = collocation_motion(a0, c0, kappa, tau)[2]
+    sdd = np.asarray(u.MakeDerivative(2).vector_values(tau))[0]
+    assert np.max(np.abs(sdd - exact)) <= 1e-3 * SUBDIVIDE_Z**2 * np.max(np.abs(exact))
+
+
+def test_the_check_finds_a_speed_peak_next_to_a_rest_end_between_the_regular_samples():
+    # tests/independent.py's Finger-Edu, random problem 13006 (N = 1175, a rest end): the speed of
+    # one joint peaks at 1.0001 of its limit 0.1 ms after a grid point, between two samples of
+    # the 1 kHz stream and per-segment grid (0.99999, 0.99981) whose parabola promises a rise of
+    # 5e-6 only. The sub-pieces of the time law (z > SUBDIVIDE_Z) are sampled there; with
+    # SUBDIVIDE_Z = 1e-2 instead of 1e-3 the check reported 1.00001.
+    from independent import arm_catalog
+    from random_problems import random_problem
+
+    found = {a.name: a for a in arm_catalog()}.get("finger_edu")
+    if found is None:
+        pytest.skip("example-robot-data is not installed")
+    robot = found.robot()
+    problem = random_problem(robot, 13006)
+    result = plan(robot, problem.path, **problem.keywords)
+    fam = next(f for f in result.constraints if f.name == "velocity")
+    t = np.linspace(0.0, result.traversal_time, 100001)
+    t = np.union1d(t, np.linspace(result.traversal_time - 0.02, result.traversal_time, 100001))
+    brute = float(np.max(fam.ratios(motion_at(robot, result.trajectory, result.time_scaling,
+                                                problem.path, t))))
+    assert brute > 1.00005  # the peak this test is about
+    assert result.verification.checks["velocity"].max_ratio >= brute - 2e-6
 
 
 def _s_ddot_error(result):
