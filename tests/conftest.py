@@ -1,5 +1,9 @@
 """Shared fixtures: inline robots and paths that every test file can use."""
 
+import functools
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -23,6 +27,22 @@ def one_joint_urdf(*, inertia=0.5, viscous=2.0, coulomb=3.0, effort=20.0, rotor=
     <actuator name="m1"><drake:rotor_inertia value="{rotor}"/><drake:gear_ratio value="{gear}"/>
     </actuator></transmission>
 </robot>"""
+
+
+@functools.cache
+def _analysis_script(name: str):
+    path = Path(__file__).resolve().parents[1] / "analysis" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def analysis_script():
+    """The loader of the scripts under analysis/ (not a package): ``analysis_script("bench_planner")``
+    is analysis/bench_planner.py as a module, loaded once."""
+    return _analysis_script
 
 
 @pytest.fixture(scope="session")

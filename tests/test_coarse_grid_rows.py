@@ -165,7 +165,8 @@ def test_a_coarse_first_solve_that_needed_a_repair_verifies_with_inner_rows(m16i
 
 
 @pytest.mark.parametrize("arm", ["panda", "xarm7"])
-def test_velocity_rows_at_the_end_eighths_keep_a_coarse_first_solve_under_its_speed_limit(arm):
+def test_velocity_rows_at_the_end_eighths_keep_a_coarse_first_solve_under_its_speed_limit(
+        arm, analysis_script):
     # analysis/bench_planner.py's "published <arm> random 0" at N = 100: with the velocity rows
     # at the quarters only, the motion reaches its speed limit at a grid point with b (quadratic
     # in s) bending above the limit between the rows at the three-quarter point and the grid
@@ -177,7 +178,7 @@ def test_velocity_rows_at_the_end_eighths_keep_a_coarse_first_solve_under_its_sp
     if found is None:
         pytest.skip("example-robot-data is not installed")
     robot = found.robot()
-    path = _bench_random_path(robot, 7)
+    path = analysis_script("bench_planner").random_paths(robot, 1, 7)[0]
     quarters = plan(robot, path, num_points=100, inner_rows=4, repair=False)
     ends = plan(robot, path, num_points=100, repair=False)
     over = quarters.verification.checks["velocity"]
@@ -188,18 +189,6 @@ def test_velocity_rows_at_the_end_eighths_keep_a_coarse_first_solve_under_its_sp
     assert ends.verification.checks["velocity"].max_ratio < 1.0005
     # the same optimum, held by more rows: the traversal times agree closely
     assert abs(ends.traversal_time / quarters.traversal_time - 1.0) < 1e-4
-
-
-def _bench_random_path(robot, seed):
-    """The first random path of ``analysis/bench_planner.py``'s ``random_paths(robot, 1, seed)``."""
-    rng = np.random.default_rng(seed)
-    lo, hi = np.maximum(robot.position_lower, -np.pi), np.minimum(robot.position_upper, np.pi)
-    mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
-    while True:
-        path = JointPath.from_waypoints(mid + half * rng.uniform(-1, 1, (5, robot.num_joints)))
-        h = path.evaluate(np.linspace(0.0, 1.0, 2001)).h
-        if np.all(h > robot.position_lower) and np.all(h < robot.position_upper):
-            return path
 
 
 def test_inner_rows_on_a_fine_grid_only_when_asked(m16ib, m16ib_path):

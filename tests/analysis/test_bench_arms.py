@@ -2,9 +2,7 @@
 example-robot-data, a small grid, all three planners (ours, Drake's Toppra, toppra from PyPI),
 each plan checked independently (Pinocchio); ours holds the file's limits to 1e-3."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 
@@ -13,14 +11,8 @@ pytest.importorskip("pinocchio", reason="the bench extra installs pin (Pinocchio
 
 
 @pytest.fixture(scope="module")
-def bench():
-    # the repository root above this file (tests/ or tests/analysis/)
-    root = next(p for p in Path(__file__).resolve().parents
-                if (p / "analysis" / "bench_arms.py").is_file())
-    path = root / "analysis" / "bench_arms.py"
-    spec = importlib.util.spec_from_file_location("bench_arms", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+def bench(analysis_script):
+    module = analysis_script("bench_arms")
     if module.missing_requirement():
         pytest.skip(module.missing_requirement())
     return module

@@ -1,8 +1,6 @@
 """The planner benchmark's own bookkeeping (analysis/bench_planner.py; the benchmark itself is not
 run here: it times, and timing belongs in benchmarks, not tests)."""
 
-import importlib.util
-from pathlib import Path
 
 import pytest
 
@@ -10,12 +8,8 @@ from drake_topt import LinearRamp, PowerRamp
 
 
 @pytest.fixture(scope="module")
-def bench():
-    path = Path(__file__).resolve().parents[2] / "analysis" / "bench_planner.py"
-    spec = importlib.util.spec_from_file_location("bench_planner", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def bench(analysis_script):
+    return analysis_script("bench_planner")
 
 
 def test_smooth_ramp_choices(bench, m16ib):
