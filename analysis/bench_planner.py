@@ -23,9 +23,9 @@ often stops at Clarabel's "AlmostSolved" (its numerical floor); the benchmark co
 
 Once per case, both plans are also made with the other row-screen choice (the default,
 ``row_screening="auto"``, screens the pure plan from its integrated profile and the smooth plan
-from a coarse solve at N >= 400): the complete program. Reported: the screened and the complete whole call and solve, the
-screened rounds, and the traversal times and dense verifications of the two (they must agree to
-1e-5 relative, and in outcome).
+from a coarse solve at N >= 400): the complete program. Reported: the screened and the complete
+whole call and solve, the screened rounds, and the traversal times and dense verifications of
+the two (they must agree to 1e-5 relative, and in outcome).
 
 Reported: whole plan() / Toppra per case and its median (over all cases, and over the bundled
 and the published arms' cases apart), the growth N = 4800 / N = 1200 of the
