@@ -39,8 +39,7 @@ from drake_topt.validation import nonnegative, positive
 
 __all__ = ["ConstraintFamily", "PathData", "KnotDynamics", "ReversalDynamics", "LimitCheck",
            "band_check", "another_round", "band_ratios", "band_ratio_rows", "holds", "severity",
-           "failing",
-           "margin_factors", "joint_vector", "positive_number", "joint_band"]
+           "failing", "margin_factors", "joint_vector", "positive_number", "joint_band"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
